@@ -1,0 +1,170 @@
+//! Scan to points (eq. 6 of the paper), in the world frame.
+
+use nalgebra::Point2;
+use proto::{LaserScan, Pose2};
+
+/// Where the LiDAR sits on the robot (`robot_from_sensor`).
+///
+/// The TurtleBot3 Burger's `base_scan` frame is 3.2 cm behind the base centre, facing forward.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorMount {
+    pub robot_from_sensor: Pose2,
+}
+
+impl Default for SensorMount {
+    fn default() -> Self {
+        Self {
+            robot_from_sensor: proto::BURGER_ROBOT_FROM_SENSOR,
+        }
+    }
+}
+
+/// The valid returns of one scan, in the world frame, each with the beam that saw it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ScanPoints {
+    pub points_in_world: Vec<Point2<f64>>,
+    /// `beams[i]` is the index in `LaserScan::ranges_m` of `points_in_world[i]`.
+    pub beams: Vec<u32>,
+}
+
+/// Whether a return is a real echo: LDS-01 reports "no echo" as 0.0, LDS-02 as NaN, and both
+/// may report values outside their rated window, which we treat as unreliable.
+pub fn is_valid_return(range_m: f32, range_min_m: f32, range_max_m: f32) -> bool {
+    // Written so that a NaN anywhere (range or limits) rejects the return.
+    range_m.is_finite() && range_m > 0.0 && range_m >= range_min_m && range_m <= range_max_m
+}
+
+/// Converts the valid returns of `scan`, taken at `world_from_robot`, to world-frame points.
+///
+/// `out` is cleared and refilled so that a planner loop can reuse its buffers.
+pub fn scan_to_points(
+    scan: &LaserScan,
+    world_from_robot: &Pose2,
+    mount: &SensorMount,
+    out: &mut ScanPoints,
+) {
+    out.points_in_world.clear();
+    out.beams.clear();
+    let world_from_sensor = world_from_robot.compose(&mount.robot_from_sensor);
+    // Beam directions in the world frame by rotating the previous one by the increment: one
+    // complex multiply per beam instead of a sin_cos. The drift over 10^4 beams is ~1e-12 rad;
+    // every 256 beams the direction is recomputed exactly anyway.
+    let (step_sin, step_cos) = scan.angle_increment_rad.sin_cos();
+    let (mut sin, mut cos) = (0.0, 1.0);
+    let (ox, oy) = (world_from_sensor.x_m, world_from_sensor.y_m);
+    for (beam, &range_m) in scan.ranges_m.iter().enumerate() {
+        if beam % 256 == 0 {
+            (sin, cos) = (world_from_sensor.theta_rad + scan.beam_angle_rad(beam)).sin_cos();
+        } else {
+            (sin, cos) = (
+                sin * step_cos + cos * step_sin,
+                cos * step_cos - sin * step_sin,
+            );
+        }
+        if !is_valid_return(range_m, scan.range_min_m, scan.range_max_m) {
+            continue;
+        }
+        let r = f64::from(range_m);
+        let (x_m, y_m) = (ox + r * cos, oy + r * sin);
+        // A non-finite pose or angle would poison every model built from this point.
+        if x_m.is_finite() && y_m.is_finite() {
+            out.points_in_world.push(Point2::new(x_m, y_m));
+            out.beams.push(beam as u32);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::{FRAC_PI_2, PI};
+
+    fn scan(ranges_m: Vec<f32>) -> LaserScan {
+        LaserScan {
+            angle_min_rad: 0.0,
+            angle_increment_rad: 2.0 * PI / ranges_m.len() as f64,
+            range_min_m: 0.12,
+            range_max_m: 3.5,
+            ranges_m,
+        }
+    }
+
+    #[test]
+    fn drops_lds01_zeros_lds02_nans_and_out_of_window_returns() {
+        let s = scan(vec![
+            1.0,
+            0.0,
+            f32::NAN,
+            f32::INFINITY,
+            0.05,
+            4.0,
+            3.5,
+            0.12,
+        ]);
+        let mut out = ScanPoints::default();
+        scan_to_points(&s, &Pose2::default(), &SensorMount::default(), &mut out);
+        assert_eq!(out.beams, vec![0, 6, 7]);
+    }
+
+    #[test]
+    fn applies_sensor_offset_then_robot_pose() {
+        // One beam straight ahead of a robot at (1, 2) facing +y; sensor 3.2 cm behind centre.
+        let s = LaserScan {
+            angle_min_rad: 0.0,
+            angle_increment_rad: 0.1,
+            range_min_m: 0.1,
+            range_max_m: 10.0,
+            ranges_m: vec![1.0],
+        };
+        let mut out = ScanPoints::default();
+        scan_to_points(
+            &s,
+            &Pose2::new(1.0, 2.0, FRAC_PI_2),
+            &SensorMount::default(),
+            &mut out,
+        );
+        let p = out.points_in_world[0];
+        assert!((p.x - 1.0).abs() < 1e-9, "{p}");
+        assert!((p.y - (2.0 - 0.032 + 1.0)).abs() < 1e-6, "{p}");
+    }
+
+    #[test]
+    fn incremental_beam_directions_match_direct_trigonometry() {
+        // 2000 beams with an awkward increment and a turned, offset robot.
+        let n = 2000;
+        let s = LaserScan {
+            angle_min_rad: -3.0,
+            angle_increment_rad: 6.1 / n as f64,
+            range_min_m: 0.0,
+            range_max_m: 100.0,
+            ranges_m: (0..n).map(|i| 1.0 + (i % 7) as f32).collect(),
+        };
+        let pose = Pose2::new(0.4, -1.0, 2.5);
+        let mount = SensorMount::default();
+        let mut out = ScanPoints::default();
+        scan_to_points(&s, &pose, &mount, &mut out);
+        let sensor = pose.compose(&mount.robot_from_sensor);
+        for (p, &beam) in out.points_in_world.iter().zip(&out.beams) {
+            let r = f64::from(s.ranges_m[beam as usize]);
+            let a = sensor.theta_rad + s.beam_angle_rad(beam as usize);
+            let want = (sensor.x_m + r * a.cos(), sensor.y_m + r * a.sin());
+            assert!(
+                (p.x - want.0).abs() < 1e-9 && (p.y - want.1).abs() < 1e-9,
+                "beam {beam}"
+            );
+        }
+    }
+
+    #[test]
+    fn non_finite_pose_gives_no_points_rather_than_nan_points() {
+        let s = scan(vec![1.0; 8]);
+        let mut out = ScanPoints::default();
+        scan_to_points(
+            &s,
+            &Pose2::new(f64::NAN, 0.0, 0.0),
+            &SensorMount::default(),
+            &mut out,
+        );
+        assert!(out.points_in_world.is_empty());
+    }
+}

@@ -1,0 +1,180 @@
+//! The wire contract shared by `robot-agent` and `planner-server`.
+//!
+//! This crate holds plain data only: no I/O, no clock, no transport. The messages are plain
+//! structs so that the same types serve the Zenoh codec, the JSON files users write by hand,
+//! and the simulator.
+
+pub mod scan_file;
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// The identifier of one robot in a fleet, as used in key expressions (`fleet/<robot>/scan`).
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct RobotId(String);
+
+/// Why a string is not a valid robot id.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum RobotIdError {
+    #[error("robot id is empty")]
+    Empty,
+    #[error("robot id {id:?} is longer than {max} bytes")]
+    TooLong { id: String, max: usize },
+    #[error(
+        "robot id {id:?} contains {ch:?}: only ASCII letters, digits, '_' and '-' are allowed"
+    )]
+    BadChar { id: String, ch: char },
+}
+
+impl RobotId {
+    /// The longest id accepted; ids become path segments of key expressions.
+    pub const MAX_LEN: usize = 64;
+
+    /// Checks that `id` can stand alone as one key-expression segment.
+    ///
+    /// Zenoh gives `*`, `$`, `?`, `#` and `/` special meaning, so an id is restricted to a
+    /// conservative alphabet that every shell and every key expression accepts as it is.
+    pub fn new(id: impl Into<String>) -> Result<Self, RobotIdError> {
+        let id = id.into();
+        if id.is_empty() {
+            return Err(RobotIdError::Empty);
+        }
+        if id.len() > Self::MAX_LEN {
+            return Err(RobotIdError::TooLong {
+                id,
+                max: Self::MAX_LEN,
+            });
+        }
+        if let Some(ch) = id
+            .chars()
+            .find(|c| !(c.is_ascii_alphanumeric() || *c == '_' || *c == '-'))
+        {
+            return Err(RobotIdError::BadChar { id, ch });
+        }
+        Ok(Self(id))
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+impl fmt::Display for RobotId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::str::FromStr for RobotId {
+    type Err = RobotIdError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::new(s)
+    }
+}
+
+/// A planar pose: position in metres and heading in radians, counter-clockwise from +x.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Pose2 {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub theta_rad: f64,
+}
+
+impl Pose2 {
+    pub const fn new(x_m: f64, y_m: f64, theta_rad: f64) -> Self {
+        Self {
+            x_m,
+            y_m,
+            theta_rad,
+        }
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.x_m.is_finite() && self.y_m.is_finite() && self.theta_rad.is_finite()
+    }
+
+    /// Maps a point given in this pose's frame into the parent frame.
+    pub fn transform_point(&self, x_m: f64, y_m: f64) -> (f64, f64) {
+        let (sin, cos) = self.theta_rad.sin_cos();
+        (
+            self.x_m + cos * x_m - sin * y_m,
+            self.y_m + sin * x_m + cos * y_m,
+        )
+    }
+
+    /// Composes `self` (parent_from_a) with `a_from_b`, giving parent_from_b.
+    pub fn compose(&self, a_from_b: &Pose2) -> Pose2 {
+        let (x_m, y_m) = self.transform_point(a_from_b.x_m, a_from_b.y_m);
+        Pose2 {
+            x_m,
+            y_m,
+            theta_rad: self.theta_rad + a_from_b.theta_rad,
+        }
+    }
+}
+
+/// Where the TurtleBot3 Burger's LiDAR (`base_scan`) sits in its base frame: 3.2 cm behind
+/// the centre, facing forward. The simulator mounts its LiDAR there and perception assumes it
+/// unless told otherwise.
+pub const BURGER_ROBOT_FROM_SENSOR: Pose2 = Pose2::new(-0.032, 0.0, 0.0);
+
+/// One LiDAR revolution, laid out as ROS `sensor_msgs/LaserScan` so that a ROS 2 driver maps
+/// onto it field by field. Beam `i` points at `angle_min + i * angle_increment` in the sensor
+/// frame.
+///
+/// Invalid returns are kept as the sensor reports them (LDS-01: 0.0, LDS-02: NaN): filtering
+/// belongs to perception, which must see the beam indices as the sensor numbered them.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LaserScan {
+    #[serde(rename = "angle_min")]
+    pub angle_min_rad: f64,
+    #[serde(rename = "angle_increment")]
+    pub angle_increment_rad: f64,
+    #[serde(rename = "range_min")]
+    pub range_min_m: f32,
+    #[serde(rename = "range_max")]
+    pub range_max_m: f32,
+    #[serde(rename = "ranges")]
+    pub ranges_m: Vec<f32>,
+}
+
+impl LaserScan {
+    /// The beam angle in the sensor frame.
+    pub fn beam_angle_rad(&self, beam: usize) -> f64 {
+        self.angle_min_rad + beam as f64 * self.angle_increment_rad
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn robot_id_accepts_plain_names_and_refuses_key_syntax() {
+        assert!(RobotId::new("tb3_0").is_ok());
+        assert!(RobotId::new("robot-17").is_ok());
+        assert_eq!(RobotId::new(""), Err(RobotIdError::Empty));
+        for bad in ["a/b", "a*", "$x", "a b", "ü"] {
+            assert!(
+                matches!(RobotId::new(bad), Err(RobotIdError::BadChar { .. })),
+                "{bad}"
+            );
+        }
+        assert!(matches!(
+            RobotId::new("x".repeat(65)),
+            Err(RobotIdError::TooLong { .. })
+        ));
+    }
+
+    #[test]
+    fn pose_composition_matches_point_transform() {
+        let world_from_robot = Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2);
+        let robot_from_sensor = Pose2::new(-0.032, 0.0, 0.0);
+        let world_from_sensor = world_from_robot.compose(&robot_from_sensor);
+        let (x, y) = world_from_robot.transform_point(-0.032, 0.0);
+        assert!((world_from_sensor.x_m - x).abs() < 1e-12);
+        assert!((world_from_sensor.y_m - y).abs() < 1e-12);
+        assert!((x - 1.0).abs() < 1e-12 && (y - (2.0 - 0.032)).abs() < 1e-12);
+    }
+}

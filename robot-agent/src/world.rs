@@ -1,0 +1,390 @@
+//! World files (DESIGN section 6): obstacles, robots and the LiDAR, in TOML.
+
+use crate::geometry::{rect_vertices, Shape, Vec2};
+use proto::{Pose2, RobotId};
+use serde::Deserialize;
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+
+/// Why a world file was refused. Every variant names the file; item errors name the item
+/// (`obstacles[2]`, `robots[0] (tb3_0)`) and the reason.
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: {reason}")]
+    Syntax { path: PathBuf, reason: String },
+    #[error("{path}: {item}: {reason}")]
+    Item {
+        path: PathBuf,
+        item: String,
+        reason: String,
+    },
+}
+
+/// LiDAR settings; the defaults are the TurtleBot3's LDS-01.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LidarSettings {
+    /// Beams per revolution, evenly spaced from `angle_min`. LDS-01: 360.
+    pub beams: usize,
+    /// Angle of beam 0 in the sensor frame, radians. Default 0.
+    pub angle_min: f64,
+    /// Metres. LDS-01: 0.12.
+    pub range_min: f64,
+    /// Metres. LDS-01: 3.5.
+    pub range_max: f64,
+    /// Revolutions per second. LDS-01: 5.
+    pub rate_hz: f64,
+    /// Standard deviation of the Gaussian range noise, metres. Default 0.01.
+    pub noise_std: f64,
+}
+
+impl Default for LidarSettings {
+    fn default() -> Self {
+        Self {
+            beams: 360,
+            angle_min: 0.0,
+            range_min: 0.12,
+            range_max: 3.5,
+            rate_hz: 5.0,
+            noise_std: 0.01,
+        }
+    }
+}
+
+/// One obstacle as written in the file.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum ObstacleSpec {
+    Rect {
+        center: Vec2,
+        size: Vec2,
+        #[serde(default)]
+        yaw: f64,
+    },
+    Circle {
+        center: Vec2,
+        radius: f64,
+    },
+    Polygon {
+        points: Vec<Vec2>,
+    },
+}
+
+impl ObstacleSpec {
+    pub fn shape(&self) -> Shape {
+        match self {
+            ObstacleSpec::Rect { center, size, yaw } => Shape::Polygon {
+                vertices: rect_vertices(*center, *size, *yaw),
+            },
+            ObstacleSpec::Circle { center, radius } => Shape::Circle {
+                center: *center,
+                radius_m: *radius,
+            },
+            ObstacleSpec::Polygon { points } => Shape::Polygon {
+                vertices: points.clone(),
+            },
+        }
+    }
+
+    fn check(&self) -> Result<(), String> {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        match self {
+            ObstacleSpec::Rect { center, size, yaw } => {
+                if !finite(center) || !finite(size) || !yaw.is_finite() {
+                    return Err("center, size and yaw must be finite".into());
+                }
+                if size[0] <= 0.0 || size[1] <= 0.0 {
+                    return Err(format!("size must be positive, got {size:?}"));
+                }
+            }
+            ObstacleSpec::Circle { center, radius } => {
+                if !finite(center) || !radius.is_finite() || *radius <= 0.0 {
+                    return Err(format!(
+                        "center must be finite and radius positive, got {center:?}, {radius}"
+                    ));
+                }
+            }
+            ObstacleSpec::Polygon { points } => {
+                if points.len() < 3 {
+                    return Err(format!(
+                        "a polygon needs at least 3 points, got {}",
+                        points.len()
+                    ));
+                }
+                if !points.iter().all(|p| finite(p)) {
+                    return Err("points must be finite".into());
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RobotSpec {
+    id: String,
+    start: [f64; 3],
+    goal: Vec2,
+}
+
+/// A robot of the world: where it starts and where it should go.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RobotStart {
+    pub id: RobotId,
+    pub start: Pose2,
+    pub goal: Vec2,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WorldFile {
+    name: String,
+    #[serde(default = "default_robot_radius")]
+    robot_radius: f64,
+    #[serde(default)]
+    lidar: LidarSettings,
+    #[serde(default)]
+    obstacles: Vec<toml::Value>,
+    #[serde(default)]
+    robots: Vec<toml::Value>,
+}
+
+fn default_robot_radius() -> f64 {
+    0.105
+}
+
+/// A validated world.
+#[derive(Clone, Debug, PartialEq)]
+pub struct World {
+    pub name: String,
+    /// Radius of every robot's body disc, metres (TurtleBot3 Burger: 0.105).
+    pub robot_radius_m: f64,
+    pub lidar: LidarSettings,
+    pub obstacles: Vec<ObstacleSpec>,
+    /// The obstacles' true geometry, index for index.
+    pub shapes: Vec<Shape>,
+    pub robots: Vec<RobotStart>,
+}
+
+impl World {
+    pub fn from_file(path: &Path) -> Result<Self, WorldError> {
+        let text = std::fs::read_to_string(path).map_err(|source| WorldError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml(path, &text)
+    }
+
+    /// Parses and validates `text`; `path` is only used in messages.
+    pub fn from_toml(path: &Path, text: &str) -> Result<Self, WorldError> {
+        let file: WorldFile = toml::from_str(text).map_err(|e| WorldError::Syntax {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })?;
+        let item_err = |item: String, reason: String| WorldError::Item {
+            path: path.to_path_buf(),
+            item,
+            reason,
+        };
+        if !(file.robot_radius.is_finite() && file.robot_radius > 0.0) {
+            return Err(item_err(
+                "robot_radius".into(),
+                format!("must be positive, got {}", file.robot_radius),
+            ));
+        }
+        check_lidar(&file.lidar)
+            .map_err(|(field, reason)| item_err(format!("lidar.{field}"), reason))?;
+
+        let mut obstacles = Vec::with_capacity(file.obstacles.len());
+        for (i, value) in file.obstacles.into_iter().enumerate() {
+            let item = format!("obstacles[{i}]");
+            let spec: ObstacleSpec = value
+                .try_into()
+                .map_err(|e: toml::de::Error| item_err(item.clone(), e.message().to_string()))?;
+            spec.check().map_err(|reason| item_err(item, reason))?;
+            obstacles.push(spec);
+        }
+        let shapes: Vec<Shape> = obstacles.iter().map(ObstacleSpec::shape).collect();
+
+        let mut robots: Vec<RobotStart> = Vec::with_capacity(file.robots.len());
+        let mut seen = HashSet::new();
+        for (i, value) in file.robots.into_iter().enumerate() {
+            let spec: RobotSpec = value.try_into().map_err(|e: toml::de::Error| {
+                item_err(format!("robots[{i}]"), e.message().to_string())
+            })?;
+            let item = format!("robots[{i}] ({})", spec.id);
+            let id =
+                RobotId::new(spec.id.clone()).map_err(|e| item_err(item.clone(), e.to_string()))?;
+            if !seen.insert(id.clone()) {
+                return Err(item_err(item, format!("duplicate robot id `{id}`")));
+            }
+            if !spec.start.iter().chain(&spec.goal).all(|v| v.is_finite()) {
+                return Err(item_err(item, "start and goal must be finite".into()));
+            }
+            let start = Pose2::new(spec.start[0], spec.start[1], spec.start[2]);
+            let at = [start.x_m, start.y_m];
+            for (k, shape) in shapes.iter().enumerate() {
+                let d = shape.distance_m(at);
+                if d <= file.robot_radius {
+                    return Err(item_err(
+                        item,
+                        format!(
+                            "starts in contact with obstacles[{k}]: its centre is {d:.3} m from it, \
+                             less than the robot radius {} m",
+                            file.robot_radius
+                        ),
+                    ));
+                }
+            }
+            for other in &robots {
+                let gap =
+                    ((other.start.x_m - at[0]).powi(2) + (other.start.y_m - at[1]).powi(2)).sqrt();
+                if gap <= 2.0 * file.robot_radius {
+                    return Err(item_err(
+                        item,
+                        format!(
+                            "starts in contact with robot `{}` ({gap:.3} m apart)",
+                            other.id
+                        ),
+                    ));
+                }
+            }
+            robots.push(RobotStart {
+                id,
+                start,
+                goal: spec.goal,
+            });
+        }
+        Ok(World {
+            name: file.name,
+            robot_radius_m: file.robot_radius,
+            lidar: file.lidar,
+            obstacles,
+            shapes,
+            robots,
+        })
+    }
+
+    /// Index of the robot with `id`.
+    pub fn robot_index(&self, id: &str) -> Option<usize> {
+        self.robots.iter().position(|r| r.id.as_str() == id)
+    }
+}
+
+fn check_lidar(l: &LidarSettings) -> Result<(), (&'static str, String)> {
+    if l.beams == 0 || l.beams > 100_000 {
+        return Err(("beams", format!("must be in 1..=100000, got {}", l.beams)));
+    }
+    if !l.angle_min.is_finite() {
+        return Err(("angle_min", "must be finite".into()));
+    }
+    if !(l.range_min.is_finite() && l.range_min >= 0.0) {
+        return Err(("range_min", format!("must be >= 0, got {}", l.range_min)));
+    }
+    if !(l.range_max.is_finite() && l.range_max > l.range_min) {
+        return Err((
+            "range_max",
+            format!("must be finite and above range_min, got {}", l.range_max),
+        ));
+    }
+    if !(l.rate_hz.is_finite() && l.rate_hz > 0.0) {
+        return Err(("rate_hz", format!("must be positive, got {}", l.rate_hz)));
+    }
+    if !(l.noise_std.is_finite() && l.noise_std >= 0.0) {
+        return Err(("noise_std", format!("must be >= 0, got {}", l.noise_std)));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<World, WorldError> {
+        World::from_toml(Path::new("w.toml"), text)
+    }
+
+    const GOOD: &str = r#"
+name = "t"
+[[obstacles]]
+kind = "rect"
+center = [1.0, 0.0]
+size = [0.2, 0.2]
+[[obstacles]]
+kind = "circle"
+center = [0.0, 1.0]
+radius = 0.1
+[[obstacles]]
+kind = "polygon"
+points = [[2.0, 2.0], [2.5, 2.0], [2.2, 2.4]]
+[[robots]]
+id = "tb3_0"
+start = [0.0, 0.0, 0.0]
+goal = [-1.2, 1.2]
+"#;
+
+    #[test]
+    fn parses_every_kind_with_lds01_defaults() {
+        let w = parse(GOOD).expect("valid");
+        assert_eq!(w.obstacles.len(), 3);
+        assert_eq!(w.lidar, LidarSettings::default());
+        assert_eq!(w.robot_radius_m, 0.105);
+        assert_eq!(w.robots[0].id.as_str(), "tb3_0");
+    }
+
+    fn refused(text: &str) -> String {
+        match parse(text) {
+            Ok(_) => panic!("should be refused:\n{text}"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn refuses_bad_worlds_naming_file_item_and_reason() {
+        let e = refused(&GOOD.replace("kind = \"circle\"", "kind = \"hexagon\""));
+        assert!(
+            e.contains("w.toml") && e.contains("obstacles[1]") && e.contains("hexagon"),
+            "{e}"
+        );
+
+        let e = refused(&GOOD.replace(
+            "[[2.0, 2.0], [2.5, 2.0], [2.2, 2.4]]",
+            "[[2.0, 2.0], [2.5, 2.0]]",
+        ));
+        assert!(
+            e.contains("obstacles[2]") && e.contains("at least 3 points"),
+            "{e}"
+        );
+
+        let e = refused(&GOOD.replace("start = [0.0, 0.0, 0.0]", "start = [1.0, 0.05, 0.0]"));
+        assert!(
+            e.contains("robots[0] (tb3_0)") && e.contains("obstacles[0]"),
+            "{e}"
+        );
+
+        let dup = format!(
+            "{GOOD}\n[[robots]]\nid = \"tb3_0\"\nstart = [3.0, 3.0, 0.0]\ngoal = [0.0, 0.0]\n"
+        );
+        let e = refused(&dup);
+        assert!(
+            e.contains("robots[1] (tb3_0)") && e.contains("duplicate"),
+            "{e}"
+        );
+
+        let e = refused(&GOOD.replace("name = \"t\"", "name = \"t\"\n[lidar]\nbeams = 0"));
+        assert!(e.contains("lidar.beams"), "{e}");
+
+        let e = refused(&GOOD.replace("size = [0.2, 0.2]", "size = [0.2, -0.2]"));
+        assert!(e.contains("obstacles[0]") && e.contains("size"), "{e}");
+
+        let e = refused("name = 3");
+        assert!(e.contains("w.toml"), "{e}");
+    }
+}
