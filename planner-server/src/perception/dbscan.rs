@@ -9,20 +9,30 @@
 //! We chose scikit-learn's rule because it is the one users tune against in practice and it makes
 //! `min_points = 1` mean "every point is its own cluster or joins one", with no off-by-one.
 //!
-//! Border points (not core, within `eps_m` of a core point) join the cluster of the first core
-//! point that reaches them during expansion; noise is labelled [`NOISE`]. Clusters are numbered
-//! in scan order: cluster 0 is the one holding the lowest-indexed core point, and so on. Labels
-//! are therefore a pure function of the input order.
+//! Clusters are the connected components of core points (two core points within `eps_m` are
+//! connected), numbered in scan order: cluster 0 holds the lowest-indexed core point, and so on.
+//! A border point (not core, within `eps_m` of a core point) joins the cluster of its
+//! lowest-indexed core neighbour; noise is labelled [`NOISE`]. Labels are therefore a pure
+//! function of the input, independent of how the grid is laid out.
 //!
 //! # Cost
 //!
-//! Points are bucketed into square cells of side `eps_m` (widened by one part in 10^9 so that
-//! rounding in the division can never put two neighbours two cells apart) and sorted by cell,
-//! row-major, with a counting sort over a dense cell table when the extent allows (any LiDAR
-//! scan) and a comparison sort of the occupied cells otherwise. Each point then only visits the
-//! 3 x 3 cells around it. Core counting stops at `min_points`, and expansion skips cells whose
-//! points all have labels already, so a dense scan costs far less than its neighbourhood sizes
-//! suggest. Expected cost O(n) for bounded density.
+//! Points are bucketed into square cells of side `eps_m / sqrt(2)` (shrunk by one part in
+//! 10^9), so that the diagonal of a cell is shorter than `eps_m`: the points of one cell are all
+//! neighbours of each other. We use the side `eps_m / sqrt(2)` rather than `eps_m` for that
+//! property (the grid DBSCAN of Gunawan, 2013): a cell holding `min_points` points is core as a
+//! whole, with no distance test, and clusters are merged cell by cell with a union-find, each
+//! pair of neighbouring cells needing only one pair of points within `eps_m`. Neighbours then lie
+//! in the 5 x 5 block of cells around a point.
+//!
+//! Rounding could in principle break "one cell, all neighbours" for points far from the grid
+//! origin, so each cell checks it on its bounding box (`dx^2 + dy^2 <= eps^2` on the box bounds
+//! cannot be true unless it is true for every pair, in floating point too) and falls back to
+//! point-by-point tests when it fails.
+//!
+//! Cells are laid out by a counting sort over a dense cell table when the extent allows (any
+//! LiDAR scan) and by a comparison sort of the occupied cells otherwise. Expected cost O(n) for
+//! bounded density.
 
 use super::PerceptionError;
 use nalgebra::Point2;
@@ -77,8 +87,6 @@ pub struct Clustering {
     pub cluster_count: usize,
 }
 
-const UNASSIGNED: i32 = i32::MIN;
-
 /// Clusters `points`. Non-finite points are never core and never neighbours: they come out as
 /// noise.
 pub fn dbscan(
@@ -86,297 +94,448 @@ pub fn dbscan(
     settings: &DbscanSettings,
 ) -> Result<Clustering, PerceptionError> {
     settings.validate()?;
-    let n = points.len();
-    let mut clustering = Clustering {
-        labels: vec![NOISE; n],
-        core: vec![false; n],
-        cluster_count: 0,
-    };
     let grid = Grid::new(points, settings.eps_m);
-    let m = grid.ids.len();
-    if m == 0 {
-        return Ok(clustering);
-    }
     let eps2 = settings.eps_m * settings.eps_m;
-    let (xs, ys) = (&grid.xs, &grid.ys);
+    let core = find_core_points(&grid, eps2, settings.min_points);
+    let mut sets = connect_core_points(&grid, &core, eps2);
+    let mut clustering = number_clusters(&grid, &core, &mut sets, points.len());
+    attach_border_points(&grid, &core, eps2, &mut clustering);
+    Ok(clustering)
+}
 
-    // Pass 1: core flags. Counting stops at `min_points`, so on dense scans a point costs a
-    // handful of distance tests, not its whole neighbourhood.
-    let mut core_sorted = vec![false; m];
-    for (s, is_core) in core_sorted.iter_mut().enumerate() {
-        let (x, y) = (xs[s], ys[s]);
-        let mut count = 0usize;
-        'hood: for &c in grid.hood(grid.cell_of_sorted[s]) {
-            let (start, end) = grid.cells[c as usize];
-            let range = start as usize..end as usize;
-            for (qx, qy) in xs[range.clone()].iter().zip(&ys[range]) {
-                let (dx, dy) = (qx - x, qy - y);
-                if dx * dx + dy * dy <= eps2 {
-                    count += 1;
-                    if count >= settings.min_points {
-                        break 'hood;
+/// Core flags by sorted position. A clique cell holding `min_points` points is core as a
+/// whole; elsewhere counting stops as soon as `min_points` is reached.
+#[inline(never)]
+fn find_core_points(grid: &Grid, eps2: f64, min_points: usize) -> Vec<bool> {
+    let mut core = vec![false; grid.ids.len()];
+    let mut hood: Vec<u32> = Vec::with_capacity(25);
+    for (c, cell) in grid.cells.iter().enumerate() {
+        let own = cell.len();
+        if cell.clique && own >= min_points {
+            core[cell.range()].iter_mut().for_each(|k| *k = true);
+            continue;
+        }
+        grid.hood(c, &mut hood);
+        for s in cell.range() {
+            let mut count = if cell.clique { own } else { 0 };
+            'hood: for &d in &hood {
+                if d as usize == c && cell.clique {
+                    continue;
+                }
+                for t in grid.cells[d as usize].range() {
+                    if grid.near(s, t, eps2) {
+                        count += 1;
+                        if count >= min_points {
+                            break 'hood;
+                        }
                     }
                 }
             }
+            core[s] = count >= min_points;
         }
-        *is_core = count >= settings.min_points;
     }
+    core
+}
 
-    // Pass 2: expansion from core points, seeded in input order so that labels are stable.
-    // A neighbour that already has a label needs no distance test: it can change nothing.
-    let mut labels_sorted = vec![UNASSIGNED; m];
-    let mut unlabelled: Vec<u32> = grid.cells.iter().map(|&(a, b)| b - a).collect();
-    let mut stack: Vec<u32> = Vec::new();
-    let mut next_label: i32 = 0;
-    for &seed in &grid.sorted_of_input {
-        if seed == NOT_SORTED {
-            continue;
+/// Joins core points within eps of each other. Inside a clique cell all core points are one
+/// set; a pair of clique cells needs one core-core pair within eps, and is skipped when its
+/// cells are already joined. Non-clique cells (rare) are joined point by point.
+#[inline(never)]
+fn connect_core_points(grid: &Grid, core: &[bool], eps2: f64) -> DisjointSets {
+    let mut sets = DisjointSets::new(grid.ids.len());
+    let mut first_core: Vec<u32> = vec![NONE; grid.cells.len()];
+    for (cell, first) in grid.cells.iter().zip(first_core.iter_mut()) {
+        let mut cores = cell.range().filter(|&s| core[s]);
+        let Some(head) = cores.next() else { continue };
+        *first = head as u32;
+        if cell.clique {
+            cores.for_each(|s| sets.union(head, s));
+        } else {
+            for s in cell.range().filter(|&s| core[s]) {
+                for t in (s + 1..cell.range().end).filter(|&t| core[t] && grid.near(s, t, eps2)) {
+                    sets.union(s, t);
+                }
+            }
         }
-        let seed = seed as usize;
-        if !core_sorted[seed] || labels_sorted[seed] != UNASSIGNED {
-            continue;
-        }
-        let label = next_label;
-        next_label += 1;
-        labels_sorted[seed] = label;
-        unlabelled[grid.cell_of_sorted[seed] as usize] -= 1;
-        stack.push(seed as u32);
-        while let Some(s) = stack.pop() {
-            let s = s as usize;
-            let (x, y) = (xs[s], ys[s]);
-            for &c in grid.hood(grid.cell_of_sorted[s]) {
-                // Once a cell is fully labelled, no expansion can change it: skip it whole.
-                // On dense scans this skips most of each neighbourhood.
-                if unlabelled[c as usize] == 0 {
+    }
+    // Immediate neighbours first, so that most of the outer ring is already joined through
+    // them and skipped.
+    let mut hood: Vec<u32> = Vec::with_capacity(16);
+    for ring in [Ring::Inner, Ring::Outer] {
+        for (c, a) in grid.cells.iter().enumerate() {
+            if first_core[c] == NONE {
+                continue;
+            }
+            grid.ring(c, ring, &mut hood);
+            for &d in &hood {
+                let d = d as usize;
+                // Each unordered pair once.
+                if d <= c || first_core[d] == NONE {
                     continue;
                 }
-                let (start, end) = grid.cells[c as usize];
-                let range = start as usize..end as usize;
-                let candidates = labels_sorted[range.clone()]
-                    .iter_mut()
-                    .zip(&xs[range.clone()])
-                    .zip(&ys[range.clone()])
-                    .zip(&core_sorted[range]);
-                for (t, (((l, qx), qy), &is_core)) in (start..).zip(candidates) {
-                    if *l != UNASSIGNED {
+                let b = grid.cells[d];
+                if a.clique && b.clique {
+                    let (fa, fb) = (first_core[c] as usize, first_core[d] as usize);
+                    if sets.find(fa) == sets.find(fb) {
                         continue;
                     }
-                    let (dx, dy) = (qx - x, qy - y);
-                    if dx * dx + dy * dy <= eps2 {
-                        *l = label;
-                        unlabelled[c as usize] -= 1;
-                        if is_core {
-                            stack.push(t);
+                    let linked = a
+                        .range()
+                        .filter(|&s| core[s])
+                        .any(|s| b.range().any(|t| core[t] && grid.near(s, t, eps2)));
+                    if linked {
+                        sets.union(fa, fb);
+                    }
+                } else {
+                    for s in a.range().filter(|&s| core[s]) {
+                        for t in b.range().filter(|&t| core[t] && grid.near(s, t, eps2)) {
+                            sets.union(s, t);
                         }
                     }
                 }
             }
         }
     }
-
-    for (s, &id) in grid.ids.iter().enumerate() {
-        let label = labels_sorted[s];
-        clustering.labels[id as usize] = if label == UNASSIGNED { NOISE } else { label };
-        clustering.core[id as usize] = core_sorted[s];
-    }
-    clustering.cluster_count = next_label as usize;
-    Ok(clustering)
+    sets
 }
 
-const NOT_SORTED: u32 = u32::MAX;
+/// Labels core points: cluster ids in scan order of each set's lowest-indexed core point.
+#[inline(never)]
+fn number_clusters(grid: &Grid, core: &[bool], sets: &mut DisjointSets, n: usize) -> Clustering {
+    let mut clustering = Clustering {
+        labels: vec![NOISE; n],
+        core: vec![false; n],
+        cluster_count: 0,
+    };
+    let mut label_of_root = vec![NOISE; grid.ids.len()];
+    let mut next_label: i32 = 0;
+    for (id, &s) in grid.sorted_of_input.iter().enumerate() {
+        if s == NONE || !core[s as usize] {
+            continue;
+        }
+        let root = sets.find(s as usize);
+        if label_of_root[root] == NOISE {
+            label_of_root[root] = next_label;
+            next_label += 1;
+        }
+        clustering.labels[id] = label_of_root[root];
+        clustering.core[id] = true;
+    }
+    clustering.cluster_count = next_label as usize;
+    clustering
+}
 
-/// Finite points sorted by grid cell (row-major), stored as contiguous coordinates, with each
-/// occupied cell's range of sorted points and the occupied cells of its 3 x 3 neighbourhood.
+/// Border points join the cluster of their lowest-indexed core neighbour.
+#[inline(never)]
+fn attach_border_points(grid: &Grid, core: &[bool], eps2: f64, clustering: &mut Clustering) {
+    let mut hood: Vec<u32> = Vec::with_capacity(25);
+    for (c, cell) in grid.cells.iter().enumerate() {
+        if cell.range().all(|s| core[s]) {
+            continue;
+        }
+        grid.hood(c, &mut hood);
+        for s in cell.range().filter(|&s| !core[s]) {
+            let best = hood
+                .iter()
+                .flat_map(|&d| grid.cells[d as usize].range())
+                .filter(|&t| core[t] && grid.near(s, t, eps2))
+                .min_by_key(|&t| grid.ids[t]);
+            if let Some(t) = best {
+                clustering.labels[grid.ids[s] as usize] = clustering.labels[grid.ids[t] as usize];
+            }
+        }
+    }
+}
+
+const NONE: u32 = u32::MAX;
+
+/// Union-find with path halving and union by index (the lower root wins), over sorted
+/// positions.
+#[derive(Debug)]
+struct DisjointSets {
+    parent: Vec<u32>,
+}
+
+impl DisjointSets {
+    fn new(n: usize) -> Self {
+        Self {
+            parent: (0..n as u32).collect(),
+        }
+    }
+
+    fn find(&mut self, mut x: usize) -> usize {
+        while self.parent[x] as usize != x {
+            let grandparent = self.parent[self.parent[x] as usize];
+            self.parent[x] = grandparent;
+            x = grandparent as usize;
+        }
+        x
+    }
+
+    fn union(&mut self, a: usize, b: usize) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra != rb {
+            let (lo, hi) = (ra.min(rb), ra.max(rb));
+            self.parent[hi] = lo as u32;
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Ring {
+    /// The 8 cells around a cell.
+    Inner,
+    /// The 16 cells two steps away.
+    Outer,
+}
+
+/// One occupied cell: its sorted points and whether they are all neighbours of each other.
+#[derive(Clone, Copy, Debug)]
+struct Cell {
+    row: u64,
+    col: u64,
+    start: u32,
+    end: u32,
+    clique: bool,
+}
+
+impl Cell {
+    fn range(&self) -> std::ops::Range<usize> {
+        self.start as usize..self.end as usize
+    }
+    fn len(&self) -> usize {
+        (self.end - self.start) as usize
+    }
+}
+
+/// Finite points sorted by grid cell (row-major), stored as contiguous coordinates.
 #[derive(Debug)]
 struct Grid {
     xs: Vec<f64>,
     ys: Vec<f64>,
     /// Input index of each sorted point.
     ids: Vec<u32>,
-    /// Sorted position of each input point ([`NOT_SORTED`] for non-finite points).
+    /// Sorted position of each input point ([`NONE`] for non-finite points).
     sorted_of_input: Vec<u32>,
-    /// Occupied-cell index of each sorted point.
-    cell_of_sorted: Vec<u32>,
-    /// Per occupied cell: its range of sorted points.
-    cells: Vec<(u32, u32)>,
-    /// Per occupied cell: the occupied cells around it (itself included), `NO_CELL`-padded.
-    hoods: Vec<[u32; 9]>,
+    cells: Vec<Cell>,
+    /// Dense layout: occupied-cell index of every `(row, col)`, row-major, [`NONE`] if empty.
+    /// Empty in the sparse layout, where cells are found by binary search.
+    dense: Vec<u32>,
+    cols: u64,
+    rows: u64,
 }
 
-const NO_CELL: u32 = u32::MAX;
-
 impl Grid {
+    #[inline(never)]
     fn new(points: &[Point2<f64>], eps_m: f64) -> Self {
         let finite = |p: &Point2<f64>| p.x.is_finite() && p.y.is_finite();
-        // Keys are taken relative to the lower-left corner so that they stay small: the
-        // one-part-in-10^9 widening of the cell then dominates the rounding of x / cell.
         let (mut min_x, mut min_y) = (f64::INFINITY, f64::INFINITY);
         let (mut max_x, mut max_y) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+        let mut finite_count = 0usize;
         for p in points.iter().filter(|p| finite(p)) {
             min_x = min_x.min(p.x);
             min_y = min_y.min(p.y);
             max_x = max_x.max(p.x);
             max_y = max_y.max(p.y);
+            finite_count += 1;
         }
-        let inv_cell = 1.0 / (eps_m * (1.0 + 1e-9));
+        let mut grid = Grid {
+            xs: Vec::with_capacity(finite_count),
+            ys: Vec::with_capacity(finite_count),
+            ids: Vec::with_capacity(finite_count),
+            sorted_of_input: vec![NONE; points.len()],
+            cells: Vec::new(),
+            dense: Vec::new(),
+            cols: 0,
+            rows: 0,
+        };
+        if finite_count == 0 {
+            return grid;
+        }
+        let inv_cell = std::f64::consts::SQRT_2 / (eps_m * (1.0 - 1e-9));
         // Offsets from the corner are never negative, so truncation is the floor. `as u64`
         // saturates, so absurd extents cost efficiency, never correctness: the exact distance
         // test decides membership.
         let col_of = |x: f64| ((x - min_x) * inv_cell) as u64;
         let row_of = |y: f64| ((y - min_y) * inv_cell) as u64;
-        let finite_count = points.iter().filter(|p| finite(p)).count();
-        let mut grid = Grid {
-            xs: Vec::with_capacity(finite_count),
-            ys: Vec::with_capacity(finite_count),
-            ids: Vec::with_capacity(finite_count),
-            sorted_of_input: vec![NOT_SORTED; points.len()],
-            cell_of_sorted: Vec::with_capacity(finite_count),
-            cells: Vec::new(),
-            hoods: Vec::new(),
-        };
-        if finite_count == 0 {
-            return grid;
-        }
         let (cols, rows) = (
             col_of(max_x).saturating_add(1),
             row_of(max_y).saturating_add(1),
         );
         // A LiDAR scan covers a few metres: a dense table of cells, filled by counting sort,
-        // costs O(n + cells). Sparse or huge extents fall back to sorting the occupied cells.
+        // costs O(n + cells). Sparse or huge extents fall back to sorting.
         let dense_budget = 16 * finite_count as u64 + 4096;
+        let mut order: Vec<(u64, u64, u32)> = Vec::with_capacity(finite_count);
         if cols.saturating_mul(rows) <= dense_budget {
-            grid.fill_dense(points, cols as usize, rows as usize, col_of, row_of);
+            let (c, r) = (cols as usize, rows as usize);
+            let mut start = vec![0u32; c * r + 1];
+            let key = |p: &Point2<f64>| row_of(p.y) as usize * c + col_of(p.x) as usize;
+            for p in points.iter().filter(|p| finite(p)) {
+                start[key(p) + 1] += 1;
+            }
+            for k in 0..c * r {
+                start[k + 1] += start[k];
+            }
+            let mut slot = vec![(0u64, 0u64, 0u32); finite_count];
+            for (id, p) in points.iter().enumerate().filter(|(_, p)| finite(p)) {
+                let k = key(p);
+                slot[start[k] as usize] = ((k / c) as u64, (k % c) as u64, id as u32);
+                start[k] += 1;
+            }
+            order = slot;
+            grid.dense = vec![NONE; c * r];
+            grid.cols = cols;
+            grid.rows = rows;
         } else {
-            grid.fill_sparse(points, col_of, row_of);
+            order.extend(
+                points
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, p)| finite(p))
+                    .map(|(i, p)| (row_of(p.y), col_of(p.x), i as u32)),
+            );
+            order.sort_unstable();
+        }
+        for (s, &(row, col, id)) in order.iter().enumerate() {
+            let p = points[id as usize];
+            grid.sorted_of_input[id as usize] = s as u32;
+            grid.xs.push(p.x);
+            grid.ys.push(p.y);
+            grid.ids.push(id);
+            match grid.cells.last_mut() {
+                Some(cell) if (cell.row, cell.col) == (row, col) => cell.end += 1,
+                _ => grid.cells.push(Cell {
+                    row,
+                    col,
+                    start: s as u32,
+                    end: s as u32 + 1,
+                    clique: true,
+                }),
+            }
+        }
+        let eps2 = eps_m * eps_m;
+        for (index, cell) in grid.cells.iter_mut().enumerate() {
+            let r = cell.range();
+            let fold = |v: &[f64]| {
+                v.iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+                        (lo.min(x), hi.max(x))
+                    })
+            };
+            let (x0, x1) = fold(&grid.xs[r.clone()]);
+            let (y0, y1) = fold(&grid.ys[r]);
+            let (dx, dy) = (x1 - x0, y1 - y0);
+            cell.clique = dx * dx + dy * dy <= eps2;
+            if !grid.dense.is_empty() {
+                grid.dense[(cell.row * grid.cols + cell.col) as usize] = index as u32;
+            }
         }
         grid
     }
 
+    /// Whether sorted points `s` and `t` are within eps (given squared).
     #[inline]
-    fn hood(&self, cell: u32) -> &[u32] {
-        let hood = &self.hoods[cell as usize];
-        let len = hood.iter().position(|&c| c == NO_CELL).unwrap_or(9);
-        &hood[..len]
+    fn near(&self, s: usize, t: usize, eps2: f64) -> bool {
+        let (dx, dy) = (self.xs[t] - self.xs[s], self.ys[t] - self.ys[s]);
+        dx * dx + dy * dy <= eps2
     }
 
-    fn push(&mut self, points: &[Point2<f64>], id: usize, cell: u32) {
-        let s = self.ids.len();
-        self.sorted_of_input[id] = s as u32;
-        self.xs.push(points[id].x);
-        self.ys.push(points[id].y);
-        self.ids.push(id as u32);
-        self.cell_of_sorted.push(cell);
+    /// The occupied cell at `(row, col)`, if any.
+    fn cell_at(&self, row: u64, col: u64) -> Option<usize> {
+        if !self.dense.is_empty() {
+            if row >= self.rows || col >= self.cols {
+                return None;
+            }
+            let c = self.dense[(row * self.cols + col) as usize];
+            return (c != NONE).then_some(c as usize);
+        }
+        self.cells
+            .binary_search_by(|c| (c.row, c.col).cmp(&(row, col)))
+            .ok()
     }
 
-    fn fill_dense(
-        &mut self,
-        points: &[Point2<f64>],
-        cols: usize,
-        rows: usize,
-        col_of: impl Fn(f64) -> u64,
-        row_of: impl Fn(f64) -> u64,
-    ) {
-        let dense_of = |p: &Point2<f64>| row_of(p.y) as usize * cols + col_of(p.x) as usize;
-        // start[c] .. start[c + 1] will be the sorted range of dense cell c.
-        let mut start = vec![0u32; cols * rows + 1];
-        for p in points.iter().filter(|p| p.x.is_finite() && p.y.is_finite()) {
-            start[dense_of(p) + 1] += 1;
+    /// Fills `out` with the occupied cells of the 5 x 5 block around cell `c` (itself included).
+    fn hood(&self, c: usize, out: &mut Vec<u32>) {
+        out.clear();
+        self.collect(c, &[(0, 0)], out);
+        self.collect(c, &INNER, out);
+        self.collect(c, &OUTER, out);
+    }
+
+    /// Fills `out` with the occupied cells of one ring around cell `c`.
+    fn ring(&self, c: usize, ring: Ring, out: &mut Vec<u32>) {
+        out.clear();
+        match ring {
+            Ring::Inner => self.collect(c, &INNER, out),
+            Ring::Outer => self.collect(c, &OUTER, out),
         }
-        for c in 0..cols * rows {
-            start[c + 1] += start[c];
-        }
-        let total = start[cols * rows] as usize;
-        let mut fill = start.clone();
-        let mut order = vec![0u32; total];
-        let mut dense_cell = vec![0u32; total];
-        for (id, p) in points.iter().enumerate() {
-            if p.x.is_finite() && p.y.is_finite() {
-                let c = dense_of(p);
-                let slot = fill[c] as usize;
-                order[slot] = id as u32;
-                dense_cell[slot] = c as u32;
-                fill[c] += 1;
-            }
-        }
-        // Occupied cells in row-major order, and the occupied index of each dense cell.
-        let mut occupied = vec![NO_CELL; cols * rows];
-        for c in 0..cols * rows {
-            if start[c + 1] > start[c] {
-                occupied[c] = self.cells.len() as u32;
-                self.cells.push((start[c], start[c + 1]));
-            }
-        }
-        for c in (0..cols * rows).filter(|&c| occupied[c] != NO_CELL) {
-            let (row, col) = (c / cols, c % cols);
-            let mut hood = [NO_CELL; 9];
-            let mut k = 0;
-            for r in row.saturating_sub(1)..=(row + 1).min(rows - 1) {
-                for q in col.saturating_sub(1)..=(col + 1).min(cols - 1) {
-                    let o = occupied[r * cols + q];
-                    if o != NO_CELL {
-                        hood[k] = o;
-                        k += 1;
-                    }
+    }
+
+    fn collect(&self, c: usize, steps: &[(i64, i64)], out: &mut Vec<u32>) {
+        let cell = self.cells[c];
+        if !self.dense.is_empty() {
+            // The dense table is small (its size is bounded by the point count), so rows and
+            // columns fit an i64 and a step is an index offset.
+            let (rows, cols) = (self.rows as i64, self.cols as i64);
+            let (row, col) = (cell.row as i64, cell.col as i64);
+            for &(dr, dc) in steps {
+                let (r, q) = (row + dr, col + dc);
+                if r < 0 || q < 0 || r >= rows || q >= cols {
+                    continue;
+                }
+                let d = self.dense[(r * cols + q) as usize];
+                if d != NONE {
+                    out.push(d);
                 }
             }
-            self.hoods.push(hood);
+            return;
         }
-        for (&id, &c) in order.iter().zip(&dense_cell) {
-            self.push(points, id as usize, occupied[c as usize]);
-        }
-    }
-
-    fn fill_sparse(
-        &mut self,
-        points: &[Point2<f64>],
-        col_of: impl Fn(f64) -> u64,
-        row_of: impl Fn(f64) -> u64,
-    ) {
-        let mut keyed: Vec<(u64, u64, u32)> = points
-            .iter()
-            .enumerate()
-            .filter(|(_, p)| p.x.is_finite() && p.y.is_finite())
-            .map(|(i, p)| (row_of(p.y), col_of(p.x), i as u32))
-            .collect();
-        keyed.sort_unstable();
-        // Occupied cells and where their points start in sorted order.
-        let mut cells: Vec<((u64, u64), u32)> = Vec::new();
-        for (s, k) in keyed.iter().enumerate() {
-            if cells.last().is_none_or(|c| c.0 != (k.0, k.1)) {
-                cells.push(((k.0, k.1), s as u32));
+        for &(dr, dc) in steps {
+            // A step off either end of u64 names no cell (and must not alias another).
+            let (Some(row), Some(col)) = (
+                cell.row.checked_add_signed(dr),
+                cell.col.checked_add_signed(dc),
+            ) else {
+                continue;
+            };
+            if let Some(d) = self.cell_at(row, col) {
+                out.push(d as u32);
             }
-        }
-        let end_of = |c: usize| cells.get(c + 1).map_or(keyed.len() as u32, |n| n.1);
-        self.cells = (0..cells.len()).map(|c| (cells[c].1, end_of(c))).collect();
-        for &((row, col), _) in &cells {
-            let mut hood = [NO_CELL; 9];
-            let mut k = 0;
-            // Saturating steps at the ends of u64 could name a cell twice: dedup by key.
-            let mut seen: [(u64, u64); 9] = [(u64::MAX, u64::MAX); 9];
-            for dr in [-1i64, 0, 1] {
-                for dc in [-1i64, 0, 1] {
-                    let key = (row.saturating_add_signed(dr), col.saturating_add_signed(dc));
-                    if seen[..k].contains(&key) {
-                        continue;
-                    }
-                    if let Ok(o) = cells.binary_search_by(|c| c.0.cmp(&key)) {
-                        seen[k] = key;
-                        hood[k] = o as u32;
-                        k += 1;
-                    }
-                }
-            }
-            self.hoods.push(hood);
-        }
-        let mut cell = 0usize;
-        for (s, k) in keyed.iter().enumerate() {
-            while end_of(cell) as usize <= s {
-                cell += 1;
-            }
-            self.push(points, k.2 as usize, cell as u32);
         }
     }
 }
+
+/// Steps to the 8 cells around a cell.
+const INNER: [(i64, i64); 8] = [
+    (-1, -1),
+    (-1, 0),
+    (-1, 1),
+    (0, -1),
+    (0, 1),
+    (1, -1),
+    (1, 0),
+    (1, 1),
+];
+
+/// Steps to the 16 cells two steps away.
+const OUTER: [(i64, i64); 16] = [
+    (-2, -2),
+    (-2, -1),
+    (-2, 0),
+    (-2, 1),
+    (-2, 2),
+    (-1, -2),
+    (-1, 2),
+    (0, -2),
+    (0, 2),
+    (1, -2),
+    (1, 2),
+    (2, -2),
+    (2, -1),
+    (2, 0),
+    (2, 1),
+    (2, 2),
+];
 
 #[cfg(test)]
 mod tests {

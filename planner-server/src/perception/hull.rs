@@ -20,7 +20,9 @@ pub fn convex_hull(points: &[Point2<f64>]) -> Vec<Point2<f64>> {
         .copied()
         .filter(|p| p.x.is_finite() && p.y.is_finite())
         .collect();
-    sorted.sort_unstable_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    // A stable sort: LiDAR clusters arrive in beam order, which is a few monotone runs in x,
+    // and the stable sort merges runs in linear time.
+    sorted.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
     sorted.dedup();
     if sorted.len() < 3 {
         return sorted;

@@ -61,29 +61,27 @@ pub fn khachiyan_todd_yildirim(
         .collect();
 
     let mut u = vec![inv_n; n];
-    let mut x = Matrix3::zeros();
-    for zi in &z {
-        x += zi * zi.transpose() * inv_n;
-    }
-    let mut m = vec![0.0; n];
+    let build = |u: &[f64]| {
+        let mut x = Matrix3::zeros();
+        for (zi, &ui) in z.iter().zip(u) {
+            if ui > 0.0 {
+                x += zi * zi.transpose() * ui;
+            }
+        }
+        x
+    };
+    let mut x_inv = build(&u).try_inverse()?;
+    let mut m: Vec<f64> = z.iter().map(|zi| zi.dot(&(x_inv * zi))).collect();
+    let mut w = vec![0.0; n];
     let mut report = MveeReport {
         iterations: 0,
         gap: f64::INFINITY,
         converged: false,
     };
     const D1: f64 = 3.0; // lifted dimension
-    while report.iterations <= max_iterations {
-        // Rank-one updates drift; rebuilding X from u now and then keeps it honest.
-        if report.iterations % 64 == 63 {
-            x = Matrix3::zeros();
-            for (zi, &ui) in z.iter().zip(&u) {
-                x += zi * zi.transpose() * ui;
-            }
-        }
-        let x_inv = x.try_inverse()?;
+    loop {
         let (mut j, mut k) = (0usize, usize::MAX);
-        for (i, zi) in z.iter().enumerate() {
-            m[i] = zi.dot(&(x_inv * zi));
+        for i in 0..n {
             if m[i] > m[j] {
                 j = i;
             }
@@ -105,30 +103,49 @@ pub fn khachiyan_todd_yildirim(
             break;
         }
         report.iterations += 1;
-        if eps_plus >= eps_minus {
-            let beta = (m[j] - D1) / (D1 * (m[j] - 1.0));
-            for w in u.iter_mut() {
-                *w *= 1.0 - beta;
-            }
-            u[j] += beta;
-            x = x * (1.0 - beta) + z[j] * z[j].transpose() * beta;
+        // Both steps are X <- (1 - t) X + t z_p z_p^T (t < 0 for the away step), so
+        // Sherman-Morrison updates X^-1 and every M_i from w_i = z_i^T X^-1 z_p in O(n).
+        let (p, t) = if eps_plus >= eps_minus {
+            (j, (m[j] - D1) / (D1 * (m[j] - 1.0)))
         } else {
             // Away step, capped so that u_k stays non-negative (a "drop" step at the cap).
             let line = (D1 - m[k]) / (D1 * (m[k] - 1.0));
             let cap = u[k] / (1.0 - u[k]);
-            let beta = if line.is_finite() && line < cap {
-                line
-            } else {
-                cap
-            };
-            for w in u.iter_mut() {
-                *w *= 1.0 + beta;
+            (
+                k,
+                -if line.is_finite() && line < cap {
+                    line
+                } else {
+                    cap
+                },
+            )
+        };
+        let v = x_inv * z[p];
+        let denom = (1.0 - t) + t * m[p];
+        if !(denom.is_finite() && denom > 0.0 && t < 1.0) {
+            return None;
+        }
+        for (wi, zi) in w.iter_mut().zip(&z) {
+            *wi = zi.dot(&v);
+        }
+        let scale_inv = 1.0 / (1.0 - t);
+        for (mi, wi) in m.iter_mut().zip(&w) {
+            *mi = (*mi - t * wi * wi / denom) * scale_inv;
+        }
+        x_inv = (x_inv - v * v.transpose() * (t / denom)) * scale_inv;
+        for ui in u.iter_mut() {
+            *ui *= 1.0 - t;
+        }
+        u[p] += t;
+        if u[p] < 1e-15 {
+            u[p] = 0.0;
+        }
+        // Rank-one updates drift; rebuilding from u now and then keeps them honest.
+        if report.iterations % 64 == 0 {
+            x_inv = build(&u).try_inverse()?;
+            for (mi, zi) in m.iter_mut().zip(&z) {
+                *mi = zi.dot(&(x_inv * zi));
             }
-            u[k] -= beta;
-            if beta == cap {
-                u[k] = 0.0;
-            }
-            x = x * (1.0 + beta) - z[k] * z[k].transpose() * beta;
         }
     }
 
