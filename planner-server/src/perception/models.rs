@@ -134,10 +134,10 @@ pub fn fit_model(
     settings: &ModelSettings,
 ) -> ObstacleModel {
     let ellipse = match kind {
-        ModelKind::CircleCentroid => circle_centroid(points, settings),
-        ModelKind::CircleMin => circle_min(points, hull, settings),
+        ModelKind::CircleCentroid => circle_centroid(points, hull, settings),
+        ModelKind::CircleMin => circle_min(hull, settings),
         ModelKind::EllipsePaper => ellipse_paper(points, settings),
-        ModelKind::EllipseCover => ellipse_cover(points, settings),
+        ModelKind::EllipseCover => ellipse_cover(points, hull, settings),
         ModelKind::EllipseMvee => ellipse_mvee(points, hull, settings),
     };
     ObstacleModel {
@@ -193,10 +193,13 @@ fn clamp_axes(e: Ellipse, min_m: f64) -> Ellipse {
     .normalized()
 }
 
-/// Scales `shape` about its centre so that the farthest point lies on the boundary
-/// (`grow_only`: never shrink). `shape`'s semi-axes must be positive.
-fn scaled_to_cover(shape: Ellipse, points: &[Point2<f64>], grow_only: bool) -> Ellipse {
-    let worst = points.iter().map(|p| shape.level(p)).fold(0.0, f64::max);
+/// Scales `shape` about its centre so that the farthest hull vertex lies on the boundary
+/// (`grow_only`: never shrink). An ellipse is convex, so holding the hull's vertices is holding
+/// every point of the cluster; `COVER_MARGIN` absorbs the rounding of points inside the hull,
+/// and `fit_model` measures coverage over all points anyway. `shape`'s semi-axes must be
+/// positive.
+fn scaled_to_cover(shape: Ellipse, hull: &[Point2<f64>], grow_only: bool) -> Ellipse {
+    let worst = hull.iter().map(|p| shape.level(p)).fold(0.0, f64::max);
     if !worst.is_finite() || (grow_only && worst <= 1.0) {
         return shape;
     }
@@ -208,9 +211,9 @@ fn scaled_to_cover(shape: Ellipse, points: &[Point2<f64>], grow_only: bool) -> E
     }
 }
 
-fn circle_centroid(points: &[Point2<f64>], s: &ModelSettings) -> Ellipse {
+fn circle_centroid(points: &[Point2<f64>], hull: &[Point2<f64>], s: &ModelSettings) -> Ellipse {
     let unit = Ellipse::circle(mean(points), 1.0);
-    clamp_axes(scaled_to_cover(unit, points, false), s.min_semi_axis_m)
+    clamp_axes(scaled_to_cover(unit, hull, false), s.min_semi_axis_m)
 }
 
 fn ellipse_paper(points: &[Point2<f64>], s: &ModelSettings) -> Ellipse {
@@ -222,7 +225,7 @@ fn ellipse_paper(points: &[Point2<f64>], s: &ModelSettings) -> Ellipse {
     )
 }
 
-fn ellipse_cover(points: &[Point2<f64>], s: &ModelSettings) -> Ellipse {
+fn ellipse_cover(points: &[Point2<f64>], hull: &[Point2<f64>], s: &ModelSettings) -> Ellipse {
     let m = mean(points);
     let (sxx, sxy, syy) = covariance(points, &m);
     // Clamp first: a collinear cluster has a zero minor axis, which no scale can fix.
@@ -230,21 +233,20 @@ fn ellipse_cover(points: &[Point2<f64>], s: &ModelSettings) -> Ellipse {
         Ellipse::from_scatter(m, sxx, sxy, syy, 1.0),
         s.min_semi_axis_m,
     );
-    clamp_axes(scaled_to_cover(shape, points, false), s.min_semi_axis_m)
+    clamp_axes(scaled_to_cover(shape, hull, false), s.min_semi_axis_m)
 }
 
-fn circle_min(points: &[Point2<f64>], hull: &[Point2<f64>], s: &ModelSettings) -> Ellipse {
+fn circle_min(hull: &[Point2<f64>], s: &ModelSettings) -> Ellipse {
     let (c, r) = welzl(hull);
-    // The circle of the hull's vertices holds every point; scaling over all of them absorbs
-    // the rounding of the circumcentre.
+    // Welzl's tolerance lets a vertex sit a hair outside; the cover step puts it back.
     clamp_axes(
-        scaled_to_cover(Ellipse::circle(c, r.max(s.min_semi_axis_m)), points, true),
+        scaled_to_cover(Ellipse::circle(c, r.max(s.min_semi_axis_m)), hull, true),
         s.min_semi_axis_m,
     )
 }
 
 fn ellipse_mvee(points: &[Point2<f64>], hull: &[Point2<f64>], s: &ModelSettings) -> Ellipse {
-    let cover = |e: Ellipse| clamp_axes(scaled_to_cover(e, points, true), s.min_semi_axis_m);
+    let cover = |e: Ellipse| clamp_axes(scaled_to_cover(e, hull, true), s.min_semi_axis_m);
     // With the minor axis clamped, the problem solved is "smallest ellipse with b >= min",
     // and for thin clusters its answer is close to the diameter segment given the minimum
     // minor axis, not to the clamped MVEE (which is longer than the segment). Both are
@@ -256,8 +258,8 @@ fn ellipse_mvee(points: &[Point2<f64>], hull: &[Point2<f64>], s: &ModelSettings)
     let candidates = [
         solved,
         Some(segment),
-        Some(circle_min(points, hull, s)),
-        Some(ellipse_cover(points, s)),
+        Some(circle_min(hull, s)),
+        Some(ellipse_cover(points, hull, s)),
     ];
     // `min_by` keeps the first of equal minima: on tiny clusters every candidate is the
     // same minimum circle, and the Khachiyan centre (affine-covariant) comes first.
