@@ -369,17 +369,21 @@ impl Grid {
         if cols.saturating_mul(rows) <= dense_budget {
             let (c, r) = (cols as usize, rows as usize);
             let mut start = vec![0u32; c * r + 1];
-            let key = |p: &Point2<f64>| row_of(p.y) as usize * c + col_of(p.x) as usize;
             for p in points.iter().filter(|p| finite(p)) {
-                start[key(p) + 1] += 1;
+                start[row_of(p.y) as usize * c + col_of(p.x) as usize + 1] += 1;
             }
-            for k in 0..c * r {
-                start[k + 1] += start[k];
+            // Running sum in a register: a loop that reads back what it just stored waits on
+            // store forwarding at every cell.
+            let mut total = 0u32;
+            for v in start.iter_mut() {
+                total += *v;
+                *v = total;
             }
             let mut slot = vec![(0u64, 0u64, 0u32); finite_count];
             for (id, p) in points.iter().enumerate().filter(|(_, p)| finite(p)) {
-                let k = key(p);
-                slot[start[k] as usize] = ((k / c) as u64, (k % c) as u64, id as u32);
+                let (row, col) = (row_of(p.y), col_of(p.x));
+                let k = row as usize * c + col as usize;
+                slot[start[k] as usize] = (row, col, id as u32);
                 start[k] += 1;
             }
             order = slot;

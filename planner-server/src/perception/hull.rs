@@ -29,24 +29,24 @@ pub fn convex_hull(points: &[Point2<f64>]) -> Vec<Point2<f64>> {
     }
     let mut hull: Vec<Point2<f64>> = Vec::with_capacity(2 * sorted.len());
     // Lower chain left to right, then upper chain right to left; `<= 0` drops collinear points.
-    for pass in 0..2 {
-        let floor = hull.len();
-        let iter: Box<dyn Iterator<Item = &Point2<f64>>> = if pass == 0 {
-            Box::new(sorted.iter())
-        } else {
-            Box::new(sorted.iter().rev())
-        };
-        for p in iter {
-            while hull.len() >= floor + 2
-                && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], p) <= 0.0
-            {
-                hull.pop();
-            }
-            hull.push(*p);
+    let chain = |hull: &mut Vec<Point2<f64>>, p: &Point2<f64>, floor: usize| {
+        while hull.len() >= floor + 2
+            && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], p) <= 0.0
+        {
+            hull.pop();
         }
-        // The last point of each chain is the first of the other.
-        hull.pop();
+        hull.push(*p);
+    };
+    for p in &sorted {
+        chain(&mut hull, p, 0);
     }
+    // The last point of each chain is the first of the other.
+    hull.pop();
+    let floor = hull.len();
+    for p in sorted.iter().rev() {
+        chain(&mut hull, p, floor);
+    }
+    hull.pop();
     if hull.len() < 3 {
         // All points were collinear: the chains collapsed onto the two extremes.
         hull.truncate(2);
