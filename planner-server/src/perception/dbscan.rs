@@ -159,18 +159,19 @@ fn connect_core_points(grid: &Grid, core: &[bool], eps2: f64) -> DisjointSets {
         }
     }
     // Immediate neighbours first, so that most of the outer ring is already joined through
-    // them and skipped.
-    let mut hood: Vec<u32> = Vec::with_capacity(16);
-    for ring in [Ring::Inner, Ring::Outer] {
+    // them and skipped. Only the forward half of each ring: cells are in row-major order, so
+    // every unordered pair of cells is met once.
+    let mut hood: Vec<u32> = Vec::with_capacity(8);
+    for ring in [&FORWARD_INNER[..], &FORWARD_OUTER[..]] {
         for (c, a) in grid.cells.iter().enumerate() {
             if first_core[c] == NONE {
                 continue;
             }
-            grid.ring(c, ring, &mut hood);
+            hood.clear();
+            grid.collect(c, ring, &mut hood);
             for &d in &hood {
                 let d = d as usize;
-                // Each unordered pair once.
-                if d <= c || first_core[d] == NONE {
+                if first_core[d] == NONE {
                     continue;
                 }
                 let b = grid.cells[d];
@@ -208,12 +209,22 @@ fn number_clusters(grid: &Grid, core: &[bool], sets: &mut DisjointSets, n: usize
         cluster_count: 0,
     };
     let mut label_of_root = vec![NOISE; grid.ids.len()];
+    // All core points of a clique cell share one root: find it once per cell.
+    let mut root_of_cell = vec![NONE; grid.cells.len()];
     let mut next_label: i32 = 0;
     for (id, &s) in grid.sorted_of_input.iter().enumerate() {
         if s == NONE || !core[s as usize] {
             continue;
         }
-        let root = sets.find(s as usize);
+        let cell = grid.cell_of_sorted[s as usize] as usize;
+        let root = if grid.cells[cell].clique {
+            if root_of_cell[cell] == NONE {
+                root_of_cell[cell] = sets.find(s as usize) as u32;
+            }
+            root_of_cell[cell] as usize
+        } else {
+            sets.find(s as usize)
+        };
         if label_of_root[root] == NOISE {
             label_of_root[root] = next_label;
             next_label += 1;
@@ -281,14 +292,6 @@ impl DisjointSets {
     }
 }
 
-#[derive(Clone, Copy, Debug)]
-enum Ring {
-    /// The 8 cells around a cell.
-    Inner,
-    /// The 16 cells two steps away.
-    Outer,
-}
-
 /// One occupied cell: its sorted points and whether they are all neighbours of each other.
 #[derive(Clone, Copy, Debug)]
 struct Cell {
@@ -317,6 +320,8 @@ struct Grid {
     ids: Vec<u32>,
     /// Sorted position of each input point ([`NONE`] for non-finite points).
     sorted_of_input: Vec<u32>,
+    /// Occupied-cell index of each sorted point.
+    cell_of_sorted: Vec<u32>,
     cells: Vec<Cell>,
     /// Dense layout: occupied-cell index of every `(row, col)`, row-major, [`NONE`] if empty.
     /// Empty in the sparse layout, where cells are found by binary search.
@@ -332,18 +337,29 @@ impl Grid {
         let (mut min_x, mut min_y) = (f64::INFINITY, f64::INFINITY);
         let (mut max_x, mut max_y) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
         let mut finite_count = 0usize;
+        // Plain comparisons, not f64::min/max: the points are finite, so NaN handling is
+        // dead weight in the hottest loop of the layout.
         for p in points.iter().filter(|p| finite(p)) {
-            min_x = min_x.min(p.x);
-            min_y = min_y.min(p.y);
-            max_x = max_x.max(p.x);
-            max_y = max_y.max(p.y);
+            if p.x < min_x {
+                min_x = p.x;
+            }
+            if p.x > max_x {
+                max_x = p.x;
+            }
+            if p.y < min_y {
+                min_y = p.y;
+            }
+            if p.y > max_y {
+                max_y = p.y;
+            }
             finite_count += 1;
         }
         let mut grid = Grid {
-            xs: Vec::with_capacity(finite_count),
-            ys: Vec::with_capacity(finite_count),
-            ids: Vec::with_capacity(finite_count),
+            xs: vec![0.0; finite_count],
+            ys: vec![0.0; finite_count],
+            ids: vec![0; finite_count],
             sorted_of_input: vec![NONE; points.len()],
+            cell_of_sorted: vec![0; finite_count],
             cells: Vec::new(),
             dense: Vec::new(),
             cols: 0,
@@ -365,76 +381,134 @@ impl Grid {
         // A LiDAR scan covers a few metres: a dense table of cells, filled by counting sort,
         // costs O(n + cells). Sparse or huge extents fall back to sorting.
         let dense_budget = 16 * finite_count as u64 + 4096;
-        let mut order: Vec<(u64, u64, u32)> = Vec::with_capacity(finite_count);
         if cols.saturating_mul(rows) <= dense_budget {
-            let (c, r) = (cols as usize, rows as usize);
-            let mut start = vec![0u32; c * r + 1];
-            for p in points.iter().filter(|p| finite(p)) {
-                start[row_of(p.y) as usize * c + col_of(p.x) as usize + 1] += 1;
-            }
-            // Running sum in a register: a loop that reads back what it just stored waits on
-            // store forwarding at every cell.
-            let mut total = 0u32;
-            for v in start.iter_mut() {
-                total += *v;
-                *v = total;
-            }
-            let mut slot = vec![(0u64, 0u64, 0u32); finite_count];
-            for (id, p) in points.iter().enumerate().filter(|(_, p)| finite(p)) {
-                let (row, col) = (row_of(p.y), col_of(p.x));
-                let k = row as usize * c + col as usize;
-                slot[start[k] as usize] = (row, col, id as u32);
-                start[k] += 1;
-            }
-            order = slot;
-            grid.dense = vec![NONE; c * r];
-            grid.cols = cols;
-            grid.rows = rows;
+            grid.fill_dense(points, cols as usize, rows as usize, col_of, row_of);
         } else {
-            order.extend(
-                points
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, p)| finite(p))
-                    .map(|(i, p)| (row_of(p.y), col_of(p.x), i as u32)),
-            );
-            order.sort_unstable();
+            grid.fill_sparse(points, col_of, row_of);
         }
-        for (s, &(row, col, id)) in order.iter().enumerate() {
-            let p = points[id as usize];
-            grid.sorted_of_input[id as usize] = s as u32;
-            grid.xs.push(p.x);
-            grid.ys.push(p.y);
-            grid.ids.push(id);
-            match grid.cells.last_mut() {
+        let eps2 = eps_m * eps_m;
+        for cell in grid.cells.iter_mut() {
+            let r = cell.range();
+            let (mut x0, mut x1) = (f64::INFINITY, f64::NEG_INFINITY);
+            for &x in &grid.xs[r.clone()] {
+                if x < x0 {
+                    x0 = x;
+                }
+                if x > x1 {
+                    x1 = x;
+                }
+            }
+            let (mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY);
+            for &y in &grid.ys[r] {
+                if y < y0 {
+                    y0 = y;
+                }
+                if y > y1 {
+                    y1 = y;
+                }
+            }
+            let (dx, dy) = (x1 - x0, y1 - y0);
+            cell.clique = dx * dx + dy * dy <= eps2;
+        }
+        grid
+    }
+
+    /// Places sorted point `slot` (input `id`, in occupied cell `cell`).
+    #[inline]
+    fn place(&mut self, points: &[Point2<f64>], id: usize, slot: usize, cell: u32) {
+        self.xs[slot] = points[id].x;
+        self.ys[slot] = points[id].y;
+        self.ids[slot] = id as u32;
+        self.sorted_of_input[id] = slot as u32;
+        self.cell_of_sorted[slot] = cell;
+    }
+
+    fn fill_dense(
+        &mut self,
+        points: &[Point2<f64>],
+        cols: usize,
+        rows: usize,
+        col_of: impl Fn(f64) -> u64,
+        row_of: impl Fn(f64) -> u64,
+    ) {
+        let finite = |p: &Point2<f64>| p.x.is_finite() && p.y.is_finite();
+        let keys: Vec<u32> = points
+            .iter()
+            .map(|p| {
+                if finite(p) {
+                    (row_of(p.y) as usize * cols + col_of(p.x) as usize) as u32
+                } else {
+                    NONE
+                }
+            })
+            .collect();
+        let mut start = vec![0u32; cols * rows + 1];
+        for &k in keys.iter().filter(|&&k| k != NONE) {
+            start[k as usize + 1] += 1;
+        }
+        // Running sum in a register: a loop that reads back what it just stored waits on
+        // store forwarding at every cell.
+        let mut total = 0u32;
+        for v in start.iter_mut() {
+            total += *v;
+            *v = total;
+        }
+        self.dense = vec![NONE; cols * rows];
+        for row in 0..rows {
+            for col in 0..cols {
+                let k = row * cols + col;
+                if start[k + 1] > start[k] {
+                    self.dense[k] = self.cells.len() as u32;
+                    self.cells.push(Cell {
+                        row: row as u64,
+                        col: col as u64,
+                        start: start[k],
+                        end: start[k + 1],
+                        clique: true,
+                    });
+                }
+            }
+        }
+        self.cols = cols as u64;
+        self.rows = rows as u64;
+        for (id, &k) in keys.iter().enumerate() {
+            if k == NONE {
+                continue;
+            }
+            let slot = start[k as usize] as usize;
+            start[k as usize] += 1;
+            let cell = self.dense[k as usize];
+            self.place(points, id, slot, cell);
+        }
+    }
+
+    fn fill_sparse(
+        &mut self,
+        points: &[Point2<f64>],
+        col_of: impl Fn(f64) -> u64,
+        row_of: impl Fn(f64) -> u64,
+    ) {
+        let mut order: Vec<(u64, u64, u32)> = points
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.x.is_finite() && p.y.is_finite())
+            .map(|(i, p)| (row_of(p.y), col_of(p.x), i as u32))
+            .collect();
+        order.sort_unstable();
+        for (slot, &(row, col, id)) in order.iter().enumerate() {
+            match self.cells.last_mut() {
                 Some(cell) if (cell.row, cell.col) == (row, col) => cell.end += 1,
-                _ => grid.cells.push(Cell {
+                _ => self.cells.push(Cell {
                     row,
                     col,
-                    start: s as u32,
-                    end: s as u32 + 1,
+                    start: slot as u32,
+                    end: slot as u32 + 1,
                     clique: true,
                 }),
             }
+            let cell = (self.cells.len() - 1) as u32;
+            self.place(points, id as usize, slot, cell);
         }
-        let eps2 = eps_m * eps_m;
-        for (index, cell) in grid.cells.iter_mut().enumerate() {
-            let r = cell.range();
-            let fold = |v: &[f64]| {
-                v.iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
-                        (lo.min(x), hi.max(x))
-                    })
-            };
-            let (x0, x1) = fold(&grid.xs[r.clone()]);
-            let (y0, y1) = fold(&grid.ys[r]);
-            let (dx, dy) = (x1 - x0, y1 - y0);
-            cell.clique = dx * dx + dy * dy <= eps2;
-            if !grid.dense.is_empty() {
-                grid.dense[(cell.row * grid.cols + cell.col) as usize] = index as u32;
-            }
-        }
-        grid
     }
 
     /// Whether sorted points `s` and `t` are within eps (given squared).
@@ -466,15 +540,7 @@ impl Grid {
         self.collect(c, &OUTER, out);
     }
 
-    /// Fills `out` with the occupied cells of one ring around cell `c`.
-    fn ring(&self, c: usize, ring: Ring, out: &mut Vec<u32>) {
-        out.clear();
-        match ring {
-            Ring::Inner => self.collect(c, &INNER, out),
-            Ring::Outer => self.collect(c, &OUTER, out),
-        }
-    }
-
+    /// Appends to `out` the occupied cells `steps` away from cell `c`.
     fn collect(&self, c: usize, steps: &[(i64, i64)], out: &mut Vec<u32>) {
         let cell = self.cells[c];
         if !self.dense.is_empty() {
@@ -531,6 +597,19 @@ const OUTER: [(i64, i64); 16] = [
     (-1, -2),
     (-1, 2),
     (0, -2),
+    (0, 2),
+    (1, -2),
+    (1, 2),
+    (2, -2),
+    (2, -1),
+    (2, 0),
+    (2, 1),
+    (2, 2),
+];
+
+/// The steps of [`INNER`] and [`OUTER`] that lead to later cells in row-major order.
+const FORWARD_INNER: [(i64, i64); 4] = [(0, 1), (1, -1), (1, 0), (1, 1)];
+const FORWARD_OUTER: [(i64, i64); 8] = [
     (0, 2),
     (1, -2),
     (1, 2),

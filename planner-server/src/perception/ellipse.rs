@@ -35,20 +35,30 @@ impl Ellipse {
     /// Coordinates of `p` along the major and minor axes, relative to the centre.
     #[inline]
     pub fn to_axes(&self, p: &Point2<f64>) -> Vector2<f64> {
-        let d = p - self.center;
-        let (sin, cos) = self.phi_rad.sin_cos();
-        Vector2::new(d.x * cos + d.y * sin, -d.x * sin + d.y * cos)
+        self.frame().to_axes(p)
     }
 
     /// `(u/a)^2 + (w/b)^2`: below 1 inside, 1 on the boundary.
     #[inline]
     pub fn level(&self, p: &Point2<f64>) -> f64 {
-        let q = self.to_axes(p);
-        (q.x / self.a_m).powi(2) + (q.y / self.b_m).powi(2)
+        self.frame().level(p)
     }
 
     pub fn contains(&self, p: &Point2<f64>) -> bool {
         self.level(p) <= 1.0
+    }
+
+    /// The ellipse's axes with the trigonometry done once, for evaluating many points.
+    #[inline]
+    pub fn frame(&self) -> AxesFrame {
+        let (sin, cos) = self.phi_rad.sin_cos();
+        AxesFrame {
+            center: self.center,
+            cos,
+            sin,
+            a_m: self.a_m,
+            b_m: self.b_m,
+        }
     }
 
     /// The share of `points` inside, in [0, 1]; 1 for no points.
@@ -56,7 +66,8 @@ impl Ellipse {
         if points.is_empty() {
             return 1.0;
         }
-        points.iter().filter(|p| self.contains(p)).count() as f64 / points.len() as f64
+        let frame = self.frame();
+        points.iter().filter(|p| frame.level(p) <= 1.0).count() as f64 / points.len() as f64
     }
 
     /// Both semi-axes widened by `d_m`, as eq. (12) does with `a + d_safe`, `b + d_safe`.
@@ -96,6 +107,35 @@ impl Ellipse {
             phi_rad,
         }
         .normalized()
+    }
+}
+
+/// An ellipse's centre, axis directions and semi-axes, ready to evaluate points.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AxesFrame {
+    center: Point2<f64>,
+    cos: f64,
+    sin: f64,
+    a_m: f64,
+    b_m: f64,
+}
+
+impl AxesFrame {
+    #[inline]
+    pub fn to_axes(&self, p: &Point2<f64>) -> Vector2<f64> {
+        let d = p - self.center;
+        Vector2::new(
+            d.x * self.cos + d.y * self.sin,
+            -d.x * self.sin + d.y * self.cos,
+        )
+    }
+
+    /// See [`Ellipse::level`]. The same arithmetic in the same order, so that both give the
+    /// same value to the last bit.
+    #[inline]
+    pub fn level(&self, p: &Point2<f64>) -> f64 {
+        let q = self.to_axes(p);
+        (q.x / self.a_m).powi(2) + (q.y / self.b_m).powi(2)
     }
 }
 

@@ -199,7 +199,8 @@ fn clamp_axes(e: Ellipse, min_m: f64) -> Ellipse {
 /// and `fit_model` measures coverage over all points anyway. `shape`'s semi-axes must be
 /// positive.
 fn scaled_to_cover(shape: Ellipse, hull: &[Point2<f64>], grow_only: bool) -> Ellipse {
-    let worst = hull.iter().map(|p| shape.level(p)).fold(0.0, f64::max);
+    let frame = shape.frame();
+    let worst = hull.iter().map(|p| frame.level(p)).fold(0.0, f64::max);
     if !worst.is_finite() || (grow_only && worst <= 1.0) {
         return shape;
     }
