@@ -1,0 +1,540 @@
+//! The CBF-CLF safety filter (seed paper, eqs. 8-12), pure: state, goal, obstacles and
+//! settings in, a command and its diagnostics out.
+//!
+//! # Decisions (DESIGN section 5)
+//!
+//! - **Control.** As in the paper, the forward speed `v` is not a decision variable: it is
+//!   the cruise speed, scaled down near the goal. The QP decides `omega` and the CLF slack
+//!   `delta`, so the decision vector is `x = [omega, delta]`.
+//! - **Reference command.** With `V` of eq. (10), `L_g V = 0` when only `omega` is
+//!   controlled: the CLF row constrains `delta` alone and cannot steer. Steering comes from
+//!   `u_ref`, a proportional heading controller towards the goal, which the QP follows as
+//!   closely as the barriers allow (`(omega - omega_ref)^2` in the cost, weight `H`).
+//! - **Goal.** A unicycle at constant speed cannot stop on a point: inside
+//!   `slow_radius_m` the speed scales with the distance (never below `min_speed_fraction`
+//!   of cruise), and inside `goal_tolerance_m` the command is zero.
+//! - **Barriers.** Each obstacle model is an ellipse (circles have `a = b`) inflated by
+//!   `d_safe = robot_radius_m + margin_m` on both semi-axes, as eq. (12) does. Circles use
+//!   eq. (9) with `(r + d_safe)^2` in place of `d_safe^2`, ellipses eq. (12); both are
+//!   `h = h0 + hdot0` with `v` held fixed. Scaling `h` does not change its constraint
+//!   `L_f h + L_g h omega + c2 h >= 0`, so the two forms agree (tested).
+//! - **Failure.** An infeasible QP or a solver failure is a [`QpStatus`], never a panic and
+//!   never the unfiltered `u_ref`: the command is the fallback, brake (`v = 0`) and turn in
+//!   place away from the nearest obstacle. A disc turning in place sweeps no new area.
+
+mod barrier;
+mod qp;
+
+pub use barrier::{cbf_circle, cbf_ellipse, clf, Barrier, Lyapunov};
+pub use qp::{solve_qp, QpProblem, QpSolution};
+
+use crate::perception::{ModelKind, ObstacleModel};
+use proto::Pose2;
+
+/// Errors of the safety layer: only settings can be wrong.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SafetyError {
+    #[error("invalid safety setting `{field}`: {reason}")]
+    InvalidSetting { field: &'static str, reason: String },
+}
+
+/// Settings of the safety filter. Defaults are for a TurtleBot3 Burger.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SafetySettings {
+    /// Cruise forward speed, m/s. Default 0.2 (the Burger's limit is about 0.22).
+    pub cruise_speed_mps: f64,
+    /// Bound on |omega|, rad/s. Default 2.84, the Burger's rated limit.
+    pub omega_max_radps: f64,
+    /// Robot body radius, m. Default 0.105.
+    pub robot_radius_m: f64,
+    /// Extra clearance added to the robot radius, m. Default 0.015, the paper's 1.5 cm.
+    pub margin_m: f64,
+    /// `H` of eq. (11): weight of `(omega - omega_ref)^2`. Default 1.
+    pub h_weight: f64,
+    /// `p` of eq. (11): weight of the CLF slack `delta^2`. Default 10.
+    pub p_weight: f64,
+    /// `c1` of eq. (11), the CLF rate. Default 1.
+    pub c1: f64,
+    /// `c2` of eq. (11), the CBF class-K gain (linear). Default 1.
+    pub c2: f64,
+    /// Gain of the heading controller `omega_ref = k * heading_error`, 1/s. Default 2.
+    pub heading_gain: f64,
+    /// Distance to the goal below which the robot slows down, m. Default 0.3.
+    pub slow_radius_m: f64,
+    /// Slowest speed before the goal, as a share of cruise. Default 0.25.
+    pub min_speed_fraction: f64,
+    /// Distance to the goal at which the robot stops, m. Default 0.05.
+    pub goal_tolerance_m: f64,
+    /// Tolerance when checking a solved command against the barrier rows. Default 1e-6.
+    pub row_tolerance: f64,
+}
+
+impl Default for SafetySettings {
+    fn default() -> Self {
+        Self {
+            cruise_speed_mps: 0.2,
+            omega_max_radps: 2.84,
+            robot_radius_m: 0.105,
+            margin_m: 0.015,
+            h_weight: 1.0,
+            p_weight: 10.0,
+            c1: 1.0,
+            c2: 1.0,
+            heading_gain: 2.0,
+            slow_radius_m: 0.3,
+            min_speed_fraction: 0.25,
+            goal_tolerance_m: 0.05,
+            row_tolerance: 1e-6,
+        }
+    }
+}
+
+impl SafetySettings {
+    /// `d_safe` of eqs. (9) and (12).
+    pub fn d_safe_m(&self) -> f64 {
+        self.robot_radius_m + self.margin_m
+    }
+
+    pub fn validate(&self) -> Result<(), SafetyError> {
+        let positive: [(&'static str, f64); 8] = [
+            ("cruise_speed_mps", self.cruise_speed_mps),
+            ("omega_max_radps", self.omega_max_radps),
+            ("robot_radius_m", self.robot_radius_m),
+            ("h_weight", self.h_weight),
+            ("p_weight", self.p_weight),
+            ("c1", self.c1),
+            ("c2", self.c2),
+            ("heading_gain", self.heading_gain),
+        ];
+        for (field, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(SafetyError::InvalidSetting {
+                    field,
+                    reason: format!("must be positive and finite, got {v}"),
+                });
+            }
+        }
+        let non_negative: [(&'static str, f64); 4] = [
+            ("margin_m", self.margin_m),
+            ("slow_radius_m", self.slow_radius_m),
+            ("goal_tolerance_m", self.goal_tolerance_m),
+            ("row_tolerance", self.row_tolerance),
+        ];
+        for (field, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(SafetyError::InvalidSetting {
+                    field,
+                    reason: format!("must be non-negative and finite, got {v}"),
+                });
+            }
+        }
+        if !(0.0..=1.0).contains(&self.min_speed_fraction) {
+            return Err(SafetyError::InvalidSetting {
+                field: "min_speed_fraction",
+                reason: format!("must be in [0, 1], got {}", self.min_speed_fraction),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// How the QP of one step ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum QpStatus {
+    /// Solved; every barrier row holds within `row_tolerance`.
+    Solved,
+    /// No `omega` within the bounds satisfies every barrier row.
+    Infeasible,
+    /// The solver failed or returned a command that breaks a row.
+    SolverError(String),
+    /// Inside the goal tolerance: no QP was needed.
+    AtGoal,
+}
+
+/// The command of one step and what led to it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SafetyCommand {
+    pub v_mps: f64,
+    pub omega_radps: f64,
+    pub status: QpStatus,
+    /// True when the command is the brake-and-turn fallback.
+    pub fallback: bool,
+    /// The reference command the QP filtered.
+    pub omega_ref_radps: f64,
+    /// Smallest barrier value over the obstacles (each in its own form: m^2 for circles,
+    /// dimensionless for ellipses); +inf with no obstacles.
+    pub min_h: f64,
+    /// `V` of eq. (10), m^2.
+    pub clf_v: f64,
+    /// The CLF slack chosen by the QP (0 when no QP ran).
+    pub delta: f64,
+}
+
+/// Wraps an angle to `(-pi, pi]`.
+pub fn wrap_angle(a: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    let mut w = a.rem_euclid(two_pi);
+    if w > std::f64::consts::PI {
+        w -= two_pi;
+    }
+    w
+}
+
+/// The speed for a robot `distance_m` from its goal: cruise far away, slower inside the slow
+/// radius, zero inside the tolerance.
+pub fn speed_for_distance(distance_m: f64, s: &SafetySettings) -> f64 {
+    if distance_m <= s.goal_tolerance_m {
+        0.0
+    } else if distance_m >= s.slow_radius_m || s.slow_radius_m <= 0.0 {
+        s.cruise_speed_mps
+    } else {
+        s.cruise_speed_mps * (distance_m / s.slow_radius_m).max(s.min_speed_fraction)
+    }
+}
+
+/// The barrier of one obstacle model at `state` with speed `v_mps` held fixed.
+pub fn barrier_for(
+    model: &ObstacleModel,
+    state: &Pose2,
+    v_mps: f64,
+    s: &SafetySettings,
+) -> Barrier {
+    let e = model.ellipse;
+    match model.kind {
+        ModelKind::CircleCentroid | ModelKind::CircleMin => {
+            cbf_circle(state, v_mps, &e.center, e.a_m + s.d_safe_m())
+        }
+        _ => cbf_ellipse(state, v_mps, &e.inflated(s.d_safe_m())),
+    }
+}
+
+/// One step of the safety filter: the command for a robot at `state` going to `goal`
+/// among `obstacles`. `settings` must be valid ([`SafetySettings::validate`]).
+pub fn safe_command(
+    state: &Pose2,
+    goal: [f64; 2],
+    obstacles: &[ObstacleModel],
+    settings: &SafetySettings,
+) -> SafetyCommand {
+    let (dx, dy) = (goal[0] - state.x_m, goal[1] - state.y_m);
+    let distance_m = dx.hypot(dy);
+    let heading_error = wrap_angle(dy.atan2(dx) - state.theta_rad);
+    // Not clamped here: the QP's bound rows clamp it. A reference exactly on the bound makes
+    // that bound weakly active (zero multiplier), where an interior-point solver converges
+    // slowly and stops ~1e-4 rad/s inside.
+    let omega_ref = settings.heading_gain * heading_error;
+    let v_mps = speed_for_distance(distance_m, settings);
+    let lyapunov = clf(state, v_mps, goal);
+    if v_mps == 0.0 {
+        return SafetyCommand {
+            v_mps: 0.0,
+            omega_radps: 0.0,
+            status: QpStatus::AtGoal,
+            fallback: false,
+            omega_ref_radps: omega_ref,
+            min_h: f64::INFINITY,
+            clf_v: lyapunov.v,
+            delta: 0.0,
+        };
+    }
+    let barriers: Vec<Barrier> = obstacles
+        .iter()
+        .map(|m| barrier_for(m, state, v_mps, settings))
+        .collect();
+    let min_h = barriers.iter().map(|b| b.h).fold(f64::INFINITY, f64::min);
+    let problem = QpProblem {
+        omega_ref,
+        omega_max: settings.omega_max_radps,
+        h_weight: settings.h_weight,
+        p_weight: settings.p_weight,
+        clf_rhs: lyapunov.lf_v + settings.c1 * lyapunov.v,
+        // Each CBF row: lf_h + lg_h * omega + c2 h >= 0.
+        rows: barriers
+            .iter()
+            .map(|b| (b.lg_h, b.lf_h + settings.c2 * b.h))
+            .collect(),
+    };
+    let solution = solve_qp(&problem);
+    let status = match &solution {
+        Ok(sol) => {
+            let breaks = problem
+                .rows
+                .iter()
+                .any(|&(g, c)| g * sol.omega + c < -settings.row_tolerance * (1.0 + c.abs()));
+            if breaks {
+                QpStatus::SolverError("the solver's command breaks a barrier row".into())
+            } else {
+                QpStatus::Solved
+            }
+        }
+        Err(status) => status.clone(),
+    };
+    match (status, solution) {
+        (QpStatus::Solved, Ok(sol)) => SafetyCommand {
+            v_mps,
+            omega_radps: sol.omega,
+            status: QpStatus::Solved,
+            fallback: false,
+            omega_ref_radps: omega_ref,
+            min_h,
+            clf_v: lyapunov.v,
+            delta: sol.delta,
+        },
+        (status, _) => SafetyCommand {
+            v_mps: 0.0,
+            omega_radps: turn_away(state, obstacles, settings),
+            status,
+            fallback: true,
+            omega_ref_radps: omega_ref,
+            min_h,
+            clf_v: lyapunov.v,
+            delta: 0.0,
+        },
+    }
+}
+
+/// Full-rate turn away from the nearest obstacle's centre (left when it is dead ahead or
+/// there is none).
+fn turn_away(state: &Pose2, obstacles: &[ObstacleModel], s: &SafetySettings) -> f64 {
+    let nearest = obstacles.iter().min_by(|a, b| {
+        let d = |m: &ObstacleModel| {
+            (m.ellipse.center.x - state.x_m).hypot(m.ellipse.center.y - state.y_m) - m.ellipse.a_m
+        };
+        d(a).total_cmp(&d(b))
+    });
+    let Some(m) = nearest else {
+        return s.omega_max_radps;
+    };
+    let bearing = wrap_angle(
+        (m.ellipse.center.y - state.y_m).atan2(m.ellipse.center.x - state.x_m) - state.theta_rad,
+    );
+    // Obstacle to the left (bearing > 0): turn right, and vice versa.
+    if bearing > 0.0 {
+        -s.omega_max_radps
+    } else {
+        s.omega_max_radps
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::perception::Ellipse;
+    use nalgebra::Point2;
+    use proptest::prelude::*;
+
+    fn model(kind: ModelKind, x: f64, y: f64, a: f64, b: f64, phi: f64) -> ObstacleModel {
+        ObstacleModel {
+            kind,
+            ellipse: Ellipse {
+                center: Point2::new(x, y),
+                a_m: a,
+                b_m: b,
+                phi_rad: phi,
+            },
+            coverage: 1.0,
+        }
+    }
+
+    /// The best omega by exhaustive search: the closest to omega_ref (the QP's cost, since
+    /// delta is decoupled) among grid values that satisfy every row.
+    fn brute_force(problem: &QpProblem) -> Option<f64> {
+        let n = 200_000;
+        (0..=n)
+            .map(|i| -problem.omega_max + 2.0 * problem.omega_max * i as f64 / n as f64)
+            .filter(|w| problem.rows.iter().all(|&(g, c)| g * w + c >= 0.0))
+            .min_by(|a, b| {
+                (a - problem.omega_ref)
+                    .abs()
+                    .total_cmp(&(b - problem.omega_ref).abs())
+            })
+    }
+
+    fn obstacle_strategy() -> impl Strategy<Value = ObstacleModel> {
+        (
+            prop::sample::select(vec![ModelKind::CircleMin, ModelKind::EllipseMvee]),
+            -1.5f64..1.5,
+            -1.5f64..1.5,
+            0.02f64..0.3,
+            0.2f64..1.0,
+            -1.6f64..1.6,
+        )
+            .prop_map(|(kind, x, y, a, ratio, phi)| {
+                let b = if kind == ModelKind::CircleMin {
+                    a
+                } else {
+                    a * ratio
+                };
+                model(kind, x, y, a, b, phi)
+            })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+
+        #[test]
+        fn qp_matches_brute_force_and_every_row_holds(
+            x in -1.0f64..1.0, y in -1.0f64..1.0, theta in -3.2f64..3.2,
+            gx in -2.0f64..2.0, gy in -2.0f64..2.0,
+            obstacles in prop::collection::vec(obstacle_strategy(), 0..6),
+        ) {
+            let s = SafetySettings::default();
+            let state = Pose2::new(x, y, theta);
+            let cmd = safe_command(&state, [gx, gy], &obstacles, &s);
+            if cmd.status == QpStatus::AtGoal {
+                prop_assert_eq!((cmd.v_mps, cmd.omega_radps), (0.0, 0.0));
+                return Ok(());
+            }
+            let v = cmd.v_mps.max(speed_for_distance((gx - x).hypot(gy - y), &s));
+            let problem = QpProblem {
+                omega_ref: cmd.omega_ref_radps,
+                omega_max: s.omega_max_radps,
+                h_weight: s.h_weight,
+                p_weight: s.p_weight,
+                clf_rhs: 0.0,
+                rows: obstacles
+                    .iter()
+                    .map(|m| barrier_for(m, &state, v, &s))
+                    .map(|b| (b.lg_h, b.lf_h + s.c2 * b.h))
+                    .collect(),
+            };
+            let best = brute_force(&problem);
+            match (&cmd.status, best) {
+                (QpStatus::Solved, Some(w)) => {
+                    prop_assert!((cmd.omega_radps - w).abs() < 1e-3, "qp {} vs brute force {}", cmd.omega_radps, w);
+                    for &(g, c) in &problem.rows {
+                        prop_assert!(g * cmd.omega_radps + c >= -1e-6 * (1.0 + c.abs()), "row {g} {c}");
+                    }
+                    prop_assert!(!cmd.fallback);
+                }
+                (QpStatus::Infeasible, None) | (QpStatus::SolverError(_), _) => {
+                    prop_assert!(cmd.fallback);
+                    prop_assert_eq!(cmd.v_mps, 0.0);
+                    prop_assert_eq!(cmd.omega_radps.abs(), s.omega_max_radps);
+                }
+                // The grid can miss a feasible sliver, or the solver declare infeasible a
+                // set thinner than its tolerance: both only when the set is a near-point.
+                (QpStatus::Infeasible, Some(w)) => {
+                    let slack = problem.rows.iter().map(|&(g, c)| g * w + c).fold(f64::INFINITY, f64::min);
+                    prop_assert!(slack < 1e-6, "infeasible but brute force found {w} with slack {slack}");
+                }
+                (QpStatus::Solved, None) => {
+                    let w = cmd.omega_radps;
+                    let slack = problem.rows.iter().map(|&(g, c)| g * w + c).fold(f64::INFINITY, f64::min);
+                    prop_assert!(slack > -1e-6, "solved but rows break: {slack}");
+                }
+                (QpStatus::AtGoal, _) => unreachable!(),
+            }
+        }
+    }
+
+    #[test]
+    fn inside_an_obstacle_with_no_escape_gives_the_fallback_not_u_ref() {
+        let s = SafetySettings::default();
+        // The robot sits on the centre of a big circle, heading for a goal straight ahead:
+        // h < 0 and L_g h = 0 there, so no omega can satisfy the row.
+        let obstacles = [model(ModelKind::CircleMin, 0.0, 0.0, 0.5, 0.5, 0.0)];
+        let cmd = safe_command(&Pose2::new(0.0, 0.0, 0.0), [2.0, 0.0], &obstacles, &s);
+        assert_eq!(cmd.status, QpStatus::Infeasible);
+        assert!(cmd.fallback);
+        assert_eq!(cmd.v_mps, 0.0);
+        assert_eq!(cmd.omega_radps.abs(), s.omega_max_radps);
+    }
+
+    #[test]
+    fn turns_away_from_an_obstacle_on_the_left() {
+        let s = SafetySettings::default();
+        let obstacles = [model(ModelKind::CircleMin, 0.0, 0.05, 0.3, 0.3, 0.0)];
+        let cmd = safe_command(&Pose2::new(0.0, 0.0, 0.0), [2.0, 0.0], &obstacles, &s);
+        assert!(cmd.fallback);
+        assert!(cmd.omega_radps < 0.0, "obstacle on the left: turn right");
+    }
+
+    #[test]
+    fn free_space_follows_the_reference_and_the_goal_stops_the_robot() {
+        let s = SafetySettings::default();
+        let cmd = safe_command(&Pose2::new(0.0, 0.0, 0.0), [-1.2, 1.2], &[], &s);
+        assert_eq!(cmd.status, QpStatus::Solved);
+        let want = cmd
+            .omega_ref_radps
+            .clamp(-s.omega_max_radps, s.omega_max_radps);
+        assert!(
+            (cmd.omega_radps - want).abs() < 1e-6,
+            "{} vs {want}",
+            cmd.omega_radps
+        );
+        assert_eq!(cmd.v_mps, s.cruise_speed_mps);
+        let near = safe_command(&Pose2::new(-1.0, 1.0, 2.3), [-1.2, 1.2], &[], &s);
+        assert!(near.v_mps < s.cruise_speed_mps && near.v_mps > 0.0);
+        let there = safe_command(&Pose2::new(-1.19, 1.2, 0.0), [-1.2, 1.2], &[], &s);
+        assert_eq!(there.status, QpStatus::AtGoal);
+        assert_eq!((there.v_mps, there.omega_radps), (0.0, 0.0));
+    }
+
+    #[test]
+    fn a_barrier_ahead_bends_the_command_away_from_u_ref() {
+        let s = SafetySettings::default();
+        // Goal straight ahead, obstacle slightly left of the path, 0.6 m out: its row
+        // demands omega <= -2.5 (worked by hand), within the bound.
+        let obstacles = [model(ModelKind::EllipseMvee, 0.6, 0.05, 0.1, 0.05, 0.0)];
+        let cmd = safe_command(&Pose2::new(0.0, 0.0, 0.0), [2.0, 0.0], &obstacles, &s);
+        assert_eq!(cmd.status, QpStatus::Solved);
+        assert!(cmd.omega_ref_radps.abs() < 1e-9);
+        assert!(
+            cmd.omega_radps < -1e-3,
+            "should turn right, got {}",
+            cmd.omega_radps
+        );
+    }
+
+    #[test]
+    fn settings_are_validated_by_field() {
+        assert!(SafetySettings::default().validate().is_ok());
+        let bad = SafetySettings {
+            omega_max_radps: 0.0,
+            ..SafetySettings::default()
+        };
+        assert!(matches!(
+            bad.validate(),
+            Err(SafetyError::InvalidSetting {
+                field: "omega_max_radps",
+                ..
+            })
+        ));
+        let bad = SafetySettings {
+            min_speed_fraction: 1.5,
+            ..SafetySettings::default()
+        };
+        assert!(matches!(
+            bad.validate(),
+            Err(SafetyError::InvalidSetting {
+                field: "min_speed_fraction",
+                ..
+            })
+        ));
+        let bad = SafetySettings {
+            margin_m: f64::NAN,
+            ..SafetySettings::default()
+        };
+        assert!(matches!(
+            bad.validate(),
+            Err(SafetyError::InvalidSetting {
+                field: "margin_m",
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn non_finite_qp_data_is_a_solver_error_not_a_panic() {
+        let p = QpProblem {
+            omega_ref: f64::NAN,
+            omega_max: 2.84,
+            h_weight: 1.0,
+            p_weight: 10.0,
+            clf_rhs: 0.0,
+            rows: vec![],
+        };
+        assert!(matches!(solve_qp(&p), Err(QpStatus::SolverError(_))));
+    }
+}
