@@ -3,4 +3,6 @@
 
 pub mod inspect;
 pub mod perception;
+pub mod report;
 pub mod safety;
+pub mod sim;

@@ -4,7 +4,150 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use planner_server::inspect::{inspect, InspectInput, InspectReport};
 use planner_server::perception::{DbscanSettings, ModelKind, ModelSettings, PerceptionSettings};
-use std::path::PathBuf;
+use planner_server::report;
+use planner_server::sim::{self, RobotRun, SimConfig, Stopwatch};
+use robot_agent::world::World;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The plan-step clock: monotonic time since the run began.
+struct MonotonicClock(Instant);
+
+impl Stopwatch for MonotonicClock {
+    fn now_ns(&mut self) -> u64 {
+        self.0.elapsed().as_nanos() as u64
+    }
+}
+
+fn write(path: &Path, text: &str) -> Result<()> {
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Runs `world` with `model` and writes its files into `dir`.
+fn simulate_into(
+    world: &World,
+    model: ModelKind,
+    seed: u64,
+    max_time_s: f64,
+    dir: &Path,
+) -> Result<Vec<RobotRun>> {
+    let mut config = SimConfig {
+        seed,
+        max_time_s,
+        ..SimConfig::default()
+    };
+    config.perception.model = model;
+    config.perception.validate()?;
+    config.safety.validate()?;
+    config.safety.robot_radius_m = world.robot_radius_m;
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let runs = sim::run(world, &config, &mut MonotonicClock(Instant::now()));
+    for run in &runs {
+        write(
+            &dir.join(format!("{}.csv", run.summary.id)),
+            &report::trace_csv(&run.trace),
+        )?;
+    }
+    write(
+        &dir.join("summary.json"),
+        &report::summary_json(world, model, seed, &runs),
+    )?;
+    for run in &runs {
+        let (median, p99) = report::median_p99_us(&run.plan_ns);
+        tracing::info!(
+            robot = %run.summary.id, model = %model, reached = run.summary.reached,
+            collided = run.summary.collided, time_s = run.summary.time_s,
+            path_m = run.summary.path_length_m, plan_median_us = median, plan_p99_us = p99,
+            "run finished"
+        );
+    }
+    Ok(runs)
+}
+
+fn run_sim(args: SimArgs) -> Result<()> {
+    if !(args.max_time.is_finite() && args.max_time > 0.0) {
+        anyhow::bail!(
+            "--max-time must be a positive number of seconds, got {}",
+            args.max_time
+        );
+    }
+    let world = World::from_file(&args.world)?;
+    let runs = simulate_into(&world, args.model, args.seed, args.max_time, &args.out)?;
+    println!(
+        "{}",
+        report::summary_json(&world, args.model, args.seed, &runs)
+    );
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+fn run_demo(args: DemoArgs) -> Result<()> {
+    let world = World::from_file(&args.world)?;
+    let kinds = [
+        ModelKind::CircleCentroid,
+        ModelKind::EllipsePaper,
+        ModelKind::EllipseMvee,
+    ];
+    let mut results: Vec<(ModelKind, Vec<RobotRun>)> = Vec::new();
+    for kind in kinds {
+        let runs = simulate_into(&world, kind, args.seed, 60.0, &args.out.join(kind.name()))?;
+        results.push((kind, runs));
+    }
+    println!(
+        "# {}: the paper's experiment (seed {})\n",
+        world.name, args.seed
+    );
+    println!("## Runs (Table 2 and more)\n");
+    println!("| model | reached | contact | time (s) | path length (m) | min clearance (m) | min h | plan median (us) | plan p99 (us) | infeasible | fallbacks |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    for (kind, runs) in &results {
+        for run in runs {
+            let s = &run.summary;
+            let (median, p99) = report::median_p99_us(&run.plan_ns);
+            println!(
+                "| {kind} | {} | {} | {:.1} | {:.4} | {:.4} | {:.4} | {median:.1} | {p99:.1} | {} | {} |",
+                s.reached, s.collided, s.time_s, s.path_length_m, s.min_clearance_m, s.min_h, s.qp_infeasible, s.fallbacks
+            );
+        }
+    }
+    // Areas: every model fitted to the same (largest) cluster of each obstacle, taken from
+    // our ellipse's run.
+    let d_safe_m = SimConfig::default().safety.margin_m + world.robot_radius_m;
+    let (_, ours) = &results[results.len() - 1];
+    let rows = ours
+        .first()
+        .map(|run| report::area_rows(&world, run, &kinds, &ModelSettings::default()))
+        .unwrap_or_default();
+    println!(
+        "\n## Enclosing areas without d_safe (Table 3)\n\n{}",
+        report::area_table(&rows, 0.0)
+    );
+    println!(
+        "## Enclosing areas with d_safe = {d_safe_m:.3} m (Table 4)\n\n{}",
+        report::area_table(&rows, d_safe_m)
+    );
+    println!(
+        "## Share of each cluster's points inside the model\n\n{}",
+        report::coverage_table(&rows)
+    );
+    let first_runs: Vec<(ModelKind, &RobotRun)> = results
+        .iter()
+        .filter_map(|(k, runs)| runs.first().map(|r| (*k, r)))
+        .collect();
+    write(
+        &args.out.join("trajectories.svg"),
+        &report::trajectories_svg(&world, &first_runs, &rows, d_safe_m),
+    )?;
+    write(
+        &args.out.join("h_and_v.svg"),
+        &report::h_and_v_svg(&first_runs),
+    )?;
+    println!(
+        "figures and per-model runs written to {}",
+        args.out.display()
+    );
+    Ok(())
+}
 
 #[derive(Parser, Debug)]
 #[command(
@@ -24,6 +167,48 @@ enum Command {
     /// The tool for tuning --eps and --min-points: run it on a recorded scan, look at the
     /// labels and models, adjust.
     Inspect(InspectArgs),
+    /// Run a world in closed loop (scan -> perception -> QP -> command -> physics) and write
+    /// DIR/<robot>.csv and DIR/summary.json. In process, lockstep, deterministic per seed.
+    Sim(SimArgs),
+    /// The paper's experiment: the paper world with the circle baseline, the paper's ellipse
+    /// and ours; prints Tables 2-4 and writes the figures.
+    Demo(DemoArgs),
+}
+
+#[derive(Args, Debug)]
+struct SimArgs {
+    /// World file (TOML).
+    #[arg(long, value_name = "FILE.toml")]
+    world: PathBuf,
+    /// Obstacle model fitted to each cluster.
+    #[arg(long, value_enum, default_value_t = ModelKind::default())]
+    model: ModelKind,
+    /// Output directory (created if missing).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Seed of the LiDAR noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Give up on a robot after this many simulated seconds.
+    #[arg(long, default_value_t = 60.0)]
+    max_time: f64,
+}
+
+#[derive(Args, Debug)]
+struct DemoArgs {
+    /// World file (TOML).
+    #[arg(
+        long,
+        value_name = "FILE.toml",
+        default_value = "deploy/worlds/paper.toml"
+    )]
+    world: PathBuf,
+    /// Output directory (created if missing).
+    #[arg(long, value_name = "DIR", default_value = "demo-out")]
+    out: PathBuf,
+    /// Seed of the LiDAR noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
 }
 
 #[derive(Args, Debug)]
@@ -79,6 +264,8 @@ fn main() -> Result<()> {
         .init();
     match Cli::parse().command {
         Command::Inspect(args) => run_inspect(args),
+        Command::Sim(args) => run_sim(args),
+        Command::Demo(args) => run_demo(args),
     }
 }
 

@@ -5,6 +5,7 @@
 
 pub mod geometry;
 pub mod lidar;
+pub mod sim;
 pub mod world;
 
 use proto::Pose2;

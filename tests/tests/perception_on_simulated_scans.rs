@@ -114,3 +114,42 @@ fn room_scan_at_2048_beams_has_a_cluster_per_visible_obstacle_and_no_nan() {
         assert_eq!(c.model.coverage, 1.0);
     }
 }
+
+#[test]
+fn paper_experiment_every_model_reaches_the_goal_and_ours_encloses_less_than_the_circle() {
+    use planner_server::report::area_rows;
+    use planner_server::sim::{run, SimConfig, Stopwatch};
+    struct NoClock;
+    impl Stopwatch for NoClock {
+        fn now_ns(&mut self) -> u64 {
+            0
+        }
+    }
+    let w = world("paper.toml");
+    let kinds = [
+        ModelKind::CircleCentroid,
+        ModelKind::EllipsePaper,
+        ModelKind::EllipseMvee,
+    ];
+    for kind in kinds {
+        let mut config = SimConfig::default();
+        config.perception.model = kind;
+        let runs = run(&w, &config, &mut NoClock);
+        let s = &runs[0].summary;
+        assert!(s.reached && !s.collided, "{kind}: {s:?}");
+        assert!(s.min_clearance_m > 0.0, "{kind}: {s:?}");
+        if kind == ModelKind::EllipseMvee {
+            let rows = area_rows(&w, &runs[0], &kinds, &Default::default());
+            assert_eq!(rows.len(), 3, "all three obstacles are seen");
+            for row in rows {
+                let circle = row.models[0].1.area_m2();
+                let ours = row.models[2].1.area_m2();
+                assert!(
+                    ours < circle,
+                    "obstacle {}: mvee {ours} >= circle {circle}",
+                    row.obstacle + 1
+                );
+            }
+        }
+    }
+}
