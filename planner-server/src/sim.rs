@@ -5,7 +5,7 @@
 //! produces is a function of the world, the settings and the seed.
 
 use crate::perception::{perceive_scan, ObstacleModel, PerceptionSettings, SensorMount};
-use crate::safety::{safe_command, QpStatus, SafetySettings};
+use crate::safety::{safe_command, QpStatus, QpWorkspace, SafetySettings};
 use nalgebra::Point2;
 use proto::{Pose2, BURGER_ROBOT_FROM_SENSOR};
 use robot_agent::sim::Simulator;
@@ -135,6 +135,11 @@ pub fn run(world: &World, config: &SimConfig, clock: &mut dyn Stopwatch) -> Vec<
             clusters: Vec::new(),
         })
         .collect();
+    let mut workspaces: Vec<QpWorkspace> = world
+        .robots
+        .iter()
+        .map(|_| QpWorkspace::default())
+        .collect();
     let steps_per_scan = ((1.0 / world.lidar.rate_hz) / config.physics_dt_s)
         .round()
         .max(1.0) as usize;
@@ -155,7 +160,13 @@ pub fn run(world: &World, config: &SimConfig, clock: &mut dyn Stopwatch) -> Vec<
                 .as_ref()
                 .map(|p| p.clusters.iter().map(|c| c.model).collect())
                 .unwrap_or_default();
-            let cmd = safe_command(&pose, world.robots[i].goal, &models, &config.safety);
+            let cmd = safe_command(
+                &pose,
+                world.robots[i].goal,
+                &models,
+                &config.safety,
+                &mut workspaces[i],
+            );
             run.plan_ns.push(clock.now_ns().saturating_sub(start_ns));
             sim.set_command(i, cmd.v_mps, cmd.omega_radps);
             match cmd.status {

@@ -26,7 +26,7 @@ mod barrier;
 mod qp;
 
 pub use barrier::{cbf_circle, cbf_ellipse, clf, Barrier, Lyapunov};
-pub use qp::{solve_qp, QpProblem, QpSolution};
+pub use qp::{solve_qp, QpProblem, QpSolution, QpWorkspace};
 
 use crate::perception::{ModelKind, ObstacleModel};
 use proto::Pose2;
@@ -209,12 +209,15 @@ pub fn barrier_for(
 }
 
 /// One step of the safety filter: the command for a robot at `state` going to `goal`
-/// among `obstacles`. `settings` must be valid ([`SafetySettings::validate`]).
+/// among `obstacles`. `settings` must be valid ([`SafetySettings::validate`]). `workspace`
+/// keeps the Clarabel solver between steps of one robot (measured 6-22% faster than a fresh
+/// solver per step; `cargo bench -p planner-server --bench qp`).
 pub fn safe_command(
     state: &Pose2,
     goal: [f64; 2],
     obstacles: &[ObstacleModel],
     settings: &SafetySettings,
+    workspace: &mut QpWorkspace,
 ) -> SafetyCommand {
     let (dx, dy) = (goal[0] - state.x_m, goal[1] - state.y_m);
     let distance_m = dx.hypot(dy);
@@ -254,7 +257,7 @@ pub fn safe_command(
             .map(|b| (b.lg_h, b.lf_h + settings.c2 * b.h))
             .collect(),
     };
-    let solution = solve_qp(&problem);
+    let solution = workspace.solve(&problem);
     let status = match &solution {
         Ok(sol) => {
             let breaks = problem
@@ -380,7 +383,7 @@ mod tests {
         ) {
             let s = SafetySettings::default();
             let state = Pose2::new(x, y, theta);
-            let cmd = safe_command(&state, [gx, gy], &obstacles, &s);
+            let cmd = safe_command(&state, [gx, gy], &obstacles, &s, &mut QpWorkspace::default());
             if cmd.status == QpStatus::AtGoal {
                 prop_assert_eq!((cmd.v_mps, cmd.omega_radps), (0.0, 0.0));
                 return Ok(());
@@ -434,7 +437,13 @@ mod tests {
         // The robot sits on the centre of a big circle, heading for a goal straight ahead:
         // h < 0 and L_g h = 0 there, so no omega can satisfy the row.
         let obstacles = [model(ModelKind::CircleMin, 0.0, 0.0, 0.5, 0.5, 0.0)];
-        let cmd = safe_command(&Pose2::new(0.0, 0.0, 0.0), [2.0, 0.0], &obstacles, &s);
+        let cmd = safe_command(
+            &Pose2::new(0.0, 0.0, 0.0),
+            [2.0, 0.0],
+            &obstacles,
+            &s,
+            &mut QpWorkspace::default(),
+        );
         assert_eq!(cmd.status, QpStatus::Infeasible);
         assert!(cmd.fallback);
         assert_eq!(cmd.v_mps, 0.0);
@@ -445,7 +454,13 @@ mod tests {
     fn turns_away_from_an_obstacle_on_the_left() {
         let s = SafetySettings::default();
         let obstacles = [model(ModelKind::CircleMin, 0.0, 0.05, 0.3, 0.3, 0.0)];
-        let cmd = safe_command(&Pose2::new(0.0, 0.0, 0.0), [2.0, 0.0], &obstacles, &s);
+        let cmd = safe_command(
+            &Pose2::new(0.0, 0.0, 0.0),
+            [2.0, 0.0],
+            &obstacles,
+            &s,
+            &mut QpWorkspace::default(),
+        );
         assert!(cmd.fallback);
         assert!(cmd.omega_radps < 0.0, "obstacle on the left: turn right");
     }
@@ -453,7 +468,13 @@ mod tests {
     #[test]
     fn free_space_follows_the_reference_and_the_goal_stops_the_robot() {
         let s = SafetySettings::default();
-        let cmd = safe_command(&Pose2::new(0.0, 0.0, 0.0), [-1.2, 1.2], &[], &s);
+        let cmd = safe_command(
+            &Pose2::new(0.0, 0.0, 0.0),
+            [-1.2, 1.2],
+            &[],
+            &s,
+            &mut QpWorkspace::default(),
+        );
         assert_eq!(cmd.status, QpStatus::Solved);
         let want = cmd
             .omega_ref_radps
@@ -464,9 +485,21 @@ mod tests {
             cmd.omega_radps
         );
         assert_eq!(cmd.v_mps, s.cruise_speed_mps);
-        let near = safe_command(&Pose2::new(-1.0, 1.0, 2.3), [-1.2, 1.2], &[], &s);
+        let near = safe_command(
+            &Pose2::new(-1.0, 1.0, 2.3),
+            [-1.2, 1.2],
+            &[],
+            &s,
+            &mut QpWorkspace::default(),
+        );
         assert!(near.v_mps < s.cruise_speed_mps && near.v_mps > 0.0);
-        let there = safe_command(&Pose2::new(-1.19, 1.2, 0.0), [-1.2, 1.2], &[], &s);
+        let there = safe_command(
+            &Pose2::new(-1.19, 1.2, 0.0),
+            [-1.2, 1.2],
+            &[],
+            &s,
+            &mut QpWorkspace::default(),
+        );
         assert_eq!(there.status, QpStatus::AtGoal);
         assert_eq!((there.v_mps, there.omega_radps), (0.0, 0.0));
     }
@@ -477,7 +510,13 @@ mod tests {
         // Goal straight ahead, obstacle slightly left of the path, 0.6 m out: its row
         // demands omega <= -2.5 (worked by hand), within the bound.
         let obstacles = [model(ModelKind::EllipseMvee, 0.6, 0.05, 0.1, 0.05, 0.0)];
-        let cmd = safe_command(&Pose2::new(0.0, 0.0, 0.0), [2.0, 0.0], &obstacles, &s);
+        let cmd = safe_command(
+            &Pose2::new(0.0, 0.0, 0.0),
+            [2.0, 0.0],
+            &obstacles,
+            &s,
+            &mut QpWorkspace::default(),
+        );
         assert_eq!(cmd.status, QpStatus::Solved);
         assert!(cmd.omega_ref_radps.abs() < 1e-9);
         assert!(

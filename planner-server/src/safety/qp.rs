@@ -30,21 +30,27 @@ pub struct QpSolution {
 /// Solves `problem` with Clarabel. Infeasibility and solver failures are returned as the
 /// [`QpStatus`] they are, never as a panic.
 pub fn solve_qp(problem: &QpProblem) -> Result<QpSolution, QpStatus> {
-    let values = [
-        problem.omega_ref,
-        problem.omega_max,
-        problem.h_weight,
-        problem.p_weight,
-        problem.clf_rhs,
-    ];
-    if values.iter().any(|v| !v.is_finite())
-        || problem
-            .rows
-            .iter()
-            .any(|(g, c)| !(g.is_finite() && c.is_finite()))
-    {
-        return Err(QpStatus::SolverError("non-finite QP data".into()));
-    }
+    check_finite(problem)?;
+    let QpData { p, q, a, b, delta0 } = qp_data(problem);
+    let cones = [SupportedConeT::NonnegativeConeT(b.len())];
+    let settings = settings()?;
+    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
+        .map_err(|e| QpStatus::SolverError(format!("setup: {e}")))?;
+    solver.solve();
+    read_solution(&solver, problem, delta0)
+}
+
+/// The Clarabel data of `problem`. Every CBF row keeps its `omega` entry, zero or not, so
+/// that problems with the same number of rows share one sparsity pattern.
+struct QpData {
+    p: CscMatrix<f64>,
+    q: [f64; 2],
+    a: CscMatrix<f64>,
+    b: Vec<f64>,
+    delta0: f64,
+}
+
+fn qp_data(problem: &QpProblem) -> QpData {
     // Clarabel takes the upper triangle of P.
     let p = CscMatrix::new(
         2,
@@ -65,36 +71,57 @@ pub fn solve_qp(problem: &QpProblem) -> Result<QpSolution, QpStatus> {
     ];
     // Rows (A x <= b): omega <= max, -omega <= max, -d <= delta0 - clf_rhs, -g omega <= c.
     let m = 3 + problem.rows.len();
-    let mut omega_rows: Vec<usize> = vec![0, 1];
-    let mut omega_vals: Vec<f64> = vec![1.0, -1.0];
+    let mut rowval: Vec<usize> = vec![0, 1];
+    let mut nzval: Vec<f64> = vec![1.0, -1.0];
     let mut b = vec![
         problem.omega_max,
         problem.omega_max,
         delta0 - problem.clf_rhs,
     ];
     for (k, &(g, c)) in problem.rows.iter().enumerate() {
-        // A zero coefficient would be an explicit zero in the sparse matrix: leave it out.
-        if g != 0.0 {
-            omega_rows.push(3 + k);
-            omega_vals.push(-g);
-        }
+        rowval.push(3 + k);
+        nzval.push(-g);
         b.push(c);
     }
-    let omega_nnz = omega_rows.len();
-    let mut rowval = omega_rows;
+    let omega_nnz = rowval.len();
     rowval.push(2);
-    let mut nzval = omega_vals;
     nzval.push(-1.0);
     let a = CscMatrix::new(m, 2, vec![0, omega_nnz, omega_nnz + 1], rowval, nzval);
-    let cones = [SupportedConeT::NonnegativeConeT(m)];
-    let settings = DefaultSettingsBuilder::default()
+    QpData { p, q, a, b, delta0 }
+}
+
+fn settings() -> Result<clarabel::solver::DefaultSettings<f64>, QpStatus> {
+    DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .build()
-        .map_err(|e| QpStatus::SolverError(format!("settings: {e:?}")))?;
-    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
-        .map_err(|e| QpStatus::SolverError(format!("setup: {e}")))?;
-    solver.solve();
+        .map_err(|e| QpStatus::SolverError(format!("settings: {e:?}")))
+}
+
+fn check_finite(problem: &QpProblem) -> Result<(), QpStatus> {
+    let values = [
+        problem.omega_ref,
+        problem.omega_max,
+        problem.h_weight,
+        problem.p_weight,
+        problem.clf_rhs,
+    ];
+    if values.iter().any(|v| !v.is_finite())
+        || problem
+            .rows
+            .iter()
+            .any(|(g, c)| !(g.is_finite() && c.is_finite()))
+    {
+        return Err(QpStatus::SolverError("non-finite QP data".into()));
+    }
+    Ok(())
+}
+
+fn read_solution(
+    solver: &DefaultSolver<f64>,
+    problem: &QpProblem,
+    delta0: f64,
+) -> Result<QpSolution, QpStatus> {
     match solver.solution.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(QpSolution {
             omega: solver.solution.x[0].clamp(-problem.omega_max, problem.omega_max),
@@ -104,5 +131,85 @@ pub fn solve_qp(problem: &QpProblem) -> Result<QpSolution, QpStatus> {
             Err(QpStatus::Infeasible)
         }
         other => Err(QpStatus::SolverError(format!("{other:?}"))),
+    }
+}
+
+/// A Clarabel solver kept between steps and updated in place while the number of rows stays
+/// the same (same sparsity), rebuilt when it changes.
+#[derive(Default)]
+pub struct QpWorkspace {
+    solver: Option<(usize, DefaultSolver<f64>)>,
+}
+
+impl std::fmt::Debug for QpWorkspace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("QpWorkspace")
+            .field("rows", &self.solver.as_ref().map(|s| s.0))
+            .finish()
+    }
+}
+
+impl QpWorkspace {
+    /// Same answer as [`solve_qp`], reusing the previous solver when it can.
+    pub fn solve(&mut self, problem: &QpProblem) -> Result<QpSolution, QpStatus> {
+        check_finite(problem)?;
+        let data = qp_data(problem);
+        let rows = problem.rows.len();
+        let reused = match &mut self.solver {
+            Some((n, solver)) if *n == rows => {
+                let updated = solver
+                    .update_q(&data.q.to_vec())
+                    .and_then(|_| solver.update_A(&data.a.nzval))
+                    .and_then(|_| solver.update_b(&data.b));
+                updated.is_ok()
+            }
+            _ => false,
+        };
+        if !reused {
+            let cones = [SupportedConeT::NonnegativeConeT(data.b.len())];
+            let solver =
+                DefaultSolver::new(&data.p, &data.q, &data.a, &data.b, &cones, settings()?)
+                    .map_err(|e| QpStatus::SolverError(format!("setup: {e}")))?;
+            self.solver = Some((rows, solver));
+        }
+        let Some((_, solver)) = &mut self.solver else {
+            return Err(QpStatus::SolverError("no solver".into()));
+        };
+        solver.solve();
+        read_solution(solver, problem, data.delta0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(100))]
+
+        #[test]
+        fn a_reused_solver_gives_the_fresh_answer(
+            problems in prop::collection::vec(
+                (-4.0f64..4.0, -2.0f64..2.0, prop::collection::vec((-2.0f64..2.0, -1.0f64..3.0), 0..4)),
+                1..8,
+            )
+        ) {
+            let mut ws = QpWorkspace::default();
+            for (omega_ref, clf_rhs, rows) in problems {
+                let p = QpProblem { omega_ref, omega_max: 2.84, h_weight: 1.0, p_weight: 10.0, clf_rhs, rows };
+                match (solve_qp(&p), ws.solve(&p)) {
+                    // The kept solver keeps the equilibration of its first problem, so the
+                    // two interior-point paths differ and stop at different points within
+                    // tolerance: ~1e-5 rad/s on weakly active bounds.
+                    (Ok(a), Ok(b)) => {
+                        prop_assert!((a.omega - b.omega).abs() < 1e-4, "{a:?} {b:?}");
+                        prop_assert!((a.delta - b.delta).abs() < 1e-4, "{a:?} {b:?}");
+                    }
+                    (Err(a), Err(b)) => prop_assert_eq!(a, b),
+                    (a, b) => prop_assert!(false, "fresh {a:?} vs reused {b:?}"),
+                }
+            }
+        }
     }
 }

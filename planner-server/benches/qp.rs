@@ -1,0 +1,52 @@
+//! The QP of eq. (11) alone, 1 to 10 obstacle rows: a fresh Clarabel solver per step against
+//! one kept between steps and updated in place.
+//!
+//! `cargo bench -p planner-server --bench qp`
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use planner_server::safety::{solve_qp, QpProblem, QpWorkspace};
+use std::hint::black_box;
+
+/// Two problems of `rows` rows each, alternated so that every reused solve sees new data.
+fn problems(rows: usize) -> [QpProblem; 2] {
+    let make = |shift: f64| QpProblem {
+        omega_ref: 0.8 + shift,
+        omega_max: 2.84,
+        h_weight: 1.0,
+        p_weight: 10.0,
+        clf_rhs: 1.5 - shift,
+        rows: (0..rows)
+            .map(|k| {
+                let t = k as f64 + shift;
+                ((t * 1.3).sin(), 0.5 + (t * 0.7).cos().abs())
+            })
+            .collect(),
+    };
+    [make(0.0), make(0.1)]
+}
+
+fn qp(c: &mut Criterion) {
+    let mut group = c.benchmark_group("qp");
+    for rows in [1usize, 3, 10] {
+        let ps = problems(rows);
+        group.bench_with_input(BenchmarkId::new("fresh", rows), &ps, |b, ps| {
+            let mut k = 0;
+            b.iter(|| {
+                k ^= 1;
+                solve_qp(black_box(&ps[k]))
+            })
+        });
+        group.bench_with_input(BenchmarkId::new("reused", rows), &ps, |b, ps| {
+            let mut ws = QpWorkspace::default();
+            let mut k = 0;
+            b.iter(|| {
+                k ^= 1;
+                ws.solve(black_box(&ps[k]))
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, qp);
+criterion_main!(benches);
