@@ -326,6 +326,17 @@ mod tests {
     use nalgebra::Point2;
     use proptest::prelude::*;
 
+    /// One step from a fresh solver with the default settings.
+    fn command(state: &Pose2, goal: [f64; 2], obstacles: &[ObstacleModel]) -> SafetyCommand {
+        safe_command(
+            state,
+            goal,
+            obstacles,
+            &SafetySettings::default(),
+            &mut QpWorkspace::default(),
+        )
+    }
+
     fn model(kind: ModelKind, x: f64, y: f64, a: f64, b: f64, phi: f64) -> ObstacleModel {
         ObstacleModel {
             kind,
@@ -437,13 +448,7 @@ mod tests {
         // The robot sits on the centre of a big circle, heading for a goal straight ahead:
         // h < 0 and L_g h = 0 there, so no omega can satisfy the row.
         let obstacles = [model(ModelKind::CircleMin, 0.0, 0.0, 0.5, 0.5, 0.0)];
-        let cmd = safe_command(
-            &Pose2::new(0.0, 0.0, 0.0),
-            [2.0, 0.0],
-            &obstacles,
-            &s,
-            &mut QpWorkspace::default(),
-        );
+        let cmd = command(&Pose2::new(0.0, 0.0, 0.0), [2.0, 0.0], &obstacles);
         assert_eq!(cmd.status, QpStatus::Infeasible);
         assert!(cmd.fallback);
         assert_eq!(cmd.v_mps, 0.0);
@@ -452,15 +457,8 @@ mod tests {
 
     #[test]
     fn turns_away_from_an_obstacle_on_the_left() {
-        let s = SafetySettings::default();
         let obstacles = [model(ModelKind::CircleMin, 0.0, 0.05, 0.3, 0.3, 0.0)];
-        let cmd = safe_command(
-            &Pose2::new(0.0, 0.0, 0.0),
-            [2.0, 0.0],
-            &obstacles,
-            &s,
-            &mut QpWorkspace::default(),
-        );
+        let cmd = command(&Pose2::new(0.0, 0.0, 0.0), [2.0, 0.0], &obstacles);
         assert!(cmd.fallback);
         assert!(cmd.omega_radps < 0.0, "obstacle on the left: turn right");
     }
@@ -468,13 +466,7 @@ mod tests {
     #[test]
     fn free_space_follows_the_reference_and_the_goal_stops_the_robot() {
         let s = SafetySettings::default();
-        let cmd = safe_command(
-            &Pose2::new(0.0, 0.0, 0.0),
-            [-1.2, 1.2],
-            &[],
-            &s,
-            &mut QpWorkspace::default(),
-        );
+        let cmd = command(&Pose2::new(0.0, 0.0, 0.0), [-1.2, 1.2], &[]);
         assert_eq!(cmd.status, QpStatus::Solved);
         let want = cmd
             .omega_ref_radps
@@ -485,38 +477,19 @@ mod tests {
             cmd.omega_radps
         );
         assert_eq!(cmd.v_mps, s.cruise_speed_mps);
-        let near = safe_command(
-            &Pose2::new(-1.0, 1.0, 2.3),
-            [-1.2, 1.2],
-            &[],
-            &s,
-            &mut QpWorkspace::default(),
-        );
+        let near = command(&Pose2::new(-1.0, 1.0, 2.3), [-1.2, 1.2], &[]);
         assert!(near.v_mps < s.cruise_speed_mps && near.v_mps > 0.0);
-        let there = safe_command(
-            &Pose2::new(-1.19, 1.2, 0.0),
-            [-1.2, 1.2],
-            &[],
-            &s,
-            &mut QpWorkspace::default(),
-        );
+        let there = command(&Pose2::new(-1.19, 1.2, 0.0), [-1.2, 1.2], &[]);
         assert_eq!(there.status, QpStatus::AtGoal);
         assert_eq!((there.v_mps, there.omega_radps), (0.0, 0.0));
     }
 
     #[test]
     fn a_barrier_ahead_bends_the_command_away_from_u_ref() {
-        let s = SafetySettings::default();
         // Goal straight ahead, obstacle slightly left of the path, 0.6 m out: its row
         // demands omega <= -2.5 (worked by hand), within the bound.
         let obstacles = [model(ModelKind::EllipseMvee, 0.6, 0.05, 0.1, 0.05, 0.0)];
-        let cmd = safe_command(
-            &Pose2::new(0.0, 0.0, 0.0),
-            [2.0, 0.0],
-            &obstacles,
-            &s,
-            &mut QpWorkspace::default(),
-        );
+        let cmd = command(&Pose2::new(0.0, 0.0, 0.0), [2.0, 0.0], &obstacles);
         assert_eq!(cmd.status, QpStatus::Solved);
         assert!(cmd.omega_ref_radps.abs() < 1e-9);
         assert!(
