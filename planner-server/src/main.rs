@@ -98,14 +98,16 @@ fn run_demo(args: DemoArgs) -> Result<()> {
         world.name, args.seed
     );
     println!("## Runs (Table 2 and more)\n");
-    println!("| model | reached | contact | time (s) | path length (m) | min clearance (m) | min h | plan median (us) | plan p99 (us) | infeasible | fallbacks |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("QP: barriers and the Clarabel solve; plan: perception and QP. Times vary run to run; the files do not.\n");
+    println!("| model | reached | contact | time (s) | path length (m) | min clearance (m) | min h | QP median (us) | QP p99 (us) | plan median (us) | plan p99 (us) | infeasible | fallbacks |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (kind, runs) in &results {
         for run in runs {
             let s = &run.summary;
             let (median, p99) = report::median_p99_us(&run.plan_ns);
+            let (qp_median, qp_p99) = report::median_p99_us(&run.qp_ns);
             println!(
-                "| {kind} | {} | {} | {:.1} | {:.4} | {:.4} | {:.4} | {median:.1} | {p99:.1} | {} | {} |",
+                "| {kind} | {} | {} | {:.1} | {:.4} | {:.4} | {:.4} | {qp_median:.1} | {qp_p99:.1} | {median:.1} | {p99:.1} | {} | {} |",
                 s.reached, s.collided, s.time_s, s.path_length_m, s.min_clearance_m, s.min_h, s.qp_infeasible, s.fallbacks
             );
         }

@@ -70,6 +70,8 @@ pub fn median_p99_us(ns: &[u64]) -> (f64, f64) {
 pub struct AreaRow {
     pub obstacle: usize,
     pub points: usize,
+    /// The cluster's points, world frame.
+    pub cluster: Vec<nalgebra::Point2<f64>>,
     /// `(kind, ellipse, coverage)` for every model compared.
     pub models: Vec<(ModelKind, Ellipse, f64)>,
 }
@@ -109,6 +111,7 @@ pub fn area_rows(
         .map(|(k, s)| AreaRow {
             obstacle: k,
             points: s.points.len(),
+            cluster: s.points.clone(),
             models: kinds
                 .iter()
                 .map(|&kind| {
@@ -240,7 +243,7 @@ pub fn trajectories_svg(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{w}\" viewBox=\"0 0 {w} {w}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n",
         w = size + 80.0
     );
-    let _ = writeln!(s, "<text x=\"40\" y=\"24\" font-size=\"14\">{}: trajectories (m), obstacles, largest clusters and models</text>", world.name);
+    let _ = writeln!(s, "<text x=\"40\" y=\"24\" font-size=\"14\">{}: trajectories, obstacles (grey), largest cluster of each (dots) and models</text>", world.name);
     for shape in &world.shapes {
         match shape {
             Shape::Polygon { vertices } => {
@@ -264,6 +267,13 @@ pub fn trajectories_svg(
         }
     }
     for row in rows {
+        for p in &row.cluster {
+            let (x, y) = f.px(p.x, p.y);
+            let _ = writeln!(
+                s,
+                "<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"1.8\" fill=\"black\"/>"
+            );
+        }
         for (k, (_, e, _)) in row.models.iter().enumerate() {
             let colour = COLOURS[k % COLOURS.len()];
             for (d, dash) in [(0.0, ""), (d_safe_m, " stroke-dasharray=\"4 3\"")] {
@@ -295,7 +305,7 @@ pub fn trajectories_svg(
         );
         let _ = writeln!(
             s,
-            "<text x=\"{:.0}\" y=\"{:.0}\" fill=\"{colour}\">{kind} (path {:.3} m)</text>",
+            "<text x=\"{:.0}\" y=\"{:.0}\" fill=\"{colour}\">{kind} (path {:.3} m): model solid, with d_safe dashed</text>",
             50.0,
             50.0 + 16.0 * k as f64,
             run.summary.path_length_m

@@ -85,13 +85,16 @@ pub struct ClusterSnapshot {
     pub model: ObstacleModel,
 }
 
-/// A robot's run: its trace, its summary, the plan-step times (ns, not deterministic) and
-/// the clusters of every scan.
+/// A robot's run: its trace, its summary, the step times (ns, not deterministic) and the
+/// clusters of every scan.
 #[derive(Clone, Debug)]
 pub struct RobotRun {
     pub trace: Vec<TraceRow>,
     pub summary: RobotSummary,
+    /// Perception plus safety filter, per step.
     pub plan_ns: Vec<u64>,
+    /// The safety filter alone (barriers and QP), per step.
+    pub qp_ns: Vec<u64>,
     pub clusters: Vec<Vec<ClusterSnapshot>>,
 }
 
@@ -132,6 +135,7 @@ pub fn run(world: &World, config: &SimConfig, clock: &mut dyn Stopwatch) -> Vec<
                 deadline_misses: 0,
             },
             plan_ns: Vec::new(),
+            qp_ns: Vec::new(),
             clusters: Vec::new(),
         })
         .collect();
@@ -160,6 +164,7 @@ pub fn run(world: &World, config: &SimConfig, clock: &mut dyn Stopwatch) -> Vec<
                 .as_ref()
                 .map(|p| p.clusters.iter().map(|c| c.model).collect())
                 .unwrap_or_default();
+            let qp_start_ns = clock.now_ns();
             let cmd = safe_command(
                 &pose,
                 world.robots[i].goal,
@@ -167,7 +172,9 @@ pub fn run(world: &World, config: &SimConfig, clock: &mut dyn Stopwatch) -> Vec<
                 &config.safety,
                 &mut workspaces[i],
             );
-            run.plan_ns.push(clock.now_ns().saturating_sub(start_ns));
+            let end_ns = clock.now_ns();
+            run.plan_ns.push(end_ns.saturating_sub(start_ns));
+            run.qp_ns.push(end_ns.saturating_sub(qp_start_ns));
             sim.set_command(i, cmd.v_mps, cmd.omega_radps);
             match cmd.status {
                 QpStatus::Infeasible => run.summary.qp_infeasible += 1,
