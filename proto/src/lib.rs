@@ -4,6 +4,8 @@
 //! structs so that the same types serve the Zenoh codec, the JSON files users write by hand,
 //! and the simulator.
 
+pub mod keys;
+pub mod msg;
 pub mod scan_file;
 
 use serde::{Deserialize, Serialize};
@@ -11,8 +13,21 @@ use std::fmt;
 
 /// The identifier of one robot in a fleet, as used in key expressions (`fleet/<robot>/scan`).
 #[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(transparent)]
+#[serde(try_from = "String", into = "String")]
 pub struct RobotId(String);
+
+impl TryFrom<String> for RobotId {
+    type Error = RobotIdError;
+    fn try_from(s: String) -> Result<Self, Self::Error> {
+        Self::new(s)
+    }
+}
+
+impl From<RobotId> for String {
+    fn from(id: RobotId) -> Self {
+        id.0
+    }
+}
 
 /// Why a string is not a valid robot id.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

@@ -1,0 +1,423 @@
+//! The messages of the fleet and their one codec: postcard, behind a protocol version.
+//!
+//! A frame is `postcard((PROTOCOL_VERSION, Message))`. [`decode`] is strict: a frame over
+//! [`MAX_FRAME_BYTES`], an unknown version, bytes left over, malformed content or a
+//! non-finite number where a finite one is required is a typed [`DecodeError`], never a
+//! panic. Stamps are nanoseconds on the *robot's* monotonic clock: the planner echoes them and
+//! adds a deadline on that same clock, so no clock synchronisation is needed.
+
+use crate::{LaserScan, Pose2, RobotId};
+use serde::{Deserialize, Serialize};
+
+/// Bumped on any change to the encoding of any message.
+pub const PROTOCOL_VERSION: u16 = 1;
+
+/// The largest frame accepted: a 4096-beam scan is about 16 KiB.
+pub const MAX_FRAME_BYTES: usize = 256 * 1024;
+
+/// One LiDAR revolution from a robot.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scan {
+    pub robot: RobotId,
+    pub seq: u64,
+    /// When the revolution ended, robot clock.
+    pub stamp_ns: u64,
+    pub scan: LaserScan,
+}
+
+/// Odometry: where the robot believes it is, and how it moves.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Odom {
+    pub robot: RobotId,
+    pub seq: u64,
+    pub stamp_ns: u64,
+    pub pose: Pose2,
+    pub v_mps: f64,
+    pub omega_radps: f64,
+}
+
+/// A velocity command, valid until `deadline_ns` on the robot's clock.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Command {
+    pub robot: RobotId,
+    /// `seq` of the scan this answers.
+    pub scan_seq: u64,
+    /// `stamp_ns` of that scan, echoed.
+    pub scan_stamp_ns: u64,
+    /// Absolute, robot clock: the agent drops the command after it.
+    pub deadline_ns: u64,
+    pub v_mps: f64,
+    pub omega_radps: f64,
+}
+
+/// Where an operator wants a robot to go.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Goal {
+    pub robot: RobotId,
+    pub seq: u64,
+    pub x_m: f64,
+    pub y_m: f64,
+}
+
+/// One obstacle model as the planner used it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelTelemetry {
+    pub center: [f64; 2],
+    pub a_m: f64,
+    pub b_m: f64,
+    pub phi_rad: f64,
+    /// The barrier value of this obstacle at the planning state.
+    pub h: f64,
+}
+
+/// What the planner made of one scan.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Telemetry {
+    pub robot: RobotId,
+    pub scan_seq: u64,
+    pub models: Vec<ModelTelemetry>,
+    pub solve_ns: u64,
+    /// `solved`, `infeasible`, `solver-error` or `at-goal`.
+    pub status: String,
+    pub fallback: bool,
+}
+
+/// Per-robot figures of a planner, answered on its status queryable.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobotStatus {
+    pub robot: RobotId,
+    pub scan_age_ns: u64,
+    pub solve_median_ns: u64,
+    pub solve_p99_ns: u64,
+    pub deadline_misses: u64,
+    pub fallbacks: u64,
+    pub rejected: u64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Status {
+    pub planner: RobotId,
+    pub robots: Vec<RobotStatus>,
+}
+
+/// Every message of the wire contract.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Message {
+    Scan(Scan),
+    Odom(Odom),
+    Command(Command),
+    Goal(Goal),
+    Telemetry(Telemetry),
+    Status(Status),
+}
+
+/// Why bytes are not a message.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DecodeError {
+    #[error("frame of {len} bytes is over the {max}-byte limit")]
+    Oversize { len: usize, max: usize },
+    #[error("protocol version {found}, this build speaks {expected}")]
+    UnknownVersion { found: u16, expected: u16 },
+    #[error("malformed frame: {0}")]
+    Malformed(String),
+    #[error("{0} bytes left over after the message")]
+    TrailingBytes(usize),
+    #[error("field `{0}` is not finite")]
+    NonFinite(&'static str),
+}
+
+/// Why a message could not be encoded.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EncodeError {
+    #[error("cannot encode: {0}")]
+    Postcard(String),
+    #[error("encoded frame of {len} bytes is over the {max}-byte limit")]
+    Oversize { len: usize, max: usize },
+}
+
+/// The one encoder.
+pub fn encode(message: &Message) -> Result<Vec<u8>, EncodeError> {
+    let bytes = postcard::to_allocvec(&(PROTOCOL_VERSION, message))
+        .map_err(|e| EncodeError::Postcard(e.to_string()))?;
+    if bytes.len() > MAX_FRAME_BYTES {
+        return Err(EncodeError::Oversize {
+            len: bytes.len(),
+            max: MAX_FRAME_BYTES,
+        });
+    }
+    Ok(bytes)
+}
+
+/// The one decoder.
+pub fn decode(bytes: &[u8]) -> Result<Message, DecodeError> {
+    if bytes.len() > MAX_FRAME_BYTES {
+        return Err(DecodeError::Oversize {
+            len: bytes.len(),
+            max: MAX_FRAME_BYTES,
+        });
+    }
+    let (version, rest): (u16, &[u8]) =
+        postcard::take_from_bytes(bytes).map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    if version != PROTOCOL_VERSION {
+        return Err(DecodeError::UnknownVersion {
+            found: version,
+            expected: PROTOCOL_VERSION,
+        });
+    }
+    let (message, rest): (Message, &[u8]) =
+        postcard::take_from_bytes(rest).map_err(|e| DecodeError::Malformed(e.to_string()))?;
+    if !rest.is_empty() {
+        return Err(DecodeError::TrailingBytes(rest.len()));
+    }
+    check_finite(&message)?;
+    Ok(message)
+}
+
+fn finite(field: &'static str, values: &[f64]) -> Result<(), DecodeError> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(DecodeError::NonFinite(field))
+    }
+}
+
+/// Ranges may be NaN (LDS-02 empty bins); everything else a receiver computes with must be
+/// finite.
+fn check_finite(message: &Message) -> Result<(), DecodeError> {
+    match message {
+        Message::Scan(s) => {
+            finite("scan.angle_min", &[s.scan.angle_min_rad])?;
+            finite("scan.angle_increment", &[s.scan.angle_increment_rad])?;
+            finite(
+                "scan.range_min/range_max",
+                &[f64::from(s.scan.range_min_m), f64::from(s.scan.range_max_m)],
+            )
+        }
+        Message::Odom(o) => {
+            finite("odom.pose", &[o.pose.x_m, o.pose.y_m, o.pose.theta_rad])?;
+            finite("odom.v_mps/omega_radps", &[o.v_mps, o.omega_radps])
+        }
+        Message::Command(c) => finite("command.v_mps/omega_radps", &[c.v_mps, c.omega_radps]),
+        Message::Goal(g) => finite("goal.x_m/y_m", &[g.x_m, g.y_m]),
+        Message::Telemetry(t) => {
+            for m in &t.models {
+                finite(
+                    "telemetry.models",
+                    &[m.center[0], m.center[1], m.a_m, m.b_m, m.phi_rad],
+                )?;
+            }
+            Ok(())
+        }
+        Message::Status(_) => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn id(s: &str) -> RobotId {
+        RobotId::new(s).expect("valid id")
+    }
+
+    fn command() -> Message {
+        Message::Command(Command {
+            robot: id("tb3_0"),
+            scan_seq: 42,
+            scan_stamp_ns: 1_000_000_000,
+            deadline_ns: 1_150_000_000,
+            v_mps: 0.2,
+            omega_radps: -1.5,
+        })
+    }
+
+    /// Pinned bytes: a change here is a wire-format change and must bump the version.
+    /// Worked by hand: 01 version, 02 variant Command, 05 "tb3_0", 2a seq 42, varints of
+    /// 1e9 and 1.15e9 ns, then 0.2 and -1.5 as little-endian f64.
+    #[test]
+    fn golden_command_bytes() {
+        let bytes = encode(&command()).expect("encodes");
+        let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+        assert_eq!(
+            hex,
+            "0102057462335f302a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf"
+        );
+        assert_eq!(decode(&bytes), Ok(command()));
+    }
+
+    #[test]
+    fn strict_decoding() {
+        let good = encode(&command()).expect("encodes");
+        let mut wrong_version = good.clone();
+        wrong_version[0] = 2;
+        assert_eq!(
+            decode(&wrong_version),
+            Err(DecodeError::UnknownVersion {
+                found: 2,
+                expected: 1
+            })
+        );
+        let mut trailing = good.clone();
+        trailing.push(0);
+        assert_eq!(decode(&trailing), Err(DecodeError::TrailingBytes(1)));
+        assert!(matches!(
+            decode(&vec![0u8; MAX_FRAME_BYTES + 1]),
+            Err(DecodeError::Oversize { .. })
+        ));
+        assert!(matches!(
+            decode(&good[..good.len() - 1]),
+            Err(DecodeError::Malformed(_))
+        ));
+        let nan = Message::Goal(Goal {
+            robot: id("a"),
+            seq: 1,
+            x_m: f64::NAN,
+            y_m: 0.0,
+        });
+        let bytes = encode(&nan).expect("NaN encodes");
+        assert_eq!(decode(&bytes), Err(DecodeError::NonFinite("goal.x_m/y_m")));
+        // A robot id that would break key expressions is refused on decode.
+        let mut bad_id = good.clone();
+        bad_id[3] = b'*';
+        assert!(matches!(decode(&bad_id), Err(DecodeError::Malformed(_))));
+    }
+
+    fn id_strategy() -> impl Strategy<Value = RobotId> {
+        "[a-z0-9_-]{1,16}".prop_map(|s| RobotId::new(s).expect("alphabet"))
+    }
+
+    fn message_strategy() -> impl Strategy<Value = Message> {
+        let f = -1e6f64..1e6;
+        prop_oneof![
+            (
+                id_strategy(),
+                any::<u64>(),
+                any::<u64>(),
+                prop::collection::vec(0.0f32..10.0, 0..50),
+                f.clone()
+            )
+                .prop_map(|(robot, seq, stamp_ns, ranges_m, a)| Message::Scan(Scan {
+                    robot,
+                    seq,
+                    stamp_ns,
+                    scan: LaserScan {
+                        angle_min_rad: a,
+                        angle_increment_rad: 0.01,
+                        range_min_m: 0.12,
+                        range_max_m: 3.5,
+                        ranges_m,
+                    },
+                })),
+            (
+                id_strategy(),
+                any::<u64>(),
+                any::<u64>(),
+                f.clone(),
+                f.clone(),
+                f.clone()
+            )
+                .prop_map(|(robot, seq, stamp_ns, x, y, t)| Message::Odom(Odom {
+                    robot,
+                    seq,
+                    stamp_ns,
+                    pose: Pose2::new(x, y, t),
+                    v_mps: x / 1e6,
+                    omega_radps: y / 1e6,
+                })),
+            (
+                id_strategy(),
+                any::<u64>(),
+                any::<u64>(),
+                any::<u64>(),
+                f.clone(),
+                f.clone()
+            )
+                .prop_map(
+                    |(robot, scan_seq, scan_stamp_ns, deadline_ns, v_mps, omega_radps)| {
+                        Message::Command(Command {
+                            robot,
+                            scan_seq,
+                            scan_stamp_ns,
+                            deadline_ns,
+                            v_mps,
+                            omega_radps,
+                        })
+                    }
+                ),
+            (id_strategy(), any::<u64>(), f.clone(), f.clone()).prop_map(
+                |(robot, seq, x_m, y_m)| Message::Goal(Goal {
+                    robot,
+                    seq,
+                    x_m,
+                    y_m
+                })
+            ),
+            (
+                id_strategy(),
+                any::<u64>(),
+                prop::collection::vec((f.clone(), f.clone()), 0..5),
+                any::<bool>()
+            )
+                .prop_map(|(robot, scan_seq, c, fallback)| Message::Telemetry(
+                    Telemetry {
+                        robot,
+                        scan_seq,
+                        models: c
+                            .into_iter()
+                            .map(|(x, y)| ModelTelemetry {
+                                center: [x, y],
+                                a_m: 0.1,
+                                b_m: 0.05,
+                                phi_rad: 0.3,
+                                h: x
+                            })
+                            .collect(),
+                        solve_ns: scan_seq / 2,
+                        status: "solved".into(),
+                        fallback,
+                    }
+                )),
+            (
+                id_strategy(),
+                prop::collection::vec((id_strategy(), any::<u64>()), 0..5)
+            )
+                .prop_map(|(planner, rs)| Message::Status(Status {
+                    planner,
+                    robots: rs
+                        .into_iter()
+                        .map(|(robot, n)| RobotStatus {
+                            robot,
+                            scan_age_ns: n,
+                            solve_median_ns: n / 3,
+                            solve_p99_ns: n / 2,
+                            deadline_misses: n % 7,
+                            fallbacks: n % 5,
+                            rejected: n % 3,
+                        })
+                        .collect(),
+                })),
+        ]
+    }
+
+    proptest! {
+        #[test]
+        fn every_message_round_trips(m in message_strategy()) {
+            let bytes = encode(&m).expect("encodes");
+            prop_assert_eq!(decode(&bytes), Ok(m));
+        }
+
+        #[test]
+        fn random_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..512)) {
+            let _ = decode(&bytes);
+        }
+
+        #[test]
+        fn mutated_frames_never_panic(m in message_strategy(), at in any::<prop::sample::Index>(), byte in any::<u8>()) {
+            let mut bytes = encode(&m).expect("encodes");
+            let i = at.index(bytes.len());
+            bytes[i] = byte;
+            let _ = decode(&bytes);
+        }
+    }
+}
