@@ -555,8 +555,15 @@ mod tests {
                 let (e0, e1) = (fit(kind, &pts).ellipse, fit(kind, &moved).ellipse);
                 let scale = e0.a_m.max(1e-3);
                 let want = Point2::new(c * e0.center.x - s * e0.center.y + tx, s * e0.center.x + c * e0.center.y + ty);
-                // The MVEE is iterative, hence the looser tolerance.
-                let tol = if kind == ModelKind::EllipseMvee { 2e-3 } else { 1e-6 };
+                // The MVEE stops within a 1e-3 optimality gap, and rounding in another frame
+                // takes it down a slightly different path. Near the optimum the area is flat in
+                // the shape, so the area agrees tightly while the axes and centre can trade
+                // off by more (2e-3 of `a` seen on thin walls): the area gets 2e-3, the shape 1e-2.
+                let mvee = kind == ModelKind::EllipseMvee;
+                let tol = if mvee { 1e-2 } else { 1e-6 };
+                let area_tol = if mvee { 2e-3 } else { 1e-6 };
+                let (a0, a1) = (e0.area_m2(), e1.area_m2());
+                prop_assert!((a1 - a0).abs() <= area_tol * a0, "{kind} area {e0:?} {e1:?}");
                 prop_assert!((e1.center - want).norm() <= tol * scale + 1e-9, "{kind} centre {e0:?} {e1:?}");
                 prop_assert!((e1.a_m - e0.a_m).abs() <= tol * scale + 1e-9, "{kind} a {e0:?} {e1:?}");
                 prop_assert!((e1.b_m - e0.b_m).abs() <= tol * scale + 1e-9, "{kind} b {e0:?} {e1:?}");

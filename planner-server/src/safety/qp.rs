@@ -165,18 +165,26 @@ impl QpWorkspace {
             }
             _ => false,
         };
-        if !reused {
-            let cones = [SupportedConeT::NonnegativeConeT(data.b.len())];
-            let solver =
-                DefaultSolver::new(&data.p, &data.q, &data.a, &data.b, &cones, settings()?)
-                    .map_err(|e| QpStatus::SolverError(format!("setup: {e}")))?;
-            self.solver = Some((rows, solver));
+        if reused {
+            if let Some((_, solver)) = &mut self.solver {
+                solver.solve();
+                match read_solution(solver, problem, data.delta0) {
+                    // A kept solver keeps the equilibration of the problem it was built for;
+                    // after a degenerate one (a zero row) that scaling can stall the next
+                    // solve. A failure is therefore retried once on a fresh solver.
+                    Err(QpStatus::SolverError(_)) => {}
+                    answer => return answer,
+                }
+            }
         }
-        let Some((_, solver)) = &mut self.solver else {
-            return Err(QpStatus::SolverError("no solver".into()));
-        };
+        let cones = [SupportedConeT::NonnegativeConeT(data.b.len())];
+        let mut solver =
+            DefaultSolver::new(&data.p, &data.q, &data.a, &data.b, &cones, settings()?)
+                .map_err(|e| QpStatus::SolverError(format!("setup: {e}")))?;
         solver.solve();
-        read_solution(solver, problem, data.delta0)
+        let answer = read_solution(&solver, problem, data.delta0);
+        self.solver = Some((rows, solver));
+        answer
     }
 }
 
