@@ -88,6 +88,15 @@ impl std::str::FromStr for RobotId {
     }
 }
 
+/// Wraps an angle to `(-pi, pi]`.
+pub fn wrap_angle(a_rad: f64) -> f64 {
+    let mut w = a_rad.rem_euclid(std::f64::consts::TAU);
+    if w > std::f64::consts::PI {
+        w -= std::f64::consts::TAU;
+    }
+    w
+}
+
 /// A planar pose: position in metres and heading in radians, counter-clockwise from +x.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Pose2 {

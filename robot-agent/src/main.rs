@@ -74,13 +74,7 @@ fn main() -> Result<()> {
                 .robot_index(&robot)
                 .with_context(|| format!("{}: no robot with id `{robot}`", world.display()))?;
             let world_from_robot = pose.unwrap_or(w.robots[index].start);
-            let scan = robot_agent::snapshot_scan(
-                &w,
-                index,
-                &world_from_robot,
-                &BURGER_ROBOT_FROM_SENSOR,
-                seed,
-            );
+            let scan = robot_agent::snapshot_scan(&w, index, &world_from_robot, seed);
             let file = ScanFile::new(&scan, &world_from_robot, &BURGER_ROBOT_FROM_SENSOR);
             let json = serde_json::to_string(&file)?;
             match out {

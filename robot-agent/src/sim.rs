@@ -4,7 +4,7 @@
 use crate::geometry::Vec2;
 use crate::lidar::cast_scan;
 use crate::world::World;
-use proto::{LaserScan, Pose2, BURGER_ROBOT_FROM_SENSOR};
+use proto::{wrap_angle, LaserScan, Pose2, BURGER_ROBOT_FROM_SENSOR};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -109,7 +109,7 @@ impl Simulator {
             } else {
                 (v * dt * th.cos(), v * dt * th.sin())
             };
-            r.pose = Pose2::new(r.pose.x_m + dx, r.pose.y_m + dy, wrap(th + w * dt));
+            r.pose = Pose2::new(r.pose.x_m + dx, r.pose.y_m + dy, wrap_angle(th + w * dt));
             r.path_length_m += v.abs() * dt;
         }
         self.time_s += dt;
@@ -142,14 +142,6 @@ impl Simulator {
             &mut self.rng,
         )
     }
-}
-
-fn wrap(a: f64) -> f64 {
-    let mut w = a.rem_euclid(std::f64::consts::TAU);
-    if w > std::f64::consts::PI {
-        w -= std::f64::consts::TAU;
-    }
-    w
 }
 
 #[cfg(test)]

@@ -38,7 +38,7 @@ fn paper_scene_points_lie_on_the_true_obstacles_from_every_pose_along_the_path()
         {
             continue;
         }
-        let scan = robot_agent::snapshot_scan(&w, 0, &pose, &BURGER_ROBOT_FROM_SENSOR, k);
+        let scan = robot_agent::snapshot_scan(&w, 0, &pose, k);
         for model in ModelKind::ALL {
             let settings = PerceptionSettings {
                 model,
@@ -92,7 +92,7 @@ fn paper_scene_points_lie_on_the_true_obstacles_from_every_pose_along_the_path()
 fn room_scan_at_2048_beams_has_a_cluster_per_visible_obstacle_and_no_nan() {
     let w = world("room.toml");
     let r = &w.robots[0];
-    let scan = robot_agent::snapshot_scan(&w, 0, &r.start, &BURGER_ROBOT_FROM_SENSOR, 3);
+    let scan = robot_agent::snapshot_scan(&w, 0, &r.start, 3);
     assert_eq!(scan.ranges_m.len(), 2048);
     let percept = perceive_scan(
         &scan,

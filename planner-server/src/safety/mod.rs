@@ -29,7 +29,7 @@ pub use barrier::{cbf_circle, cbf_ellipse, clf, Barrier, Lyapunov};
 pub use qp::{solve_qp, QpProblem, QpSolution, QpWorkspace};
 
 use crate::perception::{ModelKind, ObstacleModel};
-use proto::Pose2;
+use proto::{wrap_angle, Pose2};
 
 /// Errors of the safety layer: only settings can be wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -168,16 +168,6 @@ pub struct SafetyCommand {
     pub clf_v: f64,
     /// The CLF slack chosen by the QP (0 when no QP ran).
     pub delta: f64,
-}
-
-/// Wraps an angle to `(-pi, pi]`.
-pub fn wrap_angle(a: f64) -> f64 {
-    let two_pi = std::f64::consts::TAU;
-    let mut w = a.rem_euclid(two_pi);
-    if w > std::f64::consts::PI {
-        w -= two_pi;
-    }
-    w
 }
 
 /// The speed for a robot `distance_m` from its goal: cruise far away, slower inside the slow
