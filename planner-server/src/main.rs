@@ -38,8 +38,7 @@ fn simulate_into(
     };
     config.perception.model = model;
     config.perception.validate()?;
-    config.safety.validate()?;
-    config.safety.robot_radius_m = world.robot_radius_m;
+    sim::safety_for(world, &config.safety).validate()?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let runs = sim::run(world, &config, &mut MonotonicClock(Instant::now()));
     for run in &runs {
@@ -114,7 +113,7 @@ fn run_demo(args: DemoArgs) -> Result<()> {
     }
     // Areas: every model fitted to the same (largest) cluster of each obstacle, taken from
     // our ellipse's run.
-    let d_safe_m = SimConfig::default().safety.margin_m + world.robot_radius_m;
+    let d_safe_m = sim::safety_for(&world, &SimConfig::default().safety).d_safe_m();
     let (_, ours) = &results[results.len() - 1];
     let rows = ours
         .first()

@@ -182,6 +182,14 @@ pub fn coverage_table(rows: &[AreaRow]) -> String {
     out
 }
 
+/// An SVG `points` attribute: `x,y` pairs in pixels, space-separated.
+fn svg_points(pixels: impl Iterator<Item = (f64, f64)>) -> String {
+    pixels
+        .map(|(x, y)| format!("{x:.1},{y:.1}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 const COLOURS: [&str; 5] = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e"];
 
 /// A square plot area mapping world metres to SVG pixels.
@@ -247,17 +255,10 @@ pub fn trajectories_svg(
     for shape in &world.shapes {
         match shape {
             Shape::Polygon { vertices } => {
-                let pts: Vec<String> = vertices
-                    .iter()
-                    .map(|v| {
-                        let (x, y) = f.px(v[0], v[1]);
-                        format!("{x:.1},{y:.1}")
-                    })
-                    .collect();
+                let pts = svg_points(vertices.iter().map(|v| f.px(v[0], v[1])));
                 let _ = writeln!(
                     s,
-                    "<polygon points=\"{}\" fill=\"#999\" stroke=\"black\"/>",
-                    pts.join(" ")
+                    "<polygon points=\"{pts}\" fill=\"#999\" stroke=\"black\"/>"
                 );
             }
             Shape::Circle { center, radius_m } => {
@@ -290,18 +291,10 @@ pub fn trajectories_svg(
     }
     for (k, (kind, run)) in runs.iter().enumerate() {
         let colour = COLOURS[k % COLOURS.len()];
-        let pts: Vec<String> = run
-            .trace
-            .iter()
-            .map(|t| {
-                let (x, y) = f.px(t.x, t.y);
-                format!("{x:.1},{y:.1}")
-            })
-            .collect();
+        let pts = svg_points(run.trace.iter().map(|t| f.px(t.x, t.y)));
         let _ = writeln!(
             s,
-            "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"2\"/>",
-            pts.join(" ")
+            "<polyline points=\"{pts}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"2\"/>"
         );
         let _ = writeln!(
             s,
@@ -370,19 +363,15 @@ pub fn h_and_v_svg(runs: &[(ModelKind, &RobotRun)]) -> String {
         let _ = writeln!(s, "<text x=\"4\" y=\"{:.0}\">{hi:.2}</text><text x=\"4\" y=\"{:.0}\">{lo:.2}</text><text x=\"{:.0}\" y=\"{:.0}\">t = {t_max:.1} s</text>", top + 30.0, top + 20.0 + height, left + width - 60.0, top + 36.0 + height);
         for (k, (kind, run)) in runs.iter().enumerate() {
             let colour = COLOURS[k % COLOURS.len()];
-            let pts: Vec<String> = run
-                .trace
-                .iter()
-                .filter(|t| pick(t).is_finite())
-                .map(|t| {
-                    let (x, y) = px(t.t, pick(t));
-                    format!("{x:.1},{y:.1}")
-                })
-                .collect();
+            let pts = svg_points(
+                run.trace
+                    .iter()
+                    .filter(|t| pick(t).is_finite())
+                    .map(|t| px(t.t, pick(t))),
+            );
             let _ = writeln!(
                 s,
-                "<polyline points=\"{}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"/>",
-                pts.join(" ")
+                "<polyline points=\"{pts}\" fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"/>"
             );
             let _ = writeln!(
                 s,

@@ -16,6 +16,7 @@ use serde::Serialize;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SimConfig {
     pub perception: PerceptionSettings,
+    /// Its `robot_radius_m` is replaced by the world's ([`safety_for`]).
     pub safety: SafetySettings,
     pub seed: u64,
     /// Physics step, s. Default 0.01.
@@ -33,6 +34,15 @@ impl Default for SimConfig {
             physics_dt_s: 0.01,
             max_time_s: 60.0,
         }
+    }
+}
+
+/// The safety settings a run of `world` uses: `safety` with the world's robot radius, so
+/// that `d_safe` always matches the bodies the simulator checks for contact.
+pub fn safety_for(world: &World, safety: &SafetySettings) -> SafetySettings {
+    SafetySettings {
+        robot_radius_m: world.robot_radius_m,
+        ..*safety
     }
 }
 
@@ -112,6 +122,7 @@ fn status_name(s: &QpStatus) -> &'static str {
 /// robot's true pose (the simulator's odometry is perfect).
 pub fn run(world: &World, config: &SimConfig, clock: &mut dyn Stopwatch) -> Vec<RobotRun> {
     let mut sim = Simulator::new(world.clone(), config.seed, config.physics_dt_s);
+    let safety = safety_for(world, &config.safety);
     let mount = SensorMount {
         robot_from_sensor: BURGER_ROBOT_FROM_SENSOR,
     };
@@ -169,7 +180,7 @@ pub fn run(world: &World, config: &SimConfig, clock: &mut dyn Stopwatch) -> Vec<
                 &pose,
                 world.robots[i].goal,
                 &models,
-                &config.safety,
+                &safety,
                 &mut workspaces[i],
             );
             let end_ns = clock.now_ns();
