@@ -3,12 +3,17 @@
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use planner_server::inspect::{inspect, InspectInput, InspectReport};
+use planner_server::netsim::{self, NetSimOptions};
 use planner_server::perception::{DbscanSettings, ModelKind, ModelSettings, PerceptionSettings};
 use planner_server::report;
+use planner_server::server::{self, ServerSettings};
 use planner_server::sim::{self, RobotRun, SimConfig, Stopwatch};
+use proto::keys::Keys;
+use proto::msg::{self, Goal, Message};
+use robot_agent::transport::{shutdown_signal, ZenohArgs};
 use robot_agent::world::World;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// The plan-step clock: monotonic time since the run began.
 struct MonotonicClock(Instant);
@@ -23,6 +28,30 @@ fn write(path: &Path, text: &str) -> Result<()> {
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
+/// How a simulated run reaches its planner.
+#[derive(Args, Debug, Clone)]
+struct TransportArgs {
+    /// Plan in this process without Zenoh (the pure loop; same files as lockstep).
+    #[arg(long, conflicts_with_all = ["realtime", "router"])]
+    in_process: bool,
+    /// Wall clock with live deadlines, holds and watchdogs, instead of lockstep.
+    #[arg(long)]
+    realtime: bool,
+    /// Connect the planner and every robot as clients of this Zenoh router, e.g.
+    /// tcp/127.0.0.1:7447. Without it the planner listens on a free loopback port and the
+    /// robots connect to it as peers.
+    #[arg(long, value_name = "ENDPOINT")]
+    router: Option<String>,
+}
+
+fn tokio_runtime() -> Result<tokio::runtime::Runtime> {
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
+    Ok(tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(threads.max(2))
+        .enable_all()
+        .build()?)
+}
+
 /// Runs `world` with `model` and writes its files into `dir`.
 fn simulate_into(
     world: &World,
@@ -30,6 +59,7 @@ fn simulate_into(
     seed: u64,
     max_time_s: f64,
     dir: &Path,
+    transport: &TransportArgs,
 ) -> Result<Vec<RobotRun>> {
     let mut config = SimConfig {
         seed,
@@ -40,7 +70,16 @@ fn simulate_into(
     config.perception.validate()?;
     sim::safety_for(world, &config.safety).validate()?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let runs = sim::run(world, &config, &mut MonotonicClock(Instant::now()));
+    let runs = if transport.in_process {
+        sim::run(world, &config, &mut MonotonicClock(Instant::now()))
+    } else {
+        let opts = NetSimOptions {
+            realtime: transport.realtime,
+            router: transport.router.clone(),
+            ..NetSimOptions::default()
+        };
+        tokio_runtime()?.block_on(netsim::run_over_zenoh(world, &config, &opts))?
+    };
     for run in &runs {
         write(
             &dir.join(format!("{}.csv", run.summary.id)),
@@ -71,7 +110,14 @@ fn run_sim(args: SimArgs) -> Result<()> {
         );
     }
     let world = World::from_file(&args.world)?;
-    let runs = simulate_into(&world, args.model, args.seed, args.max_time, &args.out)?;
+    let runs = simulate_into(
+        &world,
+        args.model,
+        args.seed,
+        args.max_time,
+        &args.out,
+        &args.transport,
+    )?;
     println!(
         "{}",
         report::summary_json(&world, args.model, args.seed, &runs)
@@ -89,7 +135,14 @@ fn run_demo(args: DemoArgs) -> Result<()> {
     ];
     let mut results: Vec<(ModelKind, Vec<RobotRun>)> = Vec::new();
     for kind in kinds {
-        let runs = simulate_into(&world, kind, args.seed, 60.0, &args.out.join(kind.name()))?;
+        let runs = simulate_into(
+            &world,
+            kind,
+            args.seed,
+            60.0,
+            &args.out.join(kind.name()),
+            &args.transport,
+        )?;
         results.push((kind, runs));
     }
     println!(
@@ -169,11 +222,75 @@ enum Command {
     /// labels and models, adjust.
     Inspect(InspectArgs),
     /// Run a world in closed loop (scan -> perception -> QP -> command -> physics) and write
-    /// DIR/<robot>.csv and DIR/summary.json. In process, lockstep, deterministic per seed.
+    /// DIR/<robot>.csv and DIR/summary.json. The planner and every robot have their own
+    /// Zenoh session on loopback; lockstep (deterministic per seed) unless --realtime.
     Sim(SimArgs),
     /// The paper's experiment: the paper world with the circle baseline, the paper's ellipse
-    /// and ours; prints Tables 2-4 and writes the figures.
+    /// and ours, over Zenoh in lockstep; prints Tables 2-4 and writes the figures.
     Demo(DemoArgs),
+    /// Serve a fleet: plan for every robot whose liveliness token is up, until Ctrl-C or
+    /// SIGTERM.
+    Serve(ServeArgs),
+    /// Send robot ROBOT to X,Y (world frame, m) through a running planner.
+    Goal(GoalArgs),
+    /// Print the per-robot figures of every running planner.
+    Status(StatusArgs),
+}
+
+#[derive(Args, Debug)]
+struct ServeArgs {
+    /// Planner settings (TOML, see deploy/planner.toml); flags override them.
+    #[arg(long, value_name = "FILE.toml")]
+    settings: Option<PathBuf>,
+    /// Key prefix of the fleet [default: fleet].
+    #[arg(long)]
+    prefix: Option<String>,
+    /// This planner's id, the segment of its status key [default: main].
+    #[arg(long)]
+    id: Option<String>,
+    /// Obstacle model [default: ellipse-mvee].
+    #[arg(long, value_enum)]
+    model: Option<ModelKind>,
+    /// Command deadline after the scan's stamp, ms [default: 150].
+    #[arg(long)]
+    deadline_ms: Option<u64>,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+}
+
+#[derive(Args, Debug)]
+struct GoalArgs {
+    /// The robot's id.
+    robot: String,
+    /// Goal x, world frame, m.
+    #[arg(allow_hyphen_values = true)]
+    x: f64,
+    /// Goal y, world frame, m.
+    #[arg(allow_hyphen_values = true)]
+    y: f64,
+    /// Key prefix of the fleet.
+    #[arg(long, default_value = "fleet")]
+    prefix: String,
+    /// How long to wait for a planner to confirm the goal, s.
+    #[arg(long, default_value_t = 10.0)]
+    timeout: f64,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+}
+
+#[derive(Args, Debug)]
+struct StatusArgs {
+    /// Key prefix of the fleet.
+    #[arg(long, default_value = "fleet")]
+    prefix: String,
+    /// How long to wait for planners to answer, s.
+    #[arg(long, default_value_t = 2.0)]
+    timeout: f64,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
 }
 
 #[derive(Args, Debug)]
@@ -193,6 +310,8 @@ struct SimArgs {
     /// Give up on a robot after this many simulated seconds.
     #[arg(long, default_value_t = 60.0)]
     max_time: f64,
+    #[command(flatten)]
+    transport: TransportArgs,
 }
 
 #[derive(Args, Debug)]
@@ -210,6 +329,8 @@ struct DemoArgs {
     /// Seed of the LiDAR noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    #[command(flatten)]
+    transport: TransportArgs,
 }
 
 #[derive(Args, Debug)]
@@ -267,7 +388,126 @@ fn main() -> Result<()> {
         Command::Inspect(args) => run_inspect(args),
         Command::Sim(args) => run_sim(args),
         Command::Demo(args) => run_demo(args),
+        Command::Serve(args) => run_serve(args),
+        Command::Goal(args) => run_goal(args),
+        Command::Status(args) => run_status(args),
     }
+}
+
+fn run_serve(args: ServeArgs) -> Result<()> {
+    let mut settings: ServerSettings = match &args.settings {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            toml::from_str(&text).with_context(|| format!("{}", p.display()))?
+        }
+        None => ServerSettings::default(),
+    };
+    if let Some(prefix) = args.prefix {
+        settings.prefix = prefix;
+    }
+    if let Some(id) = args.id {
+        settings.planner_id = id;
+    }
+    if let Some(model) = args.model {
+        settings.perception.model = model;
+    }
+    if let Some(deadline_ms) = args.deadline_ms {
+        settings.deadline_ms = deadline_ms;
+    }
+    settings.validate()?;
+    tokio_runtime()?.block_on(async {
+        let session = args.zenoh.open().await?;
+        server::serve(session.clone(), settings, None, shutdown_signal()).await?;
+        let _ = session.close().await;
+        Ok(())
+    })
+}
+
+fn positive_s(what: &str, s: f64) -> Result<Duration> {
+    if s.is_finite() && s > 0.0 {
+        Ok(Duration::from_secs_f64(s))
+    } else {
+        anyhow::bail!("{what} must be a positive number of seconds, got {s}")
+    }
+}
+
+fn run_goal(args: GoalArgs) -> Result<()> {
+    let robot = proto::RobotId::new(args.robot.clone())
+        .with_context(|| format!("robot id `{}`", args.robot))?;
+    anyhow::ensure!(
+        args.x.is_finite() && args.y.is_finite(),
+        "X and Y must be finite, got {} {}",
+        args.x,
+        args.y
+    );
+    let timeout = positive_s("--timeout", args.timeout)?;
+    let keys = Keys::new(&args.prefix)?;
+    // A goal from an operator outranks every goal before it: its seq is the wall clock.
+    let seq = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(1, |d| d.as_nanos() as u64);
+    let frame = msg::encode(&Message::Goal(Goal {
+        robot: robot.clone(),
+        seq,
+        x_m: args.x,
+        y_m: args.y,
+    }))?;
+    tokio_runtime()?.block_on(async {
+        let session = args.zenoh.open().await?;
+        let start = Instant::now();
+        // Puts made before the routes exist are lost: repeat until a planner reports it.
+        let confirmed = loop {
+            session
+                .put(keys.goal(&robot), frame.clone())
+                .await
+                .map_err(|e| anyhow::anyhow!("put on {}: {e}", keys.goal(&robot)))?;
+            let statuses = server::query_status(&session, &keys, Duration::from_millis(500)).await?;
+            let seen = statuses.iter().flat_map(|s| &s.robots).any(|r| {
+                r.robot == robot && r.goal == Some([args.x, args.y])
+            });
+            if seen {
+                break true;
+            }
+            if start.elapsed() > timeout {
+                break false;
+            }
+            tokio::time::sleep(Duration::from_millis(200)).await;
+        };
+        let _ = session.close().await;
+        if confirmed {
+            println!("{robot}: goal ({}, {}) set", args.x, args.y);
+            Ok(())
+        } else {
+            anyhow::bail!(
+                "no planner confirmed the goal for `{robot}` within {:?} (is the robot's agent up and a planner serving prefix `{}`?)",
+                timeout,
+                args.prefix
+            )
+        }
+    })
+}
+
+fn run_status(args: StatusArgs) -> Result<()> {
+    let timeout = positive_s("--timeout", args.timeout)?;
+    let keys = Keys::new(&args.prefix)?;
+    let statuses = tokio_runtime()?.block_on(async {
+        let session = args.zenoh.open().await?;
+        // Give the session a moment to find the planners before asking.
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let out = server::query_status(&session, &keys, timeout).await;
+        let _ = session.close().await;
+        out
+    })?;
+    if args.json {
+        println!("{}", report::status_json(&statuses));
+    } else {
+        print!("{}", report::status_table(&statuses));
+    }
+    if statuses.is_empty() {
+        anyhow::bail!("no planner answered on {}/planner/*/status", args.prefix);
+    }
+    Ok(())
 }
 
 fn run_inspect(args: InspectArgs) -> Result<()> {

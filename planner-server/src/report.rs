@@ -384,3 +384,54 @@ pub fn h_and_v_svg(runs: &[(ModelKind, &RobotRun)]) -> String {
     s.push_str("</svg>\n");
     s
 }
+
+/// Planner status replies as JSON.
+pub fn status_json(statuses: &[proto::msg::Status]) -> String {
+    serde_json::to_string_pretty(statuses).unwrap_or_else(|_| "[]".into())
+}
+
+/// Planner status replies as a Markdown table, one row per robot.
+pub fn status_table(statuses: &[proto::msg::Status]) -> String {
+    let mut out = String::from(
+        "| planner | robot | scan age (ms) | scans | commands | skipped | solve median (us) | solve p99 (us) | deadline misses | fallbacks | infeasible | rejected | goal | at goal | pose (x, y, theta) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for s in statuses {
+        for r in &s.robots {
+            let age = if r.scan_age_ns == u64::MAX {
+                "-".to_string()
+            } else {
+                format!("{:.0}", r.scan_age_ns as f64 * 1e-6)
+            };
+            let goal = r
+                .goal
+                .map_or("-".into(), |g| format!("({:.2}, {:.2})", g[0], g[1]));
+            let pose = r.pose.map_or("-".into(), |p| {
+                format!("({:.2}, {:.2}, {:.2})", p.x_m, p.y_m, p.theta_rad)
+            });
+            let _ = writeln!(
+                out,
+                "| {} | {} | {age} | {} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {goal} | {} | {pose} |",
+                s.planner,
+                r.robot,
+                r.scans_received,
+                r.commands_sent,
+                r.scans_skipped,
+                r.solve_median_ns as f64 * 1e-3,
+                r.solve_p99_ns as f64 * 1e-3,
+                r.deadline_misses,
+                r.fallbacks,
+                r.qp_infeasible,
+                r.rejected,
+                r.at_goal,
+            );
+        }
+        let _ = writeln!(
+            out,
+            "\n{}: {} robots, {} frames rejected that named no live robot",
+            s.planner,
+            s.robots.len(),
+            s.rejected_unattributed
+        );
+    }
+    out
+}

@@ -4,10 +4,11 @@
 //! Pure but for the clock it is handed, which only measures the plan step: every file it
 //! produces is a function of the world, the settings and the seed.
 
-use crate::perception::{perceive_scan, ObstacleModel, PerceptionSettings, SensorMount};
-use crate::safety::{safe_command, QpStatus, QpWorkspace, SafetySettings};
+use crate::perception::{ObstacleModel, PerceptionSettings};
+use crate::planner::{status_name, PlanStep, RobotPlanner};
+use crate::safety::{QpStatus, SafetySettings};
 use nalgebra::Point2;
-use proto::{Pose2, BURGER_ROBOT_FROM_SENSOR};
+use proto::{LaserScan, Pose2};
 use robot_agent::sim::Simulator;
 use robot_agent::world::World;
 use serde::Serialize;
@@ -46,10 +47,7 @@ pub fn safety_for(world: &World, safety: &SafetySettings) -> SafetySettings {
     }
 }
 
-/// Measures the plan step; the binary passes a monotonic clock, tests a fake.
-pub trait Stopwatch {
-    fn now_ns(&mut self) -> u64;
-}
+pub use crate::planner::Stopwatch;
 
 /// One planning step of one robot: a row of `<robot>.csv`.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -108,31 +106,13 @@ pub struct RobotRun {
     pub clusters: Vec<Vec<ClusterSnapshot>>,
 }
 
-fn status_name(s: &QpStatus) -> &'static str {
-    match s {
-        QpStatus::Solved => "solved",
-        QpStatus::Infeasible => "infeasible",
-        QpStatus::SolverError(_) => "solver-error",
-        QpStatus::AtGoal => "at-goal",
-    }
-}
-
-/// Runs every robot of `world` until each has reached its goal, collided, or run out of
-/// time. Planning happens once per LiDAR period, on the scan of that instant, at the
-/// robot's true pose (the simulator's odometry is perfect).
-pub fn run(world: &World, config: &SimConfig, clock: &mut dyn Stopwatch) -> Vec<RobotRun> {
-    let mut sim = Simulator::new(world.clone(), config.seed, config.physics_dt_s);
-    let safety = safety_for(world, &config.safety);
-    let mount = SensorMount {
-        robot_from_sensor: BURGER_ROBOT_FROM_SENSOR,
-    };
-    let mut runs: Vec<RobotRun> = world
-        .robots
-        .iter()
-        .map(|r| RobotRun {
+impl RobotRun {
+    /// An empty run of robot `id`.
+    pub fn new(id: String) -> Self {
+        RobotRun {
             trace: Vec::new(),
             summary: RobotSummary {
-                id: r.id.to_string(),
+                id,
                 reached: false,
                 collided: false,
                 time_s: 0.0,
@@ -148,104 +128,214 @@ pub fn run(world: &World, config: &SimConfig, clock: &mut dyn Stopwatch) -> Vec<
             plan_ns: Vec::new(),
             qp_ns: Vec::new(),
             clusters: Vec::new(),
-        })
-        .collect();
-    let mut workspaces: Vec<QpWorkspace> = world
-        .robots
-        .iter()
-        .map(|_| QpWorkspace::default())
-        .collect();
-    let steps_per_scan = ((1.0 / world.lidar.rate_hz) / config.physics_dt_s)
-        .round()
-        .max(1.0) as usize;
-    let max_ticks = (config.max_time_s * world.lidar.rate_hz).ceil() as usize;
-    for _ in 0..max_ticks {
-        let mut active = 0;
-        for (i, run) in runs.iter_mut().enumerate() {
-            if run.summary.reached || sim.robots[i].collided {
-                sim.set_command(i, 0.0, 0.0);
-                continue;
-            }
-            active += 1;
-            let pose: Pose2 = sim.robots[i].pose;
-            let scan = sim.scan(i);
-            let start_ns = clock.now_ns();
-            let percept = perceive_scan(&scan, &pose, &mount, &config.perception);
-            let models: Vec<_> = percept
-                .as_ref()
-                .map(|p| p.clusters.iter().map(|c| c.model).collect())
-                .unwrap_or_default();
-            let qp_start_ns = clock.now_ns();
-            let cmd = safe_command(
-                &pose,
-                world.robots[i].goal,
-                &models,
-                &safety,
-                &mut workspaces[i],
-            );
-            let end_ns = clock.now_ns();
-            run.plan_ns.push(end_ns.saturating_sub(start_ns));
-            run.qp_ns.push(end_ns.saturating_sub(qp_start_ns));
-            sim.set_command(i, cmd.v_mps, cmd.omega_radps);
-            match cmd.status {
-                QpStatus::Infeasible => run.summary.qp_infeasible += 1,
-                QpStatus::SolverError(_) => run.summary.solver_errors += 1,
-                QpStatus::AtGoal => {
-                    run.summary.reached = true;
-                    run.summary.time_s = sim.time_s;
-                }
-                QpStatus::Solved => {}
-            }
-            run.summary.fallbacks += usize::from(cmd.fallback);
-            run.summary.steps += 1;
-            if cmd.min_h.is_finite() {
-                run.summary.min_h = run.summary.min_h.min(cmd.min_h);
-            }
+        }
+    }
+
+    /// Records one planning instant: at time `t` (s) the robot was at `pose` and drove
+    /// `velocity` from then on; `step` is the plan behind it, `None` if none arrived.
+    pub fn push_step(
+        &mut self,
+        t: f64,
+        pose: &Pose2,
+        step: Option<&PlanStep>,
+        velocity: (f64, f64),
+        clearance_m: f64,
+    ) {
+        let run = self;
+        run.summary.steps += 1;
+        let Some(step) = step else {
+            run.summary.deadline_misses += 1;
             run.trace.push(TraceRow {
-                t: sim.time_s,
+                t,
                 x: pose.x_m,
                 y: pose.y_m,
                 theta: pose.theta_rad,
-                v: cmd.v_mps,
-                omega: cmd.omega_radps,
-                omega_ref: cmd.omega_ref_radps,
-                min_h: cmd.min_h,
-                clf_v: cmd.clf_v,
-                status: status_name(&cmd.status),
-                fallback: cmd.fallback,
-                clusters: models.len(),
-                clearance_m: sim.clearance_m(i),
+                v: velocity.0,
+                omega: velocity.1,
+                omega_ref: f64::NAN,
+                min_h: f64::NAN,
+                clf_v: f64::NAN,
+                status: "no-command",
+                fallback: false,
+                clusters: 0,
+                clearance_m,
             });
-            run.clusters.push(
-                percept
-                    .map(|p| {
-                        p.clusters
-                            .iter()
-                            .map(|c| ClusterSnapshot {
-                                points: c.members.iter().map(|&k| p.points[k as usize]).collect(),
-                                hull: c.hull.clone(),
-                                model: c.model,
-                            })
-                            .collect()
-                    })
-                    .unwrap_or_default(),
-            );
+            run.clusters.push(Vec::new());
+            return;
+        };
+        let cmd = &step.command;
+        run.plan_ns.push(step.plan_ns);
+        run.qp_ns.push(step.qp_ns);
+        match cmd.status {
+            QpStatus::Infeasible => run.summary.qp_infeasible += 1,
+            QpStatus::SolverError(_) => run.summary.solver_errors += 1,
+            QpStatus::AtGoal => {
+                run.summary.reached = true;
+                run.summary.time_s = t;
+            }
+            QpStatus::Solved => {}
         }
-        if active == 0 {
+        run.summary.fallbacks += usize::from(cmd.fallback);
+        if cmd.min_h.is_finite() {
+            run.summary.min_h = run.summary.min_h.min(cmd.min_h);
+        }
+        let clusters: Vec<ClusterSnapshot> = step
+            .percept
+            .as_ref()
+            .map(|p| {
+                p.clusters
+                    .iter()
+                    .map(|c| ClusterSnapshot {
+                        points: c.members.iter().map(|&k| p.points[k as usize]).collect(),
+                        hull: c.hull.clone(),
+                        model: c.model,
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        run.trace.push(TraceRow {
+            t,
+            x: pose.x_m,
+            y: pose.y_m,
+            theta: pose.theta_rad,
+            v: velocity.0,
+            omega: velocity.1,
+            omega_ref: cmd.omega_ref_radps,
+            min_h: cmd.min_h,
+            clf_v: cmd.clf_v,
+            status: status_name(&cmd.status),
+            fallback: cmd.fallback,
+            clusters: clusters.len(),
+            clearance_m,
+        });
+        run.clusters.push(clusters);
+    }
+}
+
+/// The lockstep loop with the planner left out, so that the same bookkeeping serves the
+/// in-process run ([`run`]) and the run over Zenoh: each tick, [`Lockstep::due`] gives the
+/// scans to plan on, [`Lockstep::record`] takes each answer, [`Lockstep::advance`] moves the
+/// physics one LiDAR period.
+#[derive(Debug)]
+pub struct Lockstep {
+    pub sim: Simulator,
+    runs: Vec<RobotRun>,
+    steps_per_scan: usize,
+    ticks_left: usize,
+}
+
+/// A scan due for planning: robot index, its true pose, the scan.
+#[derive(Clone, Debug)]
+pub struct DueScan {
+    pub robot: usize,
+    pub pose: Pose2,
+    pub scan: LaserScan,
+}
+
+impl Lockstep {
+    pub fn new(world: &World, config: &SimConfig) -> Self {
+        let sim = Simulator::new(world.clone(), config.seed, config.physics_dt_s);
+        let runs = world
+            .robots
+            .iter()
+            .map(|r| RobotRun::new(r.id.to_string()))
+            .collect();
+        let steps_per_scan = ((1.0 / world.lidar.rate_hz) / config.physics_dt_s)
+            .round()
+            .max(1.0) as usize;
+        let ticks_left = (config.max_time_s * world.lidar.rate_hz).ceil() as usize;
+        Self {
+            sim,
+            runs,
+            steps_per_scan,
+            ticks_left,
+        }
+    }
+
+    /// The scans of this tick, one per robot still under way (robots that are done are
+    /// stopped). Empty when the run is over.
+    pub fn due(&mut self) -> Vec<DueScan> {
+        if self.ticks_left == 0 {
+            return Vec::new();
+        }
+        let mut due = Vec::new();
+        for i in 0..self.runs.len() {
+            if self.runs[i].summary.reached || self.sim.robots[i].collided {
+                self.sim.set_command(i, 0.0, 0.0);
+                continue;
+            }
+            let pose = self.sim.robots[i].pose;
+            let scan = self.sim.scan(i);
+            due.push(DueScan {
+                robot: i,
+                pose,
+                scan,
+            });
+        }
+        due
+    }
+
+    /// Robot `i` moves with `(v_mps, omega_radps)` until its next scan; `step` is the plan
+    /// that produced it, or `None` when no plan arrived (the command then is the agent's
+    /// own: a held one or a stop).
+    pub fn record(&mut self, due: &DueScan, step: Option<&PlanStep>, v_mps: f64, omega_radps: f64) {
+        let i = due.robot;
+        self.sim.set_command(i, v_mps, omega_radps);
+        let clearance_m = self.sim.clearance_m(i);
+        let t = self.sim.time_s;
+        self.runs[i].push_step(t, &due.pose, step, (v_mps, omega_radps), clearance_m);
+    }
+
+    /// Moves the physics on by one LiDAR period; false when nothing is left to run.
+    pub fn advance(&mut self, had_due: bool) -> bool {
+        if !had_due || self.ticks_left == 0 {
+            self.ticks_left = 0;
+            return false;
+        }
+        self.ticks_left -= 1;
+        for _ in 0..self.steps_per_scan {
+            self.sim.step();
+        }
+        self.ticks_left > 0
+    }
+
+    /// The runs, with the physics' figures filled in.
+    pub fn finish(mut self) -> Vec<RobotRun> {
+        for (i, run) in self.runs.iter_mut().enumerate() {
+            let r = &self.sim.robots[i];
+            run.summary.collided = r.collided;
+            run.summary.path_length_m = r.path_length_m;
+            run.summary.min_clearance_m = r.min_clearance_m;
+            if !run.summary.reached {
+                run.summary.time_s = self.sim.time_s;
+            }
+        }
+        self.runs
+    }
+}
+
+/// Runs every robot of `world` until each has reached its goal, collided, or run out of
+/// time. Planning happens once per LiDAR period, on the scan of that instant, at the
+/// robot's true pose (the simulator's odometry is perfect).
+pub fn run(world: &World, config: &SimConfig, clock: &mut dyn Stopwatch) -> Vec<RobotRun> {
+    let safety = safety_for(world, &config.safety);
+    let mut planners: Vec<RobotPlanner> = world
+        .robots
+        .iter()
+        .map(|_| RobotPlanner::new(config.perception, safety))
+        .collect();
+    let mut lockstep = Lockstep::new(world, config);
+    loop {
+        let due = lockstep.due();
+        for d in &due {
+            let goal = world.robots[d.robot].goal;
+            let step = planners[d.robot].plan(&d.scan, &d.pose, goal, clock);
+            let (v, omega) = (step.command.v_mps, step.command.omega_radps);
+            lockstep.record(d, Some(&step), v, omega);
+        }
+        if !lockstep.advance(!due.is_empty()) {
             break;
         }
-        for _ in 0..steps_per_scan {
-            sim.step();
-        }
     }
-    for (i, run) in runs.iter_mut().enumerate() {
-        let r = &sim.robots[i];
-        run.summary.collided = r.collided;
-        run.summary.path_length_m = r.path_length_m;
-        run.summary.min_clearance_m = r.min_clearance_m;
-        if !run.summary.reached {
-            run.summary.time_s = sim.time_s;
-        }
-    }
-    runs
+    lockstep.finish()
 }

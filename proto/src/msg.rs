@@ -86,18 +86,35 @@ pub struct Telemetry {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RobotStatus {
     pub robot: RobotId,
+    /// Since the newest scan arrived, planner clock; `u64::MAX` before the first.
     pub scan_age_ns: u64,
+    /// Plan step (perception and QP) over the recent window.
     pub solve_median_ns: u64,
     pub solve_p99_ns: u64,
+    /// Commands not sent because they could only have arrived past their deadline.
     pub deadline_misses: u64,
     pub fallbacks: u64,
+    /// Frames on this robot's keys that were refused (undecodable, wrong robot, non-finite).
     pub rejected: u64,
+    pub scans_received: u64,
+    pub commands_sent: u64,
+    /// Scans dropped for a newer one, or for waiting past the budget.
+    pub scans_skipped: u64,
+    pub qp_infeasible: u64,
+    pub goal: Option<[f64; 2]>,
+    /// The last plan found the robot at its goal.
+    pub at_goal: bool,
+    /// From the newest odometry.
+    pub pose: Option<Pose2>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Status {
     pub planner: RobotId,
+    /// Robots with a live token, by id.
     pub robots: Vec<RobotStatus>,
+    /// Frames on fleet keys that named no live robot or did not decode at all.
+    pub rejected_unattributed: u64,
 }
 
 /// Every message of the wire contract.
@@ -208,7 +225,17 @@ fn check_finite(message: &Message) -> Result<(), DecodeError> {
             }
             Ok(())
         }
-        Message::Status(_) => Ok(()),
+        Message::Status(st) => {
+            for r in &st.robots {
+                if let Some(g) = r.goal {
+                    finite("status.goal", &g)?;
+                }
+                if let Some(p) = r.pose {
+                    finite("status.pose", &[p.x_m, p.y_m, p.theta_rad])?;
+                }
+            }
+            Ok(())
+        }
     }
 }
 
@@ -394,8 +421,16 @@ mod tests {
                             deadline_misses: n % 7,
                             fallbacks: n % 5,
                             rejected: n % 3,
+                            scans_received: n / 5,
+                            commands_sent: n / 6,
+                            scans_skipped: n % 11,
+                            qp_infeasible: n % 13,
+                            goal: (n % 2 == 0).then_some([n as f64 * 1e-3, -1.5]),
+                            at_goal: n % 2 == 1,
+                            pose: (n % 3 == 0).then_some(Pose2::new(1.0, 2.0, 0.5)),
                         })
                         .collect(),
+                    rejected_unattributed: 4,
                 })),
         ]
     }

@@ -1,12 +1,15 @@
 //! The agent that runs on each robot and, for simulation, the world it drives in.
 //!
-//! This release holds the simulator, all pure: world files, true geometry, the ray-cast LiDAR
-//! and unicycle physics with contact detection. The Zenoh agent loop (deadlines, watchdog)
-//! builds on them.
+//! Pure parts: world files, true geometry, the ray-cast LiDAR, unicycle physics with contact
+//! detection, and the command gate (deadlines, hold, watchdog). The Zenoh glue: the agent
+//! loop over a [`agent::Driver`] and the Zenoh flags both binaries share.
 
+pub mod agent;
+pub mod gate;
 pub mod geometry;
 pub mod lidar;
 pub mod sim;
+pub mod transport;
 pub mod world;
 
 use proto::Pose2;

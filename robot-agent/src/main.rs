@@ -4,8 +4,11 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use proto::scan_file::ScanFile;
 use proto::{Pose2, BURGER_ROBOT_FROM_SENSOR};
+use robot_agent::agent::{self, AgentSettings, AgentStats, MonotonicClock, SimDriver};
+use robot_agent::transport::ZenohArgs;
 use robot_agent::world::World;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -39,6 +42,127 @@ enum Command {
         #[arg(long, value_name = "FILE.json")]
         out: Option<PathBuf>,
     },
+    /// Run the agent: publish scans and odometry, apply fresh commands, stop the robot
+    /// when they stop coming. Runs until Ctrl-C or SIGTERM.
+    Run(RunArgs),
+}
+
+/// The robot's hardware interface.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum DriverKind {
+    /// The built-in simulator: the robot alone in the world file, in real time.
+    Sim,
+}
+
+#[derive(clap::Args, Debug)]
+struct RunArgs {
+    /// Where scans and odometry come from and commands go.
+    #[arg(long, value_enum, default_value = "sim")]
+    driver: DriverKind,
+    /// The world file (TOML) the sim driver simulates.
+    #[arg(long, value_name = "FILE.toml")]
+    world: PathBuf,
+    /// This robot's id: its key segment, and its entry in the world file.
+    #[arg(long)]
+    robot: String,
+    /// The robot's goal `X,Y` (world frame, m); by default the world file's goal. The
+    /// robot re-announces it so that a restarted planner picks it up.
+    #[arg(long, value_name = "X,Y", value_parser = parse_xy, allow_hyphen_values = true)]
+    goal: Option<[f64; 2]>,
+    /// Agent settings (TOML, see deploy/agent.toml); flags override them.
+    #[arg(long, value_name = "FILE.toml")]
+    settings: Option<PathBuf>,
+    /// Key prefix of the fleet [default: fleet].
+    #[arg(long)]
+    prefix: Option<String>,
+    /// Longest time one command is driven without a fresh one, ms [default: 300].
+    #[arg(long)]
+    hold_ms: Option<u64>,
+    /// Seed of the simulated LiDAR noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+}
+
+fn parse_xy(s: &str) -> Result<[f64; 2], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|f| f.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("`{s}` is not X,Y"))?;
+    match v[..] {
+        [x, y] if x.is_finite() && y.is_finite() => Ok([x, y]),
+        _ => Err(format!("`{s}` is not two finite numbers X,Y")),
+    }
+}
+
+/// Settings from `path` (or the defaults), then the flags.
+fn agent_settings(path: Option<&Path>, args: &RunArgs) -> Result<AgentSettings> {
+    let mut settings = match path {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            toml::from_str(&text).with_context(|| format!("{}", p.display()))?
+        }
+        None => AgentSettings::default(),
+    };
+    if let Some(prefix) = &args.prefix {
+        settings.prefix = prefix.clone();
+    }
+    if let Some(hold_ms) = args.hold_ms {
+        settings.hold_ms = hold_ms;
+    }
+    settings.validate()?;
+    Ok(settings)
+}
+
+fn run(args: RunArgs) -> Result<()> {
+    let settings = agent_settings(args.settings.as_deref(), &args)?;
+    let robot = proto::RobotId::new(args.robot.clone())
+        .with_context(|| format!("--robot `{}`", args.robot))?;
+    let w = World::from_file(&args.world)?;
+    let DriverKind::Sim = args.driver;
+    let mut driver = SimDriver::alone(&w, &robot, args.seed, 0.01)
+        .with_context(|| format!("{}: no robot with id `{robot}`", args.world.display()))?;
+    let goal = args
+        .goal
+        .or_else(|| w.robot_index(robot.as_str()).map(|i| w.robots[i].goal));
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    runtime.block_on(async {
+        let session = args.zenoh.open().await?;
+        let stats = Arc::new(Mutex::new(AgentStats::default()));
+        let clock = MonotonicClock::starting_now();
+        let report = agent::run_agent(
+            &session,
+            robot.clone(),
+            &mut driver,
+            &settings,
+            &clock,
+            goal,
+            stats,
+            robot_agent::transport::shutdown_signal(),
+        )
+        .await?;
+        println!(
+            "{robot}: {} scans published, {} commands applied, {} rejected (late {}, stale {}, duplicate {}, undecodable {}), {} watchdog stops",
+            report.scans_published,
+            report.gate.applied,
+            report.gate.rejected(),
+            report.gate.late,
+            report.gate.stale,
+            report.gate.duplicate,
+            report.gate.undecodable,
+            report.gate.watchdog_stops
+        );
+        if let Err(e) = session.close().await {
+            tracing::warn!(error = %e, "closing the zenoh session");
+        }
+        Ok(())
+    })
 }
 
 fn parse_pose(s: &str) -> Result<Pose2, String> {
@@ -85,5 +209,6 @@ fn main() -> Result<()> {
             tracing::info!(world = %w.name, robot, seed, beams = scan.ranges_m.len(), "scan captured");
             Ok(())
         }
+        Command::Run(args) => run(args),
     }
 }

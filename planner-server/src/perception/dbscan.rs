@@ -41,7 +41,8 @@ use nalgebra::Point2;
 pub const NOISE: i32 = -1;
 
 /// DBSCAN parameters.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct DbscanSettings {
     /// Neighbourhood radius in metres. Default 0.1 m: at 1 degree of LDS-01 resolution, beams
     /// 3.5 m out are 6 cm apart, so one object stays one cluster out to the rated range.

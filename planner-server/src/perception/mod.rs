@@ -29,7 +29,8 @@ pub enum PerceptionError {
 }
 
 /// All settings of the perception stage.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct PerceptionSettings {
     pub dbscan: DbscanSettings,
     pub model: ModelKind,

@@ -70,7 +70,8 @@ impl std::str::FromStr for ModelKind {
 }
 
 /// Settings of the model fits.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ModelSettings {
     /// Smallest semi-axis any model reports, in metres. Default 0.01 m, the LDS-01's range
     /// noise: one point, two points, duplicates and a wall seen edge-on would otherwise give a

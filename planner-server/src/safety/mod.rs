@@ -39,7 +39,8 @@ pub enum SafetyError {
 }
 
 /// Settings of the safety filter. Defaults are for a TurtleBot3 Burger.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct SafetySettings {
     /// Cruise forward speed, m/s. Default 0.2 (the Burger's limit is about 0.22).
     pub cruise_speed_mps: f64,

@@ -1,0 +1,529 @@
+//! Simulated fleets over real Zenoh: the planner ([`serve`]) and every simulated robot have
+//! sessions of their own on loopback, as separate processes would, and every command crosses
+//! Zenoh and the robot's [`CommandGate`].
+//!
+//! - Lockstep: the simulator publishes each robot's odometry and scan, waits for the answers,
+//!   then moves the physics one LiDAR period. Simulated time stands still while the planner
+//!   works, so deadlines and scan budgets are switched off and the run is deterministic: it
+//!   produces the same files as the in-process [`crate::sim::run`].
+//! - Real time: each robot runs the real agent loop ([`run_agent`]) on the wall clock over a
+//!   shared simulated world; deadlines, holds and the watchdog are live.
+
+use crate::planner::PlanStep;
+use crate::safety::QpStatus;
+use crate::server::{query_status, serve, PlanObserver, ServerError, ServerSettings};
+use crate::sim::{safety_for, DueScan, Lockstep, RobotRun, SimConfig};
+use proto::keys::Keys;
+use proto::msg::{self, Goal, Message, Odom, Scan};
+use proto::{Pose2, RobotId};
+use robot_agent::agent::{
+    lock, publish, run_agent, AgentSettings, AgentStats, MonotonicClock, RobotLink, SimDriver,
+};
+use robot_agent::gate::{CommandGate, Verdict};
+use robot_agent::sim::Simulator;
+use robot_agent::transport::{Mode, TransportError, ZenohArgs};
+use robot_agent::world::World;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// How a simulated fleet is run over Zenoh.
+#[derive(Clone, Debug)]
+pub struct NetSimOptions {
+    /// Wall clock with live deadlines, instead of lockstep.
+    pub realtime: bool,
+    /// Every session connects as a client of this router. Without one, the planner listens
+    /// on `listen` (a free loopback port if `None`) and the robots connect to it as peers.
+    pub router: Option<String>,
+    pub listen: Option<String>,
+    /// The planner's settings; its perception and safety are replaced by the run's.
+    pub server: ServerSettings,
+    /// The agents' settings (real time; lockstep uses the hold time only).
+    pub agent: AgentSettings,
+    /// Lockstep: how long to wait for an answer before the robot is left to its own gate.
+    pub reply_timeout: Duration,
+    /// How long to wait for the planner to see every robot before giving up.
+    pub connect_timeout: Duration,
+}
+
+impl Default for NetSimOptions {
+    fn default() -> Self {
+        Self {
+            realtime: false,
+            router: None,
+            listen: None,
+            server: ServerSettings::default(),
+            agent: AgentSettings::default(),
+            reply_timeout: Duration::from_secs(5),
+            connect_timeout: Duration::from_secs(20),
+        }
+    }
+}
+
+/// Why a run over Zenoh failed.
+#[derive(Debug, thiserror::Error)]
+pub enum NetSimError {
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    #[error(transparent)]
+    Server(#[from] ServerError),
+    #[error("{0}")]
+    Setup(String),
+}
+
+/// One plan as the planner made it, kept for the run's files.
+#[derive(Clone, Debug)]
+struct Recorded {
+    robot: RobotId,
+    scan_seq: u64,
+    stamp_ns: u64,
+    pose: Pose2,
+    step: PlanStep,
+    clearance_m: f64,
+}
+
+/// Keeps every plan the planner makes; in real time it also reads the clearance of that
+/// instant off the shared world.
+struct Recorder {
+    world: Option<Arc<Mutex<Simulator>>>,
+    index_of: Vec<RobotId>,
+    plans: Mutex<Vec<Recorded>>,
+}
+
+impl PlanObserver for Recorder {
+    fn on_plan(&self, robot: &RobotId, scan: &Scan, pose: &Pose2, step: &PlanStep) {
+        let clearance_m = match (&self.world, self.index_of.iter().position(|r| r == robot)) {
+            (Some(world), Some(i)) => lock(world).clearance_m(i),
+            _ => f64::NAN,
+        };
+        lock(&self.plans).push(Recorded {
+            robot: robot.clone(),
+            scan_seq: scan.seq,
+            stamp_ns: scan.stamp_ns,
+            pose: *pose,
+            step: step.clone(),
+            clearance_m,
+        });
+    }
+}
+
+impl Recorder {
+    fn take(&self, robot: &RobotId, scan_seq: u64) -> Option<PlanStep> {
+        let mut plans = lock(&self.plans);
+        let k = plans
+            .iter()
+            .position(|p| &p.robot == robot && p.scan_seq == scan_seq)?;
+        Some(plans.swap_remove(k).step)
+    }
+
+    fn reached(&self, robot: &RobotId) -> bool {
+        lock(&self.plans)
+            .iter()
+            .any(|p| &p.robot == robot && p.step.command.status == QpStatus::AtGoal)
+    }
+}
+
+/// A loopback TCP port nobody listens on now.
+pub fn free_loopback_port() -> std::io::Result<u16> {
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port())
+}
+
+/// The session flags of the planner and of the robots.
+fn topology(opts: &NetSimOptions) -> Result<(ZenohArgs, ZenohArgs), NetSimError> {
+    if let Some(router) = &opts.router {
+        let client = ZenohArgs::loopback(Mode::Client, std::slice::from_ref(router), &[]);
+        return Ok((client.clone(), client));
+    }
+    let listen = match &opts.listen {
+        Some(l) => l.clone(),
+        None => {
+            let port = free_loopback_port()
+                .map_err(|e| NetSimError::Setup(format!("no free loopback port: {e}")))?;
+            format!("tcp/127.0.0.1:{port}")
+        }
+    };
+    Ok((
+        ZenohArgs::loopback(Mode::Peer, &[], std::slice::from_ref(&listen)),
+        ZenohArgs::loopback(Mode::Peer, std::slice::from_ref(&listen), &[]),
+    ))
+}
+
+/// Waits until the planner reports every robot of `ids` with a goal, re-sending `nudge`
+/// (goal announcements) meanwhile: puts made before routes exist are lost.
+async fn wait_until_seen<F, Fut>(
+    session: &zenoh::Session,
+    keys: &Keys,
+    ids: &[RobotId],
+    timeout: Duration,
+    mut nudge: F,
+) -> Result<(), NetSimError>
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = ()>,
+{
+    let start = Instant::now();
+    loop {
+        nudge().await;
+        let statuses = query_status(session, keys, Duration::from_millis(500)).await?;
+        let seen = ids.iter().all(|id| {
+            statuses
+                .iter()
+                .flat_map(|s| &s.robots)
+                .any(|r| &r.robot == id && r.goal.is_some())
+        });
+        if seen {
+            return Ok(());
+        }
+        if start.elapsed() > timeout {
+            return Err(NetSimError::Setup(format!(
+                "the planner did not see all {} robots with their goals within {:?}",
+                ids.len(),
+                timeout
+            )));
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+/// One simulated robot's end of Zenoh in lockstep.
+struct LockstepLink {
+    id: RobotId,
+    session: zenoh::Session,
+    link: RobotLink,
+    gate: CommandGate,
+    seq: u64,
+    goal: [f64; 2],
+}
+
+impl LockstepLink {
+    async fn open(
+        args: &ZenohArgs,
+        keys: &Keys,
+        id: RobotId,
+        goal: [f64; 2],
+        hold_ns: u64,
+    ) -> Result<Self, NetSimError> {
+        let session = args.open().await?;
+        let link = RobotLink::declare(&session, keys, &id).await?;
+        Ok(Self {
+            gate: CommandGate::new(id.clone(), hold_ns),
+            id,
+            session,
+            link,
+            seq: 0,
+            goal,
+        })
+    }
+
+    async fn announce_goal(&self) {
+        let goal = Message::Goal(Goal {
+            robot: self.id.clone(),
+            seq: 0,
+            x_m: self.goal[0],
+            y_m: self.goal[1],
+        });
+        publish(&self.link.goal, &goal).await;
+    }
+
+    /// Publishes odometry (first, so the planner plans from this pose) and the scan.
+    async fn send(&mut self, due: &DueScan, now_ns: u64) -> u64 {
+        let seq = self.seq;
+        self.seq += 1;
+        let odom = Message::Odom(Odom {
+            robot: self.id.clone(),
+            seq,
+            stamp_ns: now_ns,
+            pose: due.pose,
+            v_mps: 0.0,
+            omega_radps: 0.0,
+        });
+        publish(&self.link.odom, &odom).await;
+        let scan = Message::Scan(Scan {
+            robot: self.id.clone(),
+            seq,
+            stamp_ns: now_ns,
+            scan: due.scan.clone(),
+        });
+        publish(&self.link.scan, &scan).await;
+        seq
+    }
+
+    /// Offers every command that arrives to the gate until the answer to `seq` is applied
+    /// or `timeout` passes. True when it was applied.
+    async fn await_answer(&mut self, seq: u64, now_ns: u64, timeout: Duration) -> bool {
+        let until = tokio::time::Instant::now() + timeout;
+        loop {
+            let Ok(Ok(sample)) =
+                tokio::time::timeout_at(until, self.link.commands.recv_async()).await
+            else {
+                return false;
+            };
+            match msg::decode(&sample.payload().to_bytes()) {
+                Ok(Message::Command(cmd)) => {
+                    let answers = cmd.scan_seq == seq;
+                    if self.gate.offer(&cmd, now_ns) == Verdict::Applied && answers {
+                        return true;
+                    }
+                }
+                _ => self.gate.note_undecodable(),
+            }
+        }
+    }
+}
+
+/// Runs `world` over Zenoh, in lockstep or in real time (`opts.realtime`).
+pub async fn run_over_zenoh(
+    world: &World,
+    config: &SimConfig,
+    opts: &NetSimOptions,
+) -> Result<Vec<RobotRun>, NetSimError> {
+    let mut server = opts.server.clone();
+    server.perception = config.perception;
+    server.safety = safety_for(world, &config.safety);
+    if !opts.realtime {
+        // Simulated time stands still while the planner works: nothing can be late.
+        server.deadline_ms = 3_600_000;
+        server.scan_budget_ms = 3_600_000;
+    }
+    server.validate()?;
+    let keys = Keys::new(&server.prefix)
+        .map_err(|e| NetSimError::Setup(format!("prefix `{}`: {e}", server.prefix)))?;
+    let (planner_args, robot_args) = topology(opts)?;
+    let shared_world = opts.realtime.then(|| {
+        Arc::new(Mutex::new(Simulator::new(
+            world.clone(),
+            config.seed,
+            config.physics_dt_s,
+        )))
+    });
+    let recorder = Arc::new(Recorder {
+        world: shared_world.clone(),
+        index_of: world.robots.iter().map(|r| r.id.clone()).collect(),
+        plans: Mutex::new(Vec::new()),
+    });
+    let planner_session = planner_args.open().await?;
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
+        let _ = rx.wait_for(|s| *s).await;
+    };
+    let planner = tokio::spawn(serve(
+        planner_session.clone(),
+        server,
+        Some(recorder.clone() as Arc<dyn PlanObserver>),
+        stopped(stop_rx.clone()),
+    ));
+    let result = match &shared_world {
+        None => {
+            lockstep(
+                world,
+                config,
+                opts,
+                &keys,
+                &robot_args,
+                &planner_session,
+                &recorder,
+            )
+            .await
+        }
+        Some(shared) => {
+            realtime(
+                world,
+                config,
+                opts,
+                &robot_args,
+                &planner_session,
+                &keys,
+                shared,
+                &recorder,
+                || stopped(stop_rx.clone()),
+            )
+            .await
+        }
+    };
+    let _ = stop_tx.send(true);
+    match tokio::time::timeout(Duration::from_secs(5), planner).await {
+        Ok(Ok(Err(e))) => return Err(e.into()),
+        Ok(Err(e)) => return Err(NetSimError::Setup(format!("planner task: {e}"))),
+        _ => {}
+    }
+    let _ = planner_session.close().await;
+    result
+}
+
+async fn lockstep(
+    world: &World,
+    config: &SimConfig,
+    opts: &NetSimOptions,
+    keys: &Keys,
+    robot_args: &ZenohArgs,
+    planner_session: &zenoh::Session,
+    recorder: &Recorder,
+) -> Result<Vec<RobotRun>, NetSimError> {
+    let mut links = Vec::new();
+    for r in &world.robots {
+        links.push(
+            LockstepLink::open(robot_args, keys, r.id.clone(), r.goal, opts.agent.hold_ns())
+                .await?,
+        );
+    }
+    let ids: Vec<RobotId> = links.iter().map(|l| l.id.clone()).collect();
+    wait_until_seen(
+        planner_session,
+        keys,
+        &ids,
+        opts.connect_timeout,
+        || async {
+            for l in &links {
+                l.announce_goal().await;
+            }
+        },
+    )
+    .await?;
+    let mut lockstep = Lockstep::new(world, config);
+    loop {
+        let due = lockstep.due();
+        let now_ns = (lockstep.sim.time_s * 1e9).round() as u64;
+        let mut seqs = Vec::with_capacity(due.len());
+        for d in &due {
+            seqs.push(links[d.robot].send(d, now_ns).await);
+        }
+        for (d, seq) in due.iter().zip(seqs) {
+            let link = &mut links[d.robot];
+            let answered = link.await_answer(seq, now_ns, opts.reply_timeout).await;
+            let (v, omega) = link.gate.velocity(now_ns);
+            let step = if answered {
+                recorder.take(&link.id, seq)
+            } else {
+                tracing::warn!(robot = %link.id, seq, "no answer in lockstep");
+                None
+            };
+            lockstep.record(d, step.as_ref(), v, omega);
+        }
+        if !lockstep.advance(!due.is_empty()) {
+            break;
+        }
+    }
+    for link in links {
+        let _ = link.session.close().await;
+    }
+    Ok(lockstep.finish())
+}
+
+#[allow(clippy::too_many_arguments)]
+async fn realtime<S, Fut>(
+    world: &World,
+    config: &SimConfig,
+    opts: &NetSimOptions,
+    robot_args: &ZenohArgs,
+    planner_session: &zenoh::Session,
+    keys: &Keys,
+    shared: &Arc<Mutex<Simulator>>,
+    recorder: &Recorder,
+    stopped: S,
+) -> Result<Vec<RobotRun>, NetSimError>
+where
+    S: Fn() -> Fut,
+    Fut: std::future::Future<Output = ()> + Send + 'static,
+{
+    let clock = MonotonicClock::starting_now();
+    let mut agents = Vec::new();
+    let mut stats = Vec::new();
+    let (halt_tx, halt_rx) = tokio::sync::watch::channel(false);
+    for (i, r) in world.robots.iter().enumerate() {
+        let session = robot_args.open().await?;
+        let s = Arc::new(Mutex::new(AgentStats::default()));
+        stats.push(s.clone());
+        let mut driver = SimDriver::new(shared.clone(), i);
+        let settings = AgentSettings {
+            prefix: keys.prefix().to_string(),
+            ..opts.agent.clone()
+        };
+        let (id, goal) = (r.id.clone(), r.goal);
+        let mut halt = halt_rx.clone();
+        let outer = stopped();
+        agents.push(tokio::spawn(async move {
+            let stop = async move {
+                tokio::select! {
+                    _ = outer => {}
+                    _ = halt.wait_for(|h| *h) => {}
+                }
+            };
+            let out = run_agent(
+                &session,
+                id,
+                &mut driver,
+                &settings,
+                &clock,
+                Some(goal),
+                s,
+                stop,
+            )
+            .await;
+            let _ = session.close().await;
+            out
+        }));
+    }
+    let ids: Vec<RobotId> = world.robots.iter().map(|r| r.id.clone()).collect();
+    let seen = wait_until_seen(
+        planner_session,
+        keys,
+        &ids,
+        opts.connect_timeout,
+        || async {},
+    )
+    .await;
+    let start = Instant::now();
+    while seen.is_ok() {
+        let done = world
+            .robots
+            .iter()
+            .enumerate()
+            .all(|(i, r)| recorder.reached(&r.id) || lock(shared).robots[i].collided);
+        if done || start.elapsed().as_secs_f64() > config.max_time_s {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let _ = halt_tx.send(true);
+    let mut late = Vec::new();
+    for (agent, s) in agents.into_iter().zip(&stats) {
+        match tokio::time::timeout(Duration::from_secs(5), agent).await {
+            Ok(Ok(Err(e))) => return Err(e.into()),
+            Ok(Err(e)) => return Err(NetSimError::Setup(format!("agent task: {e}"))),
+            _ => {}
+        }
+        late.push(lock(s).gate.late);
+    }
+    seen?;
+    let plans = std::mem::take(&mut *lock(&recorder.plans));
+    let sim = lock(shared);
+    let runs = world
+        .robots
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let mut run = RobotRun::new(r.id.to_string());
+            for p in plans.iter().filter(|p| p.robot == r.id) {
+                let v = (p.step.command.v_mps, p.step.command.omega_radps);
+                run.push_step(
+                    p.stamp_ns as f64 * 1e-9,
+                    &p.pose,
+                    Some(&p.step),
+                    v,
+                    p.clearance_m,
+                );
+            }
+            let robot = &sim.robots[i];
+            run.summary.collided = robot.collided;
+            run.summary.path_length_m = robot.path_length_m;
+            run.summary.min_clearance_m = robot.min_clearance_m;
+            run.summary.deadline_misses = late[i] as usize;
+            if !run.summary.reached {
+                run.summary.time_s = sim.time_s;
+            }
+            run
+        })
+        .collect();
+    Ok(runs)
+}

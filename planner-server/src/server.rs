@@ -1,0 +1,536 @@
+//! The planner as a Zenoh service for a fleet: robots are found through their liveliness
+//! tokens and forgotten when the token goes; each keeps a ring of one scan (the newest) and a
+//! task of its own that plans on it, so different robots plan in parallel on the runtime's
+//! threads and no robot ever works through a backlog.
+//!
+//! The plan step itself is [`RobotPlanner`], shared with the in-process simulator.
+
+use crate::perception::PerceptionSettings;
+use crate::planner::{status_name, MonotonicStopwatch, PlanStep, RobotPlanner};
+use crate::safety::{QpStatus, SafetySettings};
+use proto::keys::Keys;
+use proto::msg::{self, Command, Message, Odom, RobotStatus, Scan, Status, Telemetry};
+use proto::{Pose2, RobotId};
+use robot_agent::agent::lock;
+use robot_agent::transport::{declare_error, TransportError};
+use serde::Deserialize;
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::future::Future;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::sync::Notify;
+use zenoh::sample::SampleKind;
+
+/// Settings of `planner-server serve` (`planner.toml`); every field has a default.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ServerSettings {
+    /// Key prefix of the fleet. Default `fleet`.
+    pub prefix: String,
+    /// This planner's id: its status key is `<prefix>/planner/<id>/status`. Default `main`.
+    pub planner_id: String,
+    /// A command's deadline after the stamp of the scan it answers, ms, on the robot's
+    /// clock. Default 150: the LiDAR period (200 ms at 5 Hz) less a margin, so that a
+    /// robot never drives on an answer to a scan older than its newest.
+    pub deadline_ms: u64,
+    /// A scan that waited longer than this before planning is skipped, ms. Default 100.
+    pub scan_budget_ms: u64,
+    /// Publish telemetry (models, h values, solve time) for every plan. Default true.
+    pub telemetry: bool,
+    /// Plan steps kept per robot for the status figures. Default 1000.
+    pub solve_window: usize,
+    pub perception: PerceptionSettings,
+    pub safety: SafetySettings,
+}
+
+impl Default for ServerSettings {
+    fn default() -> Self {
+        Self {
+            prefix: "fleet".into(),
+            planner_id: "main".into(),
+            deadline_ms: 150,
+            scan_budget_ms: 100,
+            telemetry: true,
+            solve_window: 1000,
+            perception: PerceptionSettings::default(),
+            safety: SafetySettings::default(),
+        }
+    }
+}
+
+/// A refused server setting or a failure of the service.
+#[derive(Debug, thiserror::Error)]
+pub enum ServerError {
+    #[error("planner setting `{field}`: {reason}")]
+    Setting { field: &'static str, reason: String },
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+}
+
+impl ServerSettings {
+    pub fn validate(&self) -> Result<(), ServerError> {
+        let bad = |field: &'static str, reason: String| ServerError::Setting { field, reason };
+        Keys::new(&self.prefix).map_err(|e| bad("prefix", e.to_string()))?;
+        RobotId::new(self.planner_id.clone()).map_err(|e| bad("planner_id", e.to_string()))?;
+        if self.deadline_ms == 0 {
+            return Err(bad("deadline_ms", "must be positive".into()));
+        }
+        if self.scan_budget_ms == 0 {
+            return Err(bad("scan_budget_ms", "must be positive".into()));
+        }
+        if self.solve_window == 0 {
+            return Err(bad("solve_window", "must be positive".into()));
+        }
+        self.perception
+            .validate()
+            .map_err(|e| bad("perception", e.to_string()))?;
+        self.safety
+            .validate()
+            .map_err(|e| bad("safety", e.to_string()))
+    }
+}
+
+/// Sees every plan before its command goes out: the simulator records runs through it.
+pub trait PlanObserver: Send + Sync {
+    fn on_plan(&self, robot: &RobotId, scan: &Scan, pose: &Pose2, step: &PlanStep);
+}
+
+#[derive(Debug, Default)]
+struct Counters {
+    scans_received: u64,
+    commands_sent: u64,
+    scans_skipped: u64,
+    deadline_misses: u64,
+    fallbacks: u64,
+    qp_infeasible: u64,
+    rejected: u64,
+}
+
+#[derive(Debug, Default)]
+struct RobotState {
+    /// The ring of one: the newest scan and when it arrived.
+    newest_scan: Option<(Scan, Instant)>,
+    last_scan_at: Option<Instant>,
+    odom: Option<Odom>,
+    at_goal: bool,
+    solve_ns: VecDeque<u64>,
+    counters: Counters,
+}
+
+#[derive(Debug)]
+struct RobotSlot {
+    id: RobotId,
+    state: Mutex<RobotState>,
+    wake: Notify,
+}
+
+/// A live robot: its slot and the task planning for it.
+type Worker = (Arc<RobotSlot>, tokio::task::JoinHandle<()>);
+
+struct Shared {
+    keys: Keys,
+    settings: ServerSettings,
+    planner_id: RobotId,
+    robots: Mutex<HashMap<RobotId, Worker>>,
+    /// Operator goals by robot, kept across the robot's comings and goings: `(seq, xy)`.
+    goals: Mutex<HashMap<RobotId, (u64, [f64; 2])>>,
+    rejected_unattributed: AtomicU64,
+    session: zenoh::Session,
+    observer: Option<Arc<dyn PlanObserver>>,
+}
+
+impl Shared {
+    fn slot(&self, robot: &RobotId) -> Option<Arc<RobotSlot>> {
+        lock(&self.robots).get(robot).map(|(s, _)| s.clone())
+    }
+
+    fn reject(&self, robot: Option<&RobotId>, key: &str, why: &str) {
+        let counted = robot
+            .and_then(|r| self.slot(r))
+            .map(|slot| lock(&slot.state).counters.rejected += 1)
+            .is_some();
+        if !counted {
+            self.rejected_unattributed.fetch_add(1, Ordering::Relaxed);
+        }
+        tracing::debug!(key, why, "frame rejected");
+    }
+
+    fn status(&self) -> Status {
+        let now = Instant::now();
+        let goals = lock(&self.goals).clone();
+        let slots: BTreeMap<String, Arc<RobotSlot>> = lock(&self.robots)
+            .iter()
+            .map(|(id, (slot, _))| (id.to_string(), slot.clone()))
+            .collect();
+        let robots = slots
+            .values()
+            .map(|slot| {
+                let st = lock(&slot.state);
+                let mut sorted: Vec<u64> = st.solve_ns.iter().copied().collect();
+                sorted.sort_unstable();
+                let pick = |q: f64| -> u64 {
+                    if sorted.is_empty() {
+                        0
+                    } else {
+                        sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+                    }
+                };
+                RobotStatus {
+                    robot: slot.id.clone(),
+                    scan_age_ns: st.last_scan_at.map_or(u64::MAX, |t| {
+                        u64::try_from(now.saturating_duration_since(t).as_nanos())
+                            .unwrap_or(u64::MAX)
+                    }),
+                    solve_median_ns: pick(0.5),
+                    solve_p99_ns: pick(0.99),
+                    deadline_misses: st.counters.deadline_misses,
+                    fallbacks: st.counters.fallbacks,
+                    rejected: st.counters.rejected,
+                    scans_received: st.counters.scans_received,
+                    commands_sent: st.counters.commands_sent,
+                    scans_skipped: st.counters.scans_skipped,
+                    qp_infeasible: st.counters.qp_infeasible,
+                    goal: goals.get(&slot.id).map(|g| g.1),
+                    at_goal: st.at_goal,
+                    pose: st.odom.as_ref().map(|o| o.pose),
+                }
+            })
+            .collect();
+        Status {
+            planner: self.planner_id.clone(),
+            robots,
+            rejected_unattributed: self.rejected_unattributed.load(Ordering::Relaxed),
+        }
+    }
+}
+
+/// Serves the fleet on `session` until `shutdown` resolves. Must run on a multi-threaded
+/// tokio runtime: robots plan on its worker threads.
+pub async fn serve(
+    session: zenoh::Session,
+    settings: ServerSettings,
+    observer: Option<Arc<dyn PlanObserver>>,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(), ServerError> {
+    settings.validate()?;
+    let keys = Keys::new(&settings.prefix).map_err(|e| ServerError::Setting {
+        field: "prefix",
+        reason: e.to_string(),
+    })?;
+    let planner_id =
+        RobotId::new(settings.planner_id.clone()).map_err(|e| ServerError::Setting {
+            field: "planner_id",
+            reason: e.to_string(),
+        })?;
+    let shared = Arc::new(Shared {
+        keys: keys.clone(),
+        settings,
+        planner_id: planner_id.clone(),
+        robots: Mutex::new(HashMap::new()),
+        goals: Mutex::new(HashMap::new()),
+        rejected_unattributed: AtomicU64::new(0),
+        session: session.clone(),
+        observer,
+    });
+    let runtime = tokio::runtime::Handle::current();
+
+    let alive_key = keys.all("alive");
+    let s = shared.clone();
+    let rt = runtime.clone();
+    let _alive = session
+        .liveliness()
+        .declare_subscriber(alive_key.clone())
+        .history(true)
+        .callback(move |sample| {
+            let key = sample.key_expr().as_str();
+            let Some(robot) = s.keys.robot_of(key, "alive") else {
+                return;
+            };
+            match sample.kind() {
+                SampleKind::Put => join(&s, &rt, robot),
+                SampleKind::Delete => leave(&s, &robot),
+            }
+        })
+        .await
+        .map_err(declare_error("liveliness subscriber", &alive_key))?;
+
+    let scan_key = keys.all("scan");
+    let s = shared.clone();
+    let _scans = session
+        .declare_subscriber(scan_key.clone())
+        .callback(move |sample| {
+            let key = sample.key_expr().as_str();
+            let robot = s.keys.robot_of(key, "scan");
+            match msg::decode(&sample.payload().to_bytes()) {
+                Ok(Message::Scan(scan)) if Some(&scan.robot) == robot.as_ref() => {
+                    let Some(slot) = s.slot(&scan.robot) else {
+                        s.reject(None, key, "scan from a robot without a live token");
+                        return;
+                    };
+                    {
+                        let mut st = lock(&slot.state);
+                        st.counters.scans_received += 1;
+                        let now = Instant::now();
+                        st.last_scan_at = Some(now);
+                        if st.newest_scan.replace((scan, now)).is_some() {
+                            st.counters.scans_skipped += 1;
+                        }
+                    }
+                    slot.wake.notify_one();
+                }
+                Ok(_) => s.reject(robot.as_ref(), key, "not this robot's scan"),
+                Err(e) => s.reject(robot.as_ref(), key, &e.to_string()),
+            }
+        })
+        .await
+        .map_err(declare_error("subscriber", &scan_key))?;
+
+    let odom_key = keys.all("odom");
+    let s = shared.clone();
+    let _odom = session
+        .declare_subscriber(odom_key.clone())
+        .callback(move |sample| {
+            let key = sample.key_expr().as_str();
+            let robot = s.keys.robot_of(key, "odom");
+            match msg::decode(&sample.payload().to_bytes()) {
+                Ok(Message::Odom(odom)) if Some(&odom.robot) == robot.as_ref() => {
+                    match s.slot(&odom.robot) {
+                        Some(slot) => {
+                            let mut st = lock(&slot.state);
+                            // Odometry may overtake itself on a lossy link: keep the newest.
+                            if st
+                                .odom
+                                .as_ref()
+                                .is_none_or(|o| odom.seq > o.seq || odom.seq == 0)
+                            {
+                                st.odom = Some(odom);
+                            }
+                        }
+                        None => s.reject(None, key, "odometry from a robot without a live token"),
+                    }
+                }
+                Ok(_) => s.reject(robot.as_ref(), key, "not this robot's odometry"),
+                Err(e) => s.reject(robot.as_ref(), key, &e.to_string()),
+            }
+        })
+        .await
+        .map_err(declare_error("subscriber", &odom_key))?;
+
+    let goal_key = keys.all("goal");
+    let s = shared.clone();
+    let _goals = session
+        .declare_subscriber(goal_key.clone())
+        .callback(move |sample| {
+            let key = sample.key_expr().as_str();
+            let robot = s.keys.robot_of(key, "goal");
+            match msg::decode(&sample.payload().to_bytes()) {
+                Ok(Message::Goal(g)) if Some(&g.robot) == robot.as_ref() => {
+                    let mut goals = lock(&s.goals);
+                    let newer = goals.get(&g.robot).is_none_or(|(seq, _)| g.seq > *seq);
+                    if newer {
+                        tracing::info!(robot = %g.robot, x_m = g.x_m, y_m = g.y_m, seq = g.seq, "goal set");
+                        goals.insert(g.robot.clone(), (g.seq, [g.x_m, g.y_m]));
+                        drop(goals);
+                        if let Some(slot) = s.slot(&g.robot) {
+                            lock(&slot.state).at_goal = false;
+                        }
+                    }
+                }
+                Ok(_) => s.reject(robot.as_ref(), key, "not this robot's goal"),
+                Err(e) => s.reject(robot.as_ref(), key, &e.to_string()),
+            }
+        })
+        .await
+        .map_err(declare_error("subscriber", &goal_key))?;
+
+    let status_key = keys.status(&planner_id);
+    let s = shared.clone();
+    let _status = session
+        .declare_queryable(status_key.clone())
+        .callback(move |query| {
+            let status = s.status();
+            match msg::encode(&Message::Status(status)) {
+                Ok(bytes) => {
+                    let key = query.key_expr().clone();
+                    if let Err(e) = zenoh::Wait::wait(query.reply(key, bytes)) {
+                        tracing::warn!(error = %e, "status reply failed");
+                    }
+                }
+                Err(e) => tracing::error!(error = %e, "cannot encode status"),
+            }
+        })
+        .await
+        .map_err(declare_error("queryable", &status_key))?;
+
+    tracing::info!(prefix = %keys.prefix(), planner = %planner_id, model = %shared.settings.perception.model,
+        deadline_ms = shared.settings.deadline_ms, "planner serving");
+    shutdown.await;
+    let workers: Vec<_> = lock(&shared.robots).drain().map(|(_, (_, h))| h).collect();
+    for h in workers {
+        h.abort();
+    }
+    tracing::info!("planner stopped");
+    Ok(())
+}
+
+fn join(shared: &Arc<Shared>, runtime: &tokio::runtime::Handle, robot: RobotId) {
+    let mut robots = lock(&shared.robots);
+    if robots.contains_key(&robot) {
+        return;
+    }
+    tracing::info!(%robot, "robot joined");
+    let slot = Arc::new(RobotSlot {
+        id: robot.clone(),
+        state: Mutex::new(RobotState::default()),
+        wake: Notify::new(),
+    });
+    let worker = runtime.spawn(plan_loop(shared.clone(), slot.clone()));
+    robots.insert(robot, (slot, worker));
+}
+
+fn leave(shared: &Shared, robot: &RobotId) {
+    if let Some((_, worker)) = lock(&shared.robots).remove(robot) {
+        worker.abort();
+        tracing::info!(%robot, "robot left");
+    }
+}
+
+/// One robot's planning task: wakes on each new scan, plans on the newest, publishes.
+async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
+    let settings = &shared.settings;
+    let mut planner = RobotPlanner::new(settings.perception, settings.safety);
+    let mut stopwatch = MonotonicStopwatch::default();
+    let budget = Duration::from_millis(settings.scan_budget_ms);
+    let deadline_ns = settings.deadline_ms * 1_000_000;
+    let cmd_key = shared.keys.cmd(&slot.id);
+    let telemetry_key = shared.keys.telemetry(&slot.id);
+    loop {
+        slot.wake.notified().await;
+        let (scan, arrived, odom) = {
+            let mut st = lock(&slot.state);
+            let Some((scan, arrived)) = st.newest_scan.take() else {
+                continue;
+            };
+            if arrived.elapsed() > budget {
+                st.counters.scans_skipped += 1;
+                continue;
+            }
+            (scan, arrived, st.odom.clone())
+        };
+        let goal = lock(&shared.goals).get(&slot.id).map(|g| g.1);
+        // Without a pose or a goal there is nothing to command: the robot's own watchdog
+        // keeps it stopped.
+        let (Some(odom), Some(goal)) = (odom, goal) else {
+            continue;
+        };
+        let step = planner.plan(&scan.scan, &odom.pose, goal, &mut stopwatch);
+        if let Some(observer) = &shared.observer {
+            observer.on_plan(&slot.id, &scan, &odom.pose, &step);
+        }
+        let waited_ns = u64::try_from(arrived.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        let cmd = Command {
+            robot: slot.id.clone(),
+            scan_seq: scan.seq,
+            scan_stamp_ns: scan.stamp_ns,
+            deadline_ns: scan.stamp_ns.saturating_add(deadline_ns),
+            v_mps: step.command.v_mps,
+            omega_radps: step.command.omega_radps,
+        };
+        // The robot's clock has run at least `waited` since the stamp: past the deadline,
+        // the command can only be refused, so it is not sent.
+        let late = waited_ns > deadline_ns;
+        if !late {
+            if let Ok(bytes) = msg::encode(&Message::Command(cmd)) {
+                if let Err(e) = shared.session.put(cmd_key.as_str(), bytes).await {
+                    tracing::warn!(robot = %slot.id, error = %e, "command put failed");
+                }
+            }
+        }
+        if settings.telemetry {
+            let t = Telemetry {
+                robot: slot.id.clone(),
+                scan_seq: scan.seq,
+                models: step.model_telemetry(&odom.pose, &planner.safety),
+                solve_ns: step.plan_ns,
+                status: status_name(&step.command.status).into(),
+                fallback: step.command.fallback,
+            };
+            if let Ok(bytes) = msg::encode(&Message::Telemetry(t)) {
+                if let Err(e) = shared.session.put(telemetry_key.as_str(), bytes).await {
+                    tracing::debug!(robot = %slot.id, error = %e, "telemetry put failed");
+                }
+            }
+        }
+        let mut st = lock(&slot.state);
+        if late {
+            st.counters.deadline_misses += 1;
+        } else {
+            st.counters.commands_sent += 1;
+        }
+        st.counters.fallbacks += u64::from(step.command.fallback);
+        st.counters.qp_infeasible += u64::from(step.command.status == QpStatus::Infeasible);
+        st.at_goal = step.command.status == QpStatus::AtGoal;
+        if st.solve_ns.len() == settings.solve_window {
+            st.solve_ns.pop_front();
+        }
+        st.solve_ns.push_back(step.plan_ns);
+    }
+}
+
+/// Asks every planner under `keys` for its status. Waits at most `timeout`.
+pub async fn query_status(
+    session: &zenoh::Session,
+    keys: &Keys,
+    timeout: Duration,
+) -> Result<Vec<Status>, TransportError> {
+    let selector = format!("{}/planner/*/status", keys.prefix());
+    let replies = session
+        .get(selector.as_str())
+        .timeout(timeout)
+        .await
+        .map_err(|e| TransportError::Declare {
+            what: "query",
+            key: selector.clone(),
+            reason: e.to_string(),
+        })?;
+    let mut out = Vec::new();
+    while let Ok(reply) = replies.recv_async().await {
+        match reply.result() {
+            Ok(sample) => match msg::decode(&sample.payload().to_bytes()) {
+                Ok(Message::Status(s)) => out.push(s),
+                Ok(_) => tracing::warn!(key = %sample.key_expr(), "status reply is not a status"),
+                Err(e) => {
+                    tracing::warn!(key = %sample.key_expr(), error = %e, "undecodable status")
+                }
+            },
+            Err(e) => tracing::warn!(error = ?e, "status query error"),
+        }
+    }
+    out.sort_by(|a, b| a.planner.as_str().cmp(b.planner.as_str()));
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settings_read_from_toml_and_name_bad_fields() {
+        let s: ServerSettings = toml::from_str(
+            "deadline_ms = 120\n[perception]\nmodel = \"circle-min\"\n[safety]\ncruise_speed_mps = 0.15\n",
+        )
+        .expect("valid toml");
+        assert_eq!(s.deadline_ms, 120);
+        assert_eq!(s.safety.cruise_speed_mps, 0.15);
+        s.validate().expect("valid");
+        let err = toml::from_str::<ServerSettings>("deadline_msec = 1\n").expect_err("unknown");
+        assert!(err.to_string().contains("deadline_msec"), "{err}");
+        let bad = ServerSettings {
+            scan_budget_ms: 0,
+            ..Default::default()
+        };
+        let err = bad.validate().expect_err("refused");
+        assert!(err.to_string().contains("scan_budget_ms"), "{err}");
+    }
+}

@@ -1,0 +1,531 @@
+//! The agent loop on the robot: publish scans and odometry, declare liveliness, pass every
+//! command through the [`CommandGate`], drive, and stop on its own when commands stop.
+//!
+//! The hardware sits behind [`Driver`], so a ROS 2 driver can replace the simulator without
+//! touching this loop. The robot's clock is passed in ([`Clock`]).
+
+use crate::gate::{CommandGate, GateStats, Verdict};
+use crate::sim::Simulator;
+use crate::transport::{declare_error, TransportError};
+use crate::world::World;
+use proto::keys::Keys;
+use proto::msg::{self, Goal, Message, Odom, Scan};
+use proto::{LaserScan, Pose2, RobotId};
+use serde::Deserialize;
+use std::future::Future;
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+/// The robot's monotonic clock, in nanoseconds from an origin of its own.
+pub trait Clock: Send + Sync {
+    fn now_ns(&self) -> u64;
+}
+
+/// [`Clock`] on the standard library's monotonic clock.
+#[derive(Clone, Copy, Debug)]
+pub struct MonotonicClock {
+    origin: Instant,
+}
+
+impl MonotonicClock {
+    pub fn starting_now() -> Self {
+        Self {
+            origin: Instant::now(),
+        }
+    }
+
+    /// The clock's reading at `instant` (0 before the origin).
+    pub fn at(&self, instant: Instant) -> u64 {
+        u64::try_from(instant.saturating_duration_since(self.origin).as_nanos()).unwrap_or(u64::MAX)
+    }
+}
+
+impl Clock for MonotonicClock {
+    fn now_ns(&self) -> u64 {
+        self.at(Instant::now())
+    }
+}
+
+/// Odometry as a driver reports it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OdomReading {
+    pub pose: Pose2,
+    pub v_mps: f64,
+    pub omega_radps: f64,
+}
+
+/// Why a driver failed.
+#[derive(Debug, thiserror::Error)]
+pub enum DriverError {
+    #[error("driver: {0}")]
+    Failed(String),
+}
+
+/// The robot's hardware, or a simulation of it.
+pub trait Driver: Send {
+    /// Brings the robot up to `now_ns` on its clock (a simulator integrates to it, hardware
+    /// reads its sensors). Returns a scan when a LiDAR revolution has completed.
+    fn advance(&mut self, now_ns: u64) -> Result<Option<LaserScan>, DriverError>;
+    fn odometry(&self) -> OdomReading;
+    /// The velocity to drive at from now on.
+    fn set_velocity(&mut self, v_mps: f64, omega_radps: f64) -> Result<(), DriverError>;
+}
+
+/// Locks a mutex, recovering it if a panicking thread poisoned it: every value behind our
+/// locks is valid after any single update.
+pub fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// A robot of a simulated world that may be shared with other robots' drivers: whichever
+/// driver advances first moves the whole world.
+#[derive(Debug)]
+pub struct SimDriver {
+    world: Arc<Mutex<Simulator>>,
+    index: usize,
+    scan_period_ns: u64,
+    next_scan_ns: u64,
+}
+
+impl SimDriver {
+    /// Robot `index` of a shared simulated world. Its first scan is at time 0.
+    pub fn new(world: Arc<Mutex<Simulator>>, index: usize) -> Self {
+        let rate_hz = lock(&world).world.lidar.rate_hz;
+        Self {
+            world,
+            index,
+            scan_period_ns: (1e9 / rate_hz).round() as u64,
+            next_scan_ns: 0,
+        }
+    }
+
+    /// A world of its own holding only robot `id` of `world`: what one agent process
+    /// simulates. Other robots of the file are other processes' business.
+    pub fn alone(world: &World, id: &RobotId, seed: u64, physics_dt_s: f64) -> Option<Self> {
+        let mut own = world.clone();
+        own.robots.retain(|r| &r.id == id);
+        if own.robots.is_empty() {
+            return None;
+        }
+        let sim = Simulator::new(own, seed, physics_dt_s);
+        Some(Self::new(Arc::new(Mutex::new(sim)), 0))
+    }
+
+    pub fn world(&self) -> &Arc<Mutex<Simulator>> {
+        &self.world
+    }
+}
+
+impl Driver for SimDriver {
+    fn advance(&mut self, now_ns: u64) -> Result<Option<LaserScan>, DriverError> {
+        let mut sim = lock(&self.world);
+        let now_s = now_ns as f64 * 1e-9;
+        let half_step_s = 0.5 * sim.physics_dt_s();
+        while sim.time_s + half_step_s < now_s {
+            sim.step();
+        }
+        if now_ns < self.next_scan_ns {
+            return Ok(None);
+        }
+        // A late loop skips revolutions rather than bursting them out.
+        while self.next_scan_ns <= now_ns {
+            self.next_scan_ns += self.scan_period_ns;
+        }
+        Ok(Some(sim.scan(self.index)))
+    }
+
+    fn odometry(&self) -> OdomReading {
+        let sim = lock(&self.world);
+        let r = &sim.robots[self.index];
+        OdomReading {
+            pose: r.pose,
+            v_mps: r.command.0,
+            omega_radps: r.command.1,
+        }
+    }
+
+    fn set_velocity(&mut self, v_mps: f64, omega_radps: f64) -> Result<(), DriverError> {
+        lock(&self.world).set_command(self.index, v_mps, omega_radps);
+        Ok(())
+    }
+}
+
+/// Settings of the agent (`agent.toml`); every field has a default.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AgentSettings {
+    /// Key prefix of the fleet. Default `fleet`.
+    pub prefix: String,
+    /// Longest time a command is driven without a fresh one, ms. Default 300 (1.5 LiDAR
+    /// periods at 5 Hz: one lost answer is ridden through, two stop the robot).
+    pub hold_ms: u64,
+    /// Odometry publishing rate, Hz. Default 20.
+    pub odom_rate_hz: f64,
+    /// Rate of the loop that drives the robot and checks the hold, Hz. Default 100.
+    pub control_rate_hz: f64,
+    /// How often the robot re-announces its goal, s, so that a restarted planner picks it up.
+    /// Default 1.
+    pub goal_announce_s: f64,
+    /// Shortest time between two log lines about rejected messages, s. Default 1.
+    pub reject_log_interval_s: f64,
+}
+
+impl Default for AgentSettings {
+    fn default() -> Self {
+        Self {
+            prefix: "fleet".into(),
+            hold_ms: 300,
+            odom_rate_hz: 20.0,
+            control_rate_hz: 100.0,
+            goal_announce_s: 1.0,
+            reject_log_interval_s: 1.0,
+        }
+    }
+}
+
+/// A refused agent setting.
+#[derive(Debug, thiserror::Error)]
+#[error("agent setting `{field}`: {reason}")]
+pub struct SettingError {
+    pub field: &'static str,
+    pub reason: String,
+}
+
+impl AgentSettings {
+    pub fn validate(&self) -> Result<(), SettingError> {
+        let positive = |field: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(SettingError {
+                    field,
+                    reason: format!("must be a positive number, got {v}"),
+                })
+            }
+        };
+        Keys::new(&self.prefix).map_err(|e| SettingError {
+            field: "prefix",
+            reason: e.to_string(),
+        })?;
+        positive("hold_ms", self.hold_ms as f64)?;
+        positive("odom_rate_hz", self.odom_rate_hz)?;
+        positive("control_rate_hz", self.control_rate_hz)?;
+        positive("goal_announce_s", self.goal_announce_s)?;
+        positive("reject_log_interval_s", self.reject_log_interval_s)
+    }
+
+    pub fn hold_ns(&self) -> u64 {
+        self.hold_ms.saturating_mul(1_000_000)
+    }
+}
+
+/// What an agent has done so far; shared with whoever started it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AgentStats {
+    pub gate: GateStats,
+    pub scans_published: u64,
+    pub odom_published: u64,
+    /// Frames on the goal key that did not decode.
+    pub goals_undecodable: u64,
+    /// The goal the robot holds.
+    pub goal: Option<[f64; 2]>,
+    /// Robot clock of the last watchdog stop.
+    pub last_stop_ns: Option<u64>,
+    /// The velocity being driven.
+    pub velocity: (f64, f64),
+}
+
+/// Counts events and lets one log line through per interval.
+#[derive(Debug)]
+struct LogLimiter {
+    interval_ns: u64,
+    next_ns: u64,
+    suppressed: u64,
+}
+
+impl LogLimiter {
+    fn new(interval_s: f64) -> Self {
+        Self {
+            interval_ns: (interval_s * 1e9) as u64,
+            next_ns: 0,
+            suppressed: 0,
+        }
+    }
+
+    /// `Some(n)` when a line may be logged, `n` being how many were held back before it.
+    fn allow(&mut self, now_ns: u64) -> Option<u64> {
+        if now_ns >= self.next_ns {
+            self.next_ns = now_ns.saturating_add(self.interval_ns);
+            Some(std::mem::take(&mut self.suppressed))
+        } else {
+            self.suppressed += 1;
+            None
+        }
+    }
+}
+
+/// The goal the agent holds and re-announces. `seq` orders goals from every source: the
+/// newest wins.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct HeldGoal {
+    seq: u64,
+    xy: [f64; 2],
+}
+
+type Inbox = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+/// A robot's end of the wire contract: its publishers, its subscriptions and its liveliness
+/// token (declared last, so that a planner that sees the robot can already reach it).
+#[derive(Debug)]
+pub struct RobotLink {
+    pub scan: zenoh::pubsub::Publisher<'static>,
+    pub odom: zenoh::pubsub::Publisher<'static>,
+    pub goal: zenoh::pubsub::Publisher<'static>,
+    pub commands: Inbox,
+    pub goals: Inbox,
+    _token: zenoh::liveliness::LivelinessToken,
+}
+
+impl RobotLink {
+    pub async fn declare(
+        session: &zenoh::Session,
+        keys: &Keys,
+        robot: &RobotId,
+    ) -> Result<Self, TransportError> {
+        let publisher = |key: String| async move {
+            session
+                .declare_publisher(key.clone())
+                .await
+                .map_err(declare_error("publisher", &key))
+        };
+        let subscriber = |key: String| async move {
+            session
+                .declare_subscriber(key.clone())
+                .await
+                .map_err(declare_error("subscriber", &key))
+        };
+        let scan = publisher(keys.scan(robot)).await?;
+        let odom = publisher(keys.odom(robot)).await?;
+        let goal = publisher(keys.goal(robot)).await?;
+        let commands = subscriber(keys.cmd(robot)).await?;
+        let goals = subscriber(keys.goal(robot)).await?;
+        let alive_key = keys.alive(robot);
+        let token = session
+            .liveliness()
+            .declare_token(alive_key.clone())
+            .await
+            .map_err(declare_error("liveliness token", &alive_key))?;
+        Ok(Self {
+            scan,
+            odom,
+            goal,
+            commands,
+            goals,
+            _token: token,
+        })
+    }
+}
+
+/// Runs the agent of `robot` on `session` until `shutdown` resolves, then stops the robot.
+///
+/// `goal` is the robot's starting mission (seq 0): any goal an operator sends is newer.
+#[allow(clippy::too_many_arguments)]
+pub async fn run_agent(
+    session: &zenoh::Session,
+    robot: RobotId,
+    driver: &mut dyn Driver,
+    settings: &AgentSettings,
+    clock: &dyn Clock,
+    goal: Option<[f64; 2]>,
+    stats: Arc<Mutex<AgentStats>>,
+    shutdown: impl Future<Output = ()>,
+) -> Result<AgentStats, TransportError> {
+    let keys = Keys::new(&settings.prefix).map_err(|e| TransportError::Setting {
+        field: "prefix",
+        value: settings.prefix.clone(),
+        reason: e.to_string(),
+    })?;
+    let link = RobotLink::declare(session, &keys, &robot).await?;
+    let (scan_pub, odom_pub, goal_pub) = (&link.scan, &link.odom, &link.goal);
+    let (cmd_sub, goal_sub) = (&link.commands, &link.goals);
+    tracing::info!(%robot, prefix = %settings.prefix, hold_ms = settings.hold_ms, "agent up");
+
+    let mut gate = CommandGate::new(robot.clone(), settings.hold_ns());
+    let mut held_goal = goal.map(|xy| HeldGoal { seq: 0, xy });
+    let mut reject_log = LogLimiter::new(settings.reject_log_interval_s);
+    let (mut scan_seq, mut odom_seq) = (0u64, 0u64);
+    let odom_period_ns = (1e9 / settings.odom_rate_hz) as u64;
+    let goal_period_ns = (settings.goal_announce_s * 1e9) as u64;
+    let (mut next_odom_ns, mut next_goal_ns) = (0u64, 0u64);
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / settings.control_rate_hz));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let fail = |e: DriverError| TransportError::Declare {
+        what: "driver",
+        key: robot.to_string(),
+        reason: e.to_string(),
+    };
+    tokio::pin!(shutdown);
+
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            sample = cmd_sub.recv_async() => {
+                let Ok(sample) = sample else { break };
+                let now_ns = clock.now_ns();
+                let verdict = match msg::decode(&sample.payload().to_bytes()) {
+                    Ok(Message::Command(cmd)) => Some(gate.offer(&cmd, now_ns)),
+                    _ => {
+                        gate.note_undecodable();
+                        None
+                    }
+                };
+                if verdict != Some(Verdict::Applied) {
+                    if let Some(held_back) = reject_log.allow(now_ns) {
+                        let s = gate.stats();
+                        tracing::warn!(%robot, ?verdict, held_back, late = s.late, stale = s.stale,
+                            duplicate = s.duplicate, undecodable = s.undecodable,
+                            "command rejected");
+                    }
+                }
+                let (v, omega) = gate.velocity(now_ns);
+                driver.set_velocity(v, omega).map_err(fail)?;
+                let mut st = lock(&stats);
+                st.gate = gate.stats();
+                st.velocity = (v, omega);
+            }
+            sample = goal_sub.recv_async() => {
+                let Ok(sample) = sample else { break };
+                match msg::decode(&sample.payload().to_bytes()) {
+                    Ok(Message::Goal(g)) if g.robot == robot && g.x_m.is_finite() && g.y_m.is_finite() => {
+                        if held_goal.is_none_or(|h| g.seq > h.seq) {
+                            tracing::info!(%robot, x_m = g.x_m, y_m = g.y_m, seq = g.seq, "new goal");
+                            held_goal = Some(HeldGoal { seq: g.seq, xy: [g.x_m, g.y_m] });
+                            lock(&stats).goal = Some([g.x_m, g.y_m]);
+                        }
+                    }
+                    Ok(Message::Goal(_)) => {}
+                    _ => lock(&stats).goals_undecodable += 1,
+                }
+            }
+            _ = tick.tick() => {
+                let now_ns = clock.now_ns();
+                let scan = driver.advance(now_ns).map_err(fail)?;
+                let odom = driver.odometry();
+                if let Some(scan) = scan {
+                    // Odometry of the scan's instant goes first, so that a planner reading
+                    // the newest odometry plans from the pose the scan was taken at.
+                    publish(odom_pub, &odom_message(&robot, odom_seq, now_ns, &odom)).await;
+                    odom_seq += 1;
+                    next_odom_ns = now_ns + odom_period_ns;
+                    let frame = Message::Scan(Scan { robot: robot.clone(), seq: scan_seq, stamp_ns: now_ns, scan });
+                    publish(scan_pub, &frame).await;
+                    scan_seq += 1;
+                } else if now_ns >= next_odom_ns {
+                    publish(odom_pub, &odom_message(&robot, odom_seq, now_ns, &odom)).await;
+                    odom_seq += 1;
+                    next_odom_ns = now_ns + odom_period_ns;
+                }
+                if let (Some(g), true) = (held_goal, now_ns >= next_goal_ns) {
+                    let frame = Message::Goal(Goal { robot: robot.clone(), seq: g.seq, x_m: g.xy[0], y_m: g.xy[1] });
+                    publish(goal_pub, &frame).await;
+                    next_goal_ns = now_ns + goal_period_ns;
+                }
+                let (v, omega) = gate.velocity(now_ns);
+                driver.set_velocity(v, omega).map_err(fail)?;
+                let mut st = lock(&stats);
+                if st.gate.watchdog_stops != gate.stats().watchdog_stops {
+                    tracing::warn!(%robot, "no fresh command within the hold time: robot stopped");
+                }
+                st.gate = gate.stats();
+                st.last_stop_ns = gate.last_stop_ns();
+                st.scans_published = scan_seq;
+                st.odom_published = odom_seq;
+                st.velocity = (v, omega);
+                st.goal = held_goal.map(|g| g.xy);
+            }
+        }
+    }
+    driver.set_velocity(0.0, 0.0).map_err(fail)?;
+    let mut st = lock(&stats);
+    st.velocity = (0.0, 0.0);
+    st.gate = gate.stats();
+    tracing::info!(%robot, applied = st.gate.applied, rejected = st.gate.rejected(),
+        watchdog_stops = st.gate.watchdog_stops, scans = st.scans_published, "agent down");
+    Ok(*st)
+}
+
+fn odom_message(robot: &RobotId, seq: u64, stamp_ns: u64, odom: &OdomReading) -> Message {
+    Message::Odom(Odom {
+        robot: robot.clone(),
+        seq,
+        stamp_ns,
+        pose: odom.pose,
+        v_mps: odom.v_mps,
+        omega_radps: odom.omega_radps,
+    })
+}
+
+/// Puts one frame; a failed put is logged, never fatal: the next period sends a fresh one.
+pub async fn publish(publisher: &zenoh::pubsub::Publisher<'_>, message: &Message) {
+    match msg::encode(message) {
+        Ok(bytes) => {
+            if let Err(e) = publisher.put(bytes).await {
+                tracing::warn!(key = %publisher.key_expr(), error = %e, "put failed");
+            }
+        }
+        Err(e) => tracing::error!(key = %publisher.key_expr(), error = %e, "cannot encode"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_log_limiter_lets_one_line_per_interval() {
+        let mut l = LogLimiter::new(1.0);
+        assert_eq!(l.allow(0), Some(0));
+        assert_eq!(l.allow(500_000_000), None);
+        assert_eq!(l.allow(900_000_000), None);
+        assert_eq!(l.allow(1_000_000_000), Some(2));
+    }
+
+    #[test]
+    fn settings_name_the_bad_field() {
+        let s = AgentSettings {
+            odom_rate_hz: 0.0,
+            ..Default::default()
+        };
+        let err = s.validate().expect_err("refused");
+        assert!(err.to_string().contains("odom_rate_hz"), "{err}");
+        assert!(AgentSettings::default().validate().is_ok());
+    }
+
+    #[test]
+    fn the_sim_driver_scans_at_the_lidar_rate_and_integrates_to_the_clock() {
+        let text = r#"
+            name = "one"
+            [[robots]]
+            id = "tb3_0"
+            start = [0.0, 0.0, 0.0]
+            goal = [1.0, 0.0]
+        "#;
+        let world = World::from_toml(std::path::Path::new("one.toml"), text).expect("world");
+        let id = RobotId::new("tb3_0").expect("id");
+        let mut d = SimDriver::alone(&world, &id, 0, 0.01).expect("robot in world");
+        assert!(d.advance(0).expect("advance").is_some(), "first scan at 0");
+        d.set_velocity(0.2, 0.0).expect("drive");
+        let period_ns = (1e9 / world.lidar.rate_hz) as u64;
+        assert!(d.advance(period_ns / 2).expect("advance").is_none());
+        assert!(d.advance(period_ns).expect("advance").is_some());
+        let odom = d.odometry();
+        let expect_m = 0.2 * period_ns as f64 * 1e-9;
+        assert!(
+            (odom.pose.x_m - expect_m).abs() < 0.2 * 0.011,
+            "x {}",
+            odom.pose.x_m
+        );
+        let other = RobotId::new("tb3_9").expect("id");
+        assert!(SimDriver::alone(&world, &other, 0, 0.01).is_none());
+    }
+}

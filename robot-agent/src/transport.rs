@@ -1,0 +1,216 @@
+//! The Zenoh flags both binaries share, spelled as zenoh's own tools spell them, and the one
+//! place a Zenoh session is configured from them.
+
+use std::path::PathBuf;
+
+/// How this process takes part in the Zenoh network.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mode {
+    /// Talks to other peers directly (one machine, or a LAN without a router).
+    Peer,
+    /// Talks only to the router it connects to (a fleet).
+    Client,
+    /// Routes for others (the laptop of a small fleet can be its own router).
+    Router,
+}
+
+impl Mode {
+    fn as_str(self) -> &'static str {
+        match self {
+            Mode::Peer => "peer",
+            Mode::Client => "client",
+            Mode::Router => "router",
+        }
+    }
+}
+
+/// Zenoh session flags, flattened into every command that opens a session.
+#[derive(Clone, Debug, Default, PartialEq, Eq, clap::Args)]
+pub struct ZenohArgs {
+    /// Zenoh mode [default: peer, or what --config says].
+    #[arg(short = 'm', long = "mode", value_enum)]
+    pub mode: Option<Mode>,
+    /// Endpoint to connect to, e.g. tcp/192.168.1.10:7447 (repeatable).
+    #[arg(short = 'e', long = "connect", value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
+    #[arg(short = 'l', long = "listen", value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Do not look for peers and routers by UDP multicast (use on shared networks and in
+    /// tests; then give --connect or --listen).
+    #[arg(long = "no-multicast-scouting")]
+    pub no_multicast_scouting: bool,
+    /// A zenoh configuration file (JSON5); the flags above override it.
+    #[arg(long = "config", value_name = "FILE.json5")]
+    pub config: Option<PathBuf>,
+}
+
+/// Why a session could not be configured or used.
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    #[error("zenoh config {file}: {reason}")]
+    ConfigFile { file: String, reason: String },
+    #[error("zenoh setting `{field}` = {value}: {reason}")]
+    Setting {
+        field: &'static str,
+        value: String,
+        reason: String,
+    },
+    #[error("cannot open the zenoh session: {0}")]
+    Open(String),
+    #[error("zenoh {what} on `{key}`: {reason}")]
+    Declare {
+        what: &'static str,
+        key: String,
+        reason: String,
+    },
+}
+
+impl ZenohArgs {
+    /// Flags for a session on loopback only, as tests and single-machine runs want it.
+    pub fn loopback(mode: Mode, connect: &[String], listen: &[String]) -> Self {
+        Self {
+            mode: Some(mode),
+            connect: connect.to_vec(),
+            listen: listen.to_vec(),
+            no_multicast_scouting: true,
+            config: None,
+        }
+    }
+
+    /// The zenoh configuration these flags describe.
+    pub fn to_config(&self) -> Result<zenoh::Config, TransportError> {
+        let mut config = match &self.config {
+            Some(path) => {
+                zenoh::Config::from_file(path).map_err(|e| TransportError::ConfigFile {
+                    file: path.display().to_string(),
+                    reason: e.to_string(),
+                })?
+            }
+            None => zenoh::Config::default(),
+        };
+        let mut set = |field: &'static str, value: String| {
+            config
+                .insert_json5(field, &value)
+                .map_err(|e| TransportError::Setting {
+                    field,
+                    value,
+                    reason: e.to_string(),
+                })
+        };
+        if let Some(mode) = self.mode {
+            set("mode", format!("\"{}\"", mode.as_str()))?;
+        }
+        if !self.connect.is_empty() {
+            set("connect/endpoints", json_strings(&self.connect))?;
+        }
+        if !self.listen.is_empty() {
+            set("listen/endpoints", json_strings(&self.listen))?;
+        }
+        if self.no_multicast_scouting {
+            set("scouting/multicast/enabled", "false".into())?;
+        }
+        Ok(config)
+    }
+
+    /// Opens a session with these flags.
+    pub async fn open(&self) -> Result<zenoh::Session, TransportError> {
+        let config = self.to_config()?;
+        zenoh::open(config)
+            .await
+            .map_err(|e| TransportError::Open(e.to_string()))
+    }
+}
+
+/// Resolves on Ctrl-C or SIGTERM (what systemd sends).
+pub async fn shutdown_signal() {
+    #[cfg(unix)]
+    {
+        let mut term =
+            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                Ok(s) => s,
+                Err(e) => {
+                    tracing::warn!(error = %e, "cannot watch SIGTERM; Ctrl-C only");
+                    let _ = tokio::signal::ctrl_c().await;
+                    return;
+                }
+            };
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = term.recv() => {}
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
+
+/// Maps a zenoh error from declaring `what` on `key` into a [`TransportError`].
+pub fn declare_error<'k>(
+    what: &'static str,
+    key: &'k str,
+) -> impl FnOnce(zenoh::Error) -> TransportError + 'k {
+    move |e| TransportError::Declare {
+        what,
+        key: key.to_string(),
+        reason: e.to_string(),
+    }
+}
+
+fn json_strings(items: &[String]) -> String {
+    serde_json::to_string(items).unwrap_or_else(|_| "[]".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flags_reach_the_zenoh_config() {
+        let args = ZenohArgs::loopback(
+            Mode::Client,
+            &["tcp/127.0.0.1:7447".into()],
+            &["tcp/127.0.0.1:7448".into()],
+        );
+        let config = args.to_config().expect("valid flags");
+        assert_eq!(config.get_json("mode").expect("mode"), "\"client\"");
+        assert!(config
+            .get_json("connect/endpoints")
+            .expect("connect")
+            .contains("tcp/127.0.0.1:7447"));
+        assert!(config
+            .get_json("listen/endpoints")
+            .expect("listen")
+            .contains("tcp/127.0.0.1:7448"));
+        assert_eq!(
+            config
+                .get_json("scouting/multicast/enabled")
+                .expect("scouting"),
+            "false"
+        );
+    }
+
+    #[test]
+    fn a_bad_endpoint_names_the_flag() {
+        let args = ZenohArgs {
+            connect: vec!["not an endpoint".into()],
+            ..Default::default()
+        };
+        let err = args.to_config().expect_err("refused");
+        assert!(err.to_string().contains("connect/endpoints"), "{err}");
+    }
+
+    #[test]
+    fn a_missing_config_file_names_the_file() {
+        let args = ZenohArgs {
+            config: Some("/nonexistent/zenoh.json5".into()),
+            ..Default::default()
+        };
+        let err = args.to_config().expect_err("refused");
+        assert!(
+            err.to_string().contains("/nonexistent/zenoh.json5"),
+            "{err}"
+        );
+    }
+}
