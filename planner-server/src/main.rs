@@ -377,13 +377,7 @@ fn positive_m(s: &str) -> Result<f64, String> {
 }
 
 fn main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    robot_agent::init_tracing();
     match Cli::parse().command {
         Command::Inspect(args) => run_inspect(args),
         Command::Sim(args) => run_sim(args),

@@ -313,33 +313,15 @@ pub async fn run_over_zenoh(
         Some(recorder.clone() as Arc<dyn PlanObserver>),
         stopped(stop_rx.clone()),
     ));
+    let net = Net {
+        keys: &keys,
+        robot_args: &robot_args,
+        planner_session: &planner_session,
+        recorder: &recorder,
+    };
     let result = match &shared_world {
-        None => {
-            lockstep(
-                world,
-                config,
-                opts,
-                &keys,
-                &robot_args,
-                &planner_session,
-                &recorder,
-            )
-            .await
-        }
-        Some(shared) => {
-            realtime(
-                world,
-                config,
-                opts,
-                &robot_args,
-                &planner_session,
-                &keys,
-                shared,
-                &recorder,
-                || stopped(stop_rx.clone()),
-            )
-            .await
-        }
+        None => lockstep(world, config, opts, &net).await,
+        Some(shared) => realtime(world, config, opts, &net, shared).await,
     };
     let _ = stop_tx.send(true);
     match tokio::time::timeout(Duration::from_secs(5), planner).await {
@@ -351,15 +333,26 @@ pub async fn run_over_zenoh(
     result
 }
 
+/// What a run's robots need to reach the planner, and the planner's record of plans.
+struct Net<'a> {
+    keys: &'a Keys,
+    robot_args: &'a ZenohArgs,
+    planner_session: &'a zenoh::Session,
+    recorder: &'a Recorder,
+}
+
 async fn lockstep(
     world: &World,
     config: &SimConfig,
     opts: &NetSimOptions,
-    keys: &Keys,
-    robot_args: &ZenohArgs,
-    planner_session: &zenoh::Session,
-    recorder: &Recorder,
+    net: &Net<'_>,
 ) -> Result<Vec<RobotRun>, NetSimError> {
+    let Net {
+        keys,
+        robot_args,
+        planner_session,
+        recorder,
+    } = *net;
     let mut links = Vec::new();
     for r in &world.robots {
         links.push(
@@ -410,44 +403,73 @@ async fn lockstep(
     Ok(lockstep.finish())
 }
 
-#[allow(clippy::too_many_arguments)]
-async fn realtime<S, Fut>(
-    world: &World,
-    config: &SimConfig,
-    opts: &NetSimOptions,
-    robot_args: &ZenohArgs,
-    planner_session: &zenoh::Session,
-    keys: &Keys,
-    shared: &Arc<Mutex<Simulator>>,
-    recorder: &Recorder,
-    stopped: S,
-) -> Result<Vec<RobotRun>, NetSimError>
-where
-    S: Fn() -> Fut,
-    Fut: std::future::Future<Output = ()> + Send + 'static,
-{
-    let clock = MonotonicClock::starting_now();
-    let mut agents = Vec::new();
-    let mut stats = Vec::new();
-    let (halt_tx, halt_rx) = tokio::sync::watch::channel(false);
-    for (i, r) in world.robots.iter().enumerate() {
-        let session = robot_args.open().await?;
-        let s = Arc::new(Mutex::new(AgentStats::default()));
-        stats.push(s.clone());
-        let mut driver = SimDriver::new(shared.clone(), i);
-        let settings = AgentSettings {
-            prefix: keys.prefix().to_string(),
-            ..opts.agent.clone()
+/// Simulated robots in real time, each running the real agent loop with its own Zenoh
+/// session, over one shared world on one robot clock. Tests drive fleets through it.
+#[derive(Debug)]
+pub struct AgentFleet {
+    pub world: Arc<Mutex<Simulator>>,
+    pub clock: MonotonicClock,
+    pub ids: Vec<RobotId>,
+    pub stats: Vec<Arc<Mutex<AgentStats>>>,
+    agents: Vec<Option<RunningAgent>>,
+}
+
+#[derive(Debug)]
+struct RunningAgent {
+    halt: tokio::sync::watch::Sender<bool>,
+    task: tokio::task::JoinHandle<Result<AgentStats, TransportError>>,
+}
+
+impl AgentFleet {
+    /// Starts an agent for every robot of `world` except those in `hold_back`, robot `i`
+    /// with the session flags `args(i)`. Each robot announces its world-file goal.
+    pub async fn start(
+        world: Arc<Mutex<Simulator>>,
+        clock: MonotonicClock,
+        settings: &AgentSettings,
+        args: impl Fn(usize) -> ZenohArgs,
+        hold_back: &[usize],
+    ) -> Result<Self, NetSimError> {
+        let ids: Vec<RobotId> = lock(&world)
+            .world
+            .robots
+            .iter()
+            .map(|r| r.id.clone())
+            .collect();
+        let mut fleet = Self {
+            world,
+            clock,
+            stats: ids
+                .iter()
+                .map(|_| Arc::new(Mutex::new(AgentStats::default())))
+                .collect(),
+            agents: ids.iter().map(|_| None).collect(),
+            ids,
         };
-        let (id, goal) = (r.id.clone(), r.goal);
-        let mut halt = halt_rx.clone();
-        let outer = stopped();
-        agents.push(tokio::spawn(async move {
+        for i in 0..fleet.ids.len() {
+            if !hold_back.contains(&i) {
+                fleet.start_one(i, settings, &args(i)).await?;
+            }
+        }
+        Ok(fleet)
+    }
+
+    /// Starts (or restarts) robot `i`'s agent.
+    pub async fn start_one(
+        &mut self,
+        i: usize,
+        settings: &AgentSettings,
+        args: &ZenohArgs,
+    ) -> Result<(), NetSimError> {
+        let session = args.open().await?;
+        let stats = self.stats[i].clone();
+        let mut driver = SimDriver::new(self.world.clone(), i);
+        let goal = lock(&self.world).world.robots[i].goal;
+        let (settings, id, clock) = (settings.clone(), self.ids[i].clone(), self.clock);
+        let (halt, mut halted) = tokio::sync::watch::channel(false);
+        let task = tokio::spawn(async move {
             let stop = async move {
-                tokio::select! {
-                    _ = outer => {}
-                    _ = halt.wait_for(|h| *h) => {}
-                }
+                let _ = halted.wait_for(|h| *h).await;
             };
             let out = run_agent(
                 &session,
@@ -456,19 +478,83 @@ where
                 &settings,
                 &clock,
                 Some(goal),
-                s,
+                stats,
                 stop,
             )
             .await;
             let _ = session.close().await;
             out
-        }));
+        });
+        self.agents[i] = Some(RunningAgent { halt, task });
+        Ok(())
     }
-    let ids: Vec<RobotId> = world.robots.iter().map(|r| r.id.clone()).collect();
+
+    /// Stops robot `i`'s agent (its token goes) and returns its final figures.
+    pub async fn stop_one(&mut self, i: usize) -> Result<Option<AgentStats>, NetSimError> {
+        let Some(agent) = self.agents[i].take() else {
+            return Ok(None);
+        };
+        let _ = agent.halt.send(true);
+        match tokio::time::timeout(Duration::from_secs(10), agent.task).await {
+            Ok(Ok(Ok(stats))) => Ok(Some(stats)),
+            Ok(Ok(Err(e))) => Err(e.into()),
+            Ok(Err(e)) => Err(NetSimError::Setup(format!("agent task: {e}"))),
+            Err(_) => Err(NetSimError::Setup(format!(
+                "agent {} did not stop",
+                self.ids[i]
+            ))),
+        }
+    }
+
+    /// Stops every agent.
+    pub async fn stop(&mut self) -> Result<(), NetSimError> {
+        for i in 0..self.agents.len() {
+            self.stop_one(i).await?;
+        }
+        Ok(())
+    }
+
+    /// Robot `i`'s distance from its goal, m.
+    pub fn distance_to_goal_m(&self, i: usize) -> f64 {
+        let sim = lock(&self.world);
+        let (p, g) = (sim.robots[i].pose, sim.world.robots[i].goal);
+        (p.x_m - g[0]).hypot(p.y_m - g[1])
+    }
+
+    pub fn stats(&self, i: usize) -> AgentStats {
+        lock(&self.stats[i]).clone()
+    }
+}
+
+async fn realtime(
+    world: &World,
+    config: &SimConfig,
+    opts: &NetSimOptions,
+    net: &Net<'_>,
+    shared: &Arc<Mutex<Simulator>>,
+) -> Result<Vec<RobotRun>, NetSimError> {
+    let Net {
+        keys,
+        robot_args,
+        planner_session,
+        recorder,
+    } = *net;
+    let settings = AgentSettings {
+        prefix: keys.prefix().to_string(),
+        ..opts.agent.clone()
+    };
+    let mut fleet = AgentFleet::start(
+        shared.clone(),
+        MonotonicClock::starting_now(),
+        &settings,
+        |_| robot_args.clone(),
+        &[],
+    )
+    .await?;
     let seen = wait_until_seen(
         planner_session,
         keys,
-        &ids,
+        &fleet.ids,
         opts.connect_timeout,
         || async {},
     )
@@ -485,17 +571,11 @@ where
         }
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    let _ = halt_tx.send(true);
-    let mut late = Vec::new();
-    for (agent, s) in agents.into_iter().zip(&stats) {
-        match tokio::time::timeout(Duration::from_secs(5), agent).await {
-            Ok(Ok(Err(e))) => return Err(e.into()),
-            Ok(Err(e)) => return Err(NetSimError::Setup(format!("agent task: {e}"))),
-            _ => {}
-        }
-        late.push(lock(s).gate.late);
-    }
+    fleet.stop().await?;
     seen?;
+    let late: Vec<u64> = (0..fleet.ids.len())
+        .map(|i| fleet.stats(i).gate.late)
+        .collect();
     let plans = std::mem::take(&mut *lock(&recorder.plans));
     let sim = lock(shared);
     let runs = world

@@ -233,6 +233,8 @@ pub async fn serve(
         session: session.clone(),
         observer,
     });
+    // However serve ends (shutdown, error, or its task aborted), the planning tasks end too.
+    let _workers = AbortWorkersOnDrop(shared.clone());
     let runtime = tokio::runtime::Handle::current();
 
     let alive_key = keys.all("alive");
@@ -366,12 +368,19 @@ pub async fn serve(
     tracing::info!(prefix = %keys.prefix(), planner = %planner_id, model = %shared.settings.perception.model,
         deadline_ms = shared.settings.deadline_ms, "planner serving");
     shutdown.await;
-    let workers: Vec<_> = lock(&shared.robots).drain().map(|(_, (_, h))| h).collect();
-    for h in workers {
-        h.abort();
-    }
     tracing::info!("planner stopped");
     Ok(())
+}
+
+struct AbortWorkersOnDrop(Arc<Shared>);
+
+impl Drop for AbortWorkersOnDrop {
+    fn drop(&mut self) {
+        let workers: Vec<_> = lock(&self.0.robots).drain().map(|(_, (_, h))| h).collect();
+        for h in workers {
+            h.abort();
+        }
+    }
 }
 
 fn join(shared: &Arc<Shared>, runtime: &tokio::runtime::Handle, robot: RobotId) {
@@ -442,7 +451,14 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
         let late = waited_ns > deadline_ns;
         if !late {
             if let Ok(bytes) = msg::encode(&Message::Command(cmd)) {
-                if let Err(e) = shared.session.put(cmd_key.as_str(), bytes).await {
+                // Express: sent at once rather than batched, at the highest data priority;
+                // under congestion a command is dropped, never queued into staleness.
+                let put = shared
+                    .session
+                    .put(cmd_key.as_str(), bytes)
+                    .express(true)
+                    .priority(zenoh::qos::Priority::RealTime);
+                if let Err(e) = put.await {
                     tracing::warn!(robot = %slot.id, error = %e, "command put failed");
                 }
             }

@@ -12,6 +12,7 @@ use proto::keys::Keys;
 use proto::msg::{self, Goal, Message, Odom, Scan};
 use proto::{LaserScan, Pose2, RobotId};
 use serde::Deserialize;
+use std::collections::VecDeque;
 use std::future::Future;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
@@ -219,8 +220,11 @@ impl AgentSettings {
     }
 }
 
+/// Latencies kept for the figures: the most recent ones.
+const LATENCY_WINDOW: usize = 10_000;
+
 /// What an agent has done so far; shared with whoever started it.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct AgentStats {
     pub gate: GateStats,
     pub scans_published: u64,
@@ -233,6 +237,22 @@ pub struct AgentStats {
     pub last_stop_ns: Option<u64>,
     /// The velocity being driven.
     pub velocity: (f64, f64),
+    /// Scan published to its command received, robot clock, ns, for applied commands (the
+    /// most recent [`LATENCY_WINDOW`]).
+    pub latencies_ns: VecDeque<u64>,
+}
+
+impl AgentStats {
+    /// `(p50, p99, max)` of the kept latencies, ns; zeros when there are none.
+    pub fn latency_p50_p99_max_ns(&self) -> (u64, u64, u64) {
+        let mut v: Vec<u64> = self.latencies_ns.iter().copied().collect();
+        if v.is_empty() {
+            return (0, 0, 0);
+        }
+        v.sort_unstable();
+        let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+        (q(0.5), q(0.99), v[v.len() - 1])
+    }
 }
 
 /// Counts events and lets one log line through per interval.
@@ -292,9 +312,12 @@ impl RobotLink {
         keys: &Keys,
         robot: &RobotId,
     ) -> Result<Self, TransportError> {
+        // Express: each frame goes out at once instead of waiting to fill a batch; the
+        // rates are low and the planner's latency is what matters.
         let publisher = |key: String| async move {
             session
                 .declare_publisher(key.clone())
+                .express(true)
                 .await
                 .map_err(declare_error("publisher", &key))
         };
@@ -372,8 +395,12 @@ pub async fn run_agent(
             sample = cmd_sub.recv_async() => {
                 let Ok(sample) = sample else { break };
                 let now_ns = clock.now_ns();
+                let mut latency_ns = None;
                 let verdict = match msg::decode(&sample.payload().to_bytes()) {
-                    Ok(Message::Command(cmd)) => Some(gate.offer(&cmd, now_ns)),
+                    Ok(Message::Command(cmd)) => {
+                        latency_ns = Some(now_ns.saturating_sub(cmd.scan_stamp_ns));
+                        Some(gate.offer(&cmd, now_ns))
+                    }
                     _ => {
                         gate.note_undecodable();
                         None
@@ -392,6 +419,12 @@ pub async fn run_agent(
                 let mut st = lock(&stats);
                 st.gate = gate.stats();
                 st.velocity = (v, omega);
+                if let (Some(Verdict::Applied), Some(l)) = (verdict, latency_ns) {
+                    if st.latencies_ns.len() == LATENCY_WINDOW {
+                        st.latencies_ns.pop_front();
+                    }
+                    st.latencies_ns.push_back(l);
+                }
             }
             sample = goal_sub.recv_async() => {
                 let Ok(sample) = sample else { break };
@@ -451,7 +484,7 @@ pub async fn run_agent(
     st.gate = gate.stats();
     tracing::info!(%robot, applied = st.gate.applied, rejected = st.gate.rejected(),
         watchdog_stops = st.gate.watchdog_stops, scans = st.scans_published, "agent down");
-    Ok(*st)
+    Ok(st.clone())
 }
 
 fn odom_message(robot: &RobotId, seq: u64, stamp_ns: u64, odom: &OdomReading) -> Message {

@@ -121,10 +121,10 @@ impl CommandGate {
     pub fn velocity(&mut self, now_ns: u64) -> (f64, f64) {
         match self.held {
             Some(h) if now_ns < h.until_ns => (h.v_mps, h.omega_radps),
-            Some(h) => {
+            Some(_) => {
                 self.held = None;
                 self.stats.watchdog_stops += 1;
-                self.last_stop_ns = Some(h.until_ns);
+                self.last_stop_ns = Some(now_ns);
                 (0.0, 0.0)
             }
             None => (0.0, 0.0),
@@ -136,8 +136,8 @@ impl CommandGate {
         self.held.map(|h| h.scan_seq)
     }
 
-    /// When the last watchdog stop took effect (robot clock): the hold's end, not the
-    /// instant it was noticed.
+    /// When the last watchdog stop was commanded (robot clock): the first call of
+    /// [`Self::velocity`] after the hold ran out.
     pub fn last_stop_ns(&self) -> Option<u64> {
         self.last_stop_ns
     }

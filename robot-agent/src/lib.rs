@@ -30,3 +30,17 @@ pub fn snapshot_scan(
     sim.robots[robot].pose = *world_from_robot;
     sim.scan(robot)
 }
+
+/// Logs to standard error through `tracing`, filtered by `RUST_LOG` (default `info`), with
+/// colours only on a terminal.
+pub fn init_tracing() {
+    use std::io::IsTerminal;
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
+}

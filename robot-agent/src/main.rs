@@ -158,6 +158,14 @@ fn run(args: RunArgs) -> Result<()> {
             report.gate.undecodable,
             report.gate.watchdog_stops
         );
+        let (p50, p99, max) = report.latency_p50_p99_max_ns();
+        println!(
+            "{robot}: scan published to command received, {} commands: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+            report.latencies_ns.len(),
+            p50 as f64 * 1e-6,
+            p99 as f64 * 1e-6,
+            max as f64 * 1e-6
+        );
         if let Err(e) = session.close().await {
             tracing::warn!(error = %e, "closing the zenoh session");
         }
@@ -178,13 +186,7 @@ fn parse_pose(s: &str) -> Result<Pose2, String> {
 }
 
 fn main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    robot_agent::init_tracing();
     match Cli::parse().command {
         Command::Scan {
             world,

@@ -1,0 +1,211 @@
+//! The real binaries as separate processes, as on a fleet: a Zenoh router (this test's
+//! own, on a free loopback port), `planner-server serve` and `robot-agent run` as its
+//! clients, then `goal` and `status` from the command line; the planner is killed with
+//! SIGKILL and the agent stops the robot on its own.
+
+use planner_server::netsim::free_loopback_port;
+use robot_agent::transport::{Mode, ZenohArgs};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn planner_bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_planner-server"))
+}
+
+/// `robot-agent` is built beside `planner-server` by `cargo test --workspace` (its own
+/// package has integration tests, so cargo builds its binary).
+fn agent_bin() -> PathBuf {
+    let path = planner_bin().with_file_name("robot-agent");
+    assert!(
+        path.exists(),
+        "{} is missing: run `cargo test --workspace` or `cargo build -p robot-agent` first",
+        path.display()
+    );
+    path
+}
+
+/// Kills the process when the test ends, however it ends.
+struct Process(Child);
+
+impl Drop for Process {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn zenoh_flags(endpoint: &str) -> Vec<String> {
+    ["-m", "client", "-e", endpoint, "--no-multicast-scouting"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+}
+
+fn spawn(bin: &Path, args: &[String], log: &Path) -> Process {
+    let file = std::fs::File::create(log).expect("log file");
+    let child = Command::new(bin)
+        .args(args)
+        .current_dir(repo())
+        .stdout(Stdio::piped())
+        .stderr(file)
+        .spawn()
+        .expect("spawns");
+    Process(child)
+}
+
+fn run(bin: &Path, args: &[String]) -> Output {
+    Command::new(bin)
+        .args(args)
+        .current_dir(repo())
+        .output()
+        .expect("runs")
+}
+
+fn status_json(endpoint: &str, prefix: &str) -> Option<Value> {
+    let mut args: Vec<String> = ["status", "--json", "--timeout", "1", "--prefix", prefix]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    args.extend(zenoh_flags(endpoint));
+    let out = run(&planner_bin(), &args);
+    out.status
+        .success()
+        .then(|| serde_json::from_slice(&out.stdout).ok())
+        .flatten()
+}
+
+fn robot_status<'a>(status: &'a Value, robot: &str) -> Option<&'a Value> {
+    status
+        .as_array()?
+        .iter()
+        .flat_map(|p| p["robots"].as_array().into_iter().flatten())
+        .find(|r| r["robot"] == robot)
+}
+
+#[test]
+fn planner_and_agent_binaries_drive_a_robot_to_its_goal_through_a_router() {
+    let port = free_loopback_port().expect("free port");
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let router_args = ZenohArgs::loopback(Mode::Router, &[], std::slice::from_ref(&endpoint));
+    let router = zenoh::open(router_args.to_config().expect("router config"))
+        .wait()
+        .expect("router opens");
+    let prefix = "fleet_bin";
+    let logs = Path::new(env!("CARGO_TARGET_TMPDIR")).join("fleet_binaries");
+    std::fs::create_dir_all(&logs).expect("log dir");
+
+    let mut serve_args: Vec<String> = ["serve", "--prefix", prefix, "--id", "bin"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    serve_args.extend(zenoh_flags(&endpoint));
+    let mut planner = spawn(&planner_bin(), &serve_args, &logs.join("serve.log"));
+
+    let mut agent_args: Vec<String> = [
+        "run",
+        "--driver",
+        "sim",
+        "--world",
+        "deploy/worlds/paper.toml",
+        "--robot",
+        "tb3_0",
+        "--prefix",
+        prefix,
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    agent_args.extend(zenoh_flags(&endpoint));
+    let mut agent = spawn(&agent_bin(), &agent_args, &logs.join("agent.log"));
+
+    // An operator's goal, confirmed by the planner.
+    let mut goal_args: Vec<String> = ["goal", "tb3_0", "-1.2", "1.2", "--prefix", prefix]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    goal_args.extend(zenoh_flags(&endpoint));
+    let goal = run(&planner_bin(), &goal_args);
+    assert!(
+        goal.status.success(),
+        "goal: {}",
+        String::from_utf8_lossy(&goal.stderr)
+    );
+    assert!(String::from_utf8_lossy(&goal.stdout).contains("goal (-1.2, 1.2) set"));
+
+    let start = Instant::now();
+    let reached = loop {
+        if let Some(r) = status_json(&endpoint, prefix)
+            .as_ref()
+            .and_then(|s| robot_status(s, "tb3_0").cloned())
+        {
+            if r["at_goal"] == true {
+                break r;
+            }
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(90),
+            "tb3_0 did not reach its goal; agent log in {}",
+            logs.display()
+        );
+        std::thread::sleep(Duration::from_millis(500));
+    };
+    assert!(
+        reached["commands_sent"].as_u64().expect("count") > 20,
+        "{reached}"
+    );
+    assert_eq!(reached["rejected"], 0, "{reached}");
+    let pose = &reached["pose"];
+    let d = (pose["x_m"].as_f64().expect("x") + 1.2).hypot(pose["y_m"].as_f64().expect("y") - 1.2);
+    assert!(d < 0.1, "pose {pose} is {d} m from the goal");
+
+    // The planner dies without a word; the agent stops the robot and keeps running.
+    planner.0.kill().expect("SIGKILL");
+    let _ = planner.0.wait();
+    std::thread::sleep(Duration::from_millis(1500));
+    assert!(
+        agent.0.try_wait().expect("wait").is_none(),
+        "the agent survives the planner"
+    );
+    let term = Command::new("kill")
+        .args(["-TERM", &agent.0.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(term.success());
+    let start = Instant::now();
+    let exit = loop {
+        if let Some(code) = agent.0.try_wait().expect("wait") {
+            break code;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "agent ignores SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(exit.success(), "agent exit {exit:?}");
+    let mut summary = String::new();
+    if let Some(mut out) = agent.0.stdout.take() {
+        use std::io::Read;
+        out.read_to_string(&mut summary).expect("agent stdout");
+    }
+    assert!(summary.contains("0 rejected"), "{summary}");
+    let stops: u64 = summary
+        .lines()
+        .next()
+        .and_then(|line| line.split(" watchdog stops").next())
+        .and_then(|head| head.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
+    assert!(stops >= 1, "the watchdog stopped the robot: {summary}");
+    let log = std::fs::read_to_string(logs.join("agent.log")).expect("agent log");
+    assert!(log.contains("robot stopped"), "{log}");
+    eprintln!("{summary}");
+    router.close().wait().expect("router closes");
+}
