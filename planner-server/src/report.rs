@@ -427,7 +427,7 @@ pub fn status_table(statuses: &[proto::msg::Status]) -> String {
         }
         let _ = writeln!(
             out,
-            "\n{}: {} robots, {} frames rejected that named no live robot",
+            "\n{}: {} robots, {} frames rejected that named no live robot\n",
             s.planner,
             s.robots.len(),
             s.rejected_unattributed
