@@ -1,10 +1,10 @@
-//! The QP of eq. (11) alone, 1 to 10 obstacle rows: a fresh Clarabel solver per step against
-//! one kept between steps and updated in place.
+//! The QP of eq. (11) alone, 1 to 10 obstacle rows: a fresh Clarabel solver per step, one
+//! kept between steps and updated in place, and the exact closed form.
 //!
 //! `cargo bench -p planner-server --bench qp`
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use planner_server::safety::{solve_qp, QpProblem, QpWorkspace};
+use planner_server::safety::{solve_exact, solve_qp, QpProblem, QpWorkspace};
 use std::hint::black_box;
 
 /// Two problems of `rows` rows each, alternated so that every reused solve sees new data.
@@ -42,6 +42,13 @@ fn qp(c: &mut Criterion) {
             b.iter(|| {
                 k ^= 1;
                 ws.solve(black_box(&ps[k]))
+            })
+        });
+        group.bench_with_input(BenchmarkId::new("exact", rows), &ps, |b, ps| {
+            let mut k = 0;
+            b.iter(|| {
+                k ^= 1;
+                solve_exact(black_box(&ps[k]))
             })
         });
     }

@@ -2,6 +2,7 @@
 //! filter, the per-robot plan step, the Zenoh server for a fleet, and simulated fleets in
 //! process or over Zenoh.
 
+pub mod bench;
 pub mod inspect;
 pub mod netsim;
 pub mod perception;

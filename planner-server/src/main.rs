@@ -6,6 +6,7 @@ use planner_server::inspect::{inspect, InspectInput, InspectReport};
 use planner_server::netsim::{self, NetSimOptions};
 use planner_server::perception::{DbscanSettings, ModelKind, ModelSettings, PerceptionSettings};
 use planner_server::report;
+use planner_server::safety::QpSolver;
 use planner_server::server::{self, ServerSettings};
 use planner_server::sim::{self, RobotRun, SimConfig, Stopwatch};
 use proto::keys::Keys;
@@ -235,6 +236,118 @@ enum Command {
     Goal(GoalArgs),
     /// Print the per-robot figures of every running planner.
     Status(StatusArgs),
+    /// Time the plan step (perception and safety filter) on a scan, a points file or a
+    /// built-in scene, repeated; prints median and p99.
+    Bench(BenchArgs),
+}
+
+#[derive(Args, Debug)]
+struct BenchArgs {
+    /// A scan file (JSON, as `inspect --scan` takes).
+    #[arg(long, value_name = "FILE.json", conflicts_with_all = ["points", "scene"])]
+    scan: Option<PathBuf>,
+    /// A points file (CSV with an `x,y` header, world frame, m).
+    #[arg(long, value_name = "FILE.csv", conflicts_with = "scene")]
+    points: Option<PathBuf>,
+    /// A built-in scene: `paper` (360 beams, three rectangles) or `room` (2048 beams, ten
+    /// obstacles and four walls). The default when no file is given.
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(planner_server::bench::SCENES))]
+    scene: Option<String>,
+    /// Robot pose `X,Y,THETA` (m, m, rad) [default: the file's, the scene's, or the origin].
+    #[arg(long, value_name = "X,Y,THETA", value_parser = parse_pose, allow_hyphen_values = true)]
+    pose: Option<proto::Pose2>,
+    /// Goal `X,Y` (m) [default: the scene's, or (2, 0)].
+    #[arg(long, value_name = "X,Y", value_parser = parse_xy, allow_hyphen_values = true)]
+    goal: Option<[f64; 2]>,
+    /// Obstacle model.
+    #[arg(long, value_enum, default_value_t = ModelKind::default())]
+    model: ModelKind,
+    /// How the QP is solved.
+    #[arg(long, value_enum, default_value_t = QpSolver::default())]
+    qp_solver: QpSolver,
+    /// Timed plan steps (after a tenth as many untimed ones).
+    #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u32).range(1..))]
+    iters: u32,
+    /// Print `{"median_ns", "p99_ns", "iters", "points", "clusters", "model", ...}`.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_numbers<const N: usize>(s: &str, what: &str) -> Result<[f64; N], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|f| f.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("`{s}` is not {what}"))?;
+    match <[f64; N]>::try_from(v) {
+        Ok(a) if a.iter().all(|x| x.is_finite()) => Ok(a),
+        _ => Err(format!("`{s}` is not {N} finite numbers {what}")),
+    }
+}
+
+fn parse_pose(s: &str) -> Result<proto::Pose2, String> {
+    parse_numbers::<3>(s, "X,Y,THETA").map(|[x, y, t]| proto::Pose2::new(x, y, t))
+}
+
+fn parse_xy(s: &str) -> Result<[f64; 2], String> {
+    parse_numbers::<2>(s, "X,Y")
+}
+
+fn run_bench(args: BenchArgs) -> Result<()> {
+    let (input, scene_goal) = match (&args.scan, &args.points, &args.scene) {
+        (Some(path), _, _) | (None, Some(path), _) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            let input = planner_server::bench::read_input(path, &text, args.points.is_some())?;
+            (input, [2.0, 0.0])
+        }
+        (None, None, scene) => {
+            let name = scene.as_deref().unwrap_or("paper");
+            planner_server::bench::builtin_scene(name)
+                .with_context(|| format!("unknown scene `{name}`"))?
+        }
+    };
+    let input = match args.pose {
+        Some(pose) => input.at(pose),
+        None => input,
+    };
+    let perception = PerceptionSettings {
+        model: args.model,
+        ..PerceptionSettings::default()
+    };
+    let safety = planner_server::safety::SafetySettings {
+        qp_solver: args.qp_solver,
+        ..Default::default()
+    };
+    perception.validate()?;
+    safety.validate()?;
+    let report = planner_server::bench::bench_plan(
+        &input,
+        args.goal.unwrap_or(scene_goal),
+        perception,
+        safety,
+        args.iters as usize,
+        &mut MonotonicClock(Instant::now()),
+    );
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "plan step ({}, {} QP): median {:.1} us, p99 {:.1} us over {} iterations; safety filter median {:.1} us; {} points, {} clusters",
+            report.model,
+            match args.qp_solver {
+                QpSolver::Exact => "exact",
+                QpSolver::Clarabel => "Clarabel",
+            },
+            report.median_ns as f64 * 1e-3,
+            report.p99_ns as f64 * 1e-3,
+            report.iters,
+            report.qp_median_ns as f64 * 1e-3,
+            report.points,
+            report.clusters
+        );
+    }
+    Ok(())
 }
 
 #[derive(Args, Debug)]
@@ -385,6 +498,7 @@ fn main() -> Result<()> {
         Command::Serve(args) => run_serve(args),
         Command::Goal(args) => run_goal(args),
         Command::Status(args) => run_status(args),
+        Command::Bench(args) => run_bench(args),
     }
 }
 

@@ -107,12 +107,19 @@ impl PlanObserver for Recorder {
 }
 
 impl Recorder {
+    /// The first plan made for `robot`'s scan `scan_seq`, forgetting every plan of it (a
+    /// scan sent again is planned again).
     fn take(&self, robot: &RobotId, scan_seq: u64) -> Option<PlanStep> {
         let mut plans = lock(&self.plans);
-        let k = plans
-            .iter()
-            .position(|p| &p.robot == robot && p.scan_seq == scan_seq)?;
-        Some(plans.swap_remove(k).step)
+        let mut first = None;
+        plans.retain(|p| {
+            let this = &p.robot == robot && p.scan_seq == scan_seq;
+            if this && first.is_none() {
+                first = Some(p.step.clone());
+            }
+            !this
+        });
+        first
     }
 
     fn reached(&self, robot: &RobotId) -> bool {
@@ -186,6 +193,9 @@ where
     }
 }
 
+/// How long lockstep waits for an answer before it sends the scan again.
+const RESEND_AFTER: Duration = Duration::from_millis(250);
+
 /// One simulated robot's end of Zenoh in lockstep.
 struct LockstepLink {
     id: RobotId,
@@ -226,10 +236,17 @@ impl LockstepLink {
         publish(&self.link.goal, &goal).await;
     }
 
-    /// Publishes odometry (first, so the planner plans from this pose) and the scan.
+    /// Publishes odometry (first, so the planner plans from this pose) and the scan under
+    /// a new seq, which it returns.
     async fn send(&mut self, due: &DueScan, now_ns: u64) -> u64 {
         let seq = self.seq;
         self.seq += 1;
+        self.resend(due, seq, now_ns).await;
+        seq
+    }
+
+    /// Publishes odometry and scan of `seq` (again, when an answer went missing).
+    async fn resend(&self, due: &DueScan, seq: u64, now_ns: u64) {
         let odom = Message::Odom(Odom {
             robot: self.id.clone(),
             seq,
@@ -246,7 +263,6 @@ impl LockstepLink {
             scan: due.scan.clone(),
         });
         publish(&self.link.scan, &scan).await;
-        seq
     }
 
     /// Offers every command that arrives to the gate until the answer to `seq` is applied
@@ -285,6 +301,8 @@ pub async fn run_over_zenoh(
         // Simulated time stands still while the planner works: nothing can be late.
         server.deadline_ms = 3_600_000;
         server.scan_budget_ms = 3_600_000;
+        // Every scan is planned from the pose it was taken at, however late that arrives.
+        server.odom_wait_ms = 3_600_000;
     }
     server.validate()?;
     let keys = Keys::new(&server.prefix)
@@ -383,7 +401,17 @@ async fn lockstep(
         }
         for (d, seq) in due.iter().zip(seqs) {
             let link = &mut links[d.robot];
-            let answered = link.await_answer(seq, now_ns, opts.reply_timeout).await;
+            // Frames can be dropped under load (zenoh's default congestion control for
+            // data): an answer that does not come is asked for again, with the same seq.
+            let give_up = Instant::now() + opts.reply_timeout;
+            let mut answered = false;
+            while !answered && Instant::now() < give_up {
+                answered = link.await_answer(seq, now_ns, RESEND_AFTER).await;
+                if !answered {
+                    tracing::debug!(robot = %link.id, seq, "no answer yet: scan sent again");
+                    link.resend(d, seq, now_ns).await;
+                }
+            }
             let (v, omega) = link.gate.velocity(now_ns);
             let step = if answered {
                 recorder.take(&link.id, seq)

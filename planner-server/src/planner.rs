@@ -2,10 +2,11 @@
 //! the safety filter, a command and what was seen out. Pure but for the stopwatch it is
 //! handed, which only measures.
 
-use crate::perception::{perceive_scan, Percept, PerceptionSettings, SensorMount};
+use crate::perception::{perceive_points, perceive_scan, Percept, PerceptionSettings, SensorMount};
 use crate::safety::{
     barrier_for, safe_command, QpStatus, QpWorkspace, SafetyCommand, SafetySettings,
 };
+use nalgebra::Point2;
 use proto::msg::ModelTelemetry;
 use proto::{LaserScan, Pose2, BURGER_ROBOT_FROM_SENSOR};
 
@@ -107,6 +108,31 @@ impl RobotPlanner {
     ) -> PlanStep {
         let start_ns = clock.now_ns();
         let percept = perceive_scan(scan, world_from_robot, &self.mount, &self.perception).ok();
+        self.filter(percept, world_from_robot, goal, start_ns, clock)
+    }
+
+    /// Plans on obstacle points already in the world frame, the robot at `world_from_robot`.
+    pub fn plan_points(
+        &mut self,
+        points_in_world: Vec<Point2<f64>>,
+        world_from_robot: &Pose2,
+        goal: [f64; 2],
+        clock: &mut dyn Stopwatch,
+    ) -> PlanStep {
+        let start_ns = clock.now_ns();
+        let percept = perceive_points(points_in_world, &self.perception).ok();
+        self.filter(percept, world_from_robot, goal, start_ns, clock)
+    }
+
+    /// The safety filter on what perception found; `start_ns` is when perception began.
+    fn filter(
+        &mut self,
+        percept: Option<Percept>,
+        world_from_robot: &Pose2,
+        goal: [f64; 2],
+        start_ns: u64,
+        clock: &mut dyn Stopwatch,
+    ) -> PlanStep {
         let models: Vec<_> = percept
             .as_ref()
             .map(|p| p.clusters.iter().map(|c| c.model).collect())

@@ -36,6 +36,9 @@ pub struct ServerSettings {
     pub deadline_ms: u64,
     /// A scan that waited longer than this before planning is skipped, ms. Default 100.
     pub scan_budget_ms: u64,
+    /// How long a scan waits for the odometry of its own instant when it overtook it on
+    /// the way, ms; then the newest pose is used. Default 20.
+    pub odom_wait_ms: u64,
     /// Publish telemetry (models, h values, solve time) for every plan. Default true.
     pub telemetry: bool,
     /// Plan steps kept per robot for the status figures. Default 1000.
@@ -51,6 +54,7 @@ impl Default for ServerSettings {
             planner_id: "main".into(),
             deadline_ms: 150,
             scan_budget_ms: 100,
+            odom_wait_ms: 20,
             telemetry: true,
             solve_window: 1000,
             perception: PerceptionSettings::default(),
@@ -112,7 +116,8 @@ struct RobotState {
     /// The ring of one: the newest scan and when it arrived.
     newest_scan: Option<(Scan, Instant)>,
     last_scan_at: Option<Instant>,
-    odom: Option<Odom>,
+    /// Recent odometry, oldest first: a scan is planned from the pose of its own instant.
+    odom: VecDeque<Odom>,
     at_goal: bool,
     solve_ns: VecDeque<u64>,
     counters: Counters,
@@ -193,7 +198,7 @@ impl Shared {
                     qp_infeasible: st.counters.qp_infeasible,
                     goal: goals.get(&slot.id).map(|g| g.1),
                     at_goal: st.at_goal,
-                    pose: st.odom.as_ref().map(|o| o.pose),
+                    pose: st.odom.back().map(|o| o.pose),
                 }
             })
             .collect();
@@ -300,13 +305,16 @@ pub async fn serve(
                     match s.slot(&odom.robot) {
                         Some(slot) => {
                             let mut st = lock(&slot.state);
-                            // Odometry may overtake itself on a lossy link: keep the newest.
-                            if st
-                                .odom
-                                .as_ref()
-                                .is_none_or(|o| odom.seq > o.seq || odom.seq == 0)
-                            {
-                                st.odom = Some(odom);
+                            // Kept in stamp order; a frame older than the newest is late
+                            // news and is dropped. Seq 0 is a restarted agent: a new clock.
+                            if odom.seq == 0 {
+                                st.odom.clear();
+                            }
+                            if st.odom.back().is_none_or(|o| odom.stamp_ns >= o.stamp_ns) {
+                                if st.odom.len() == ODOM_HISTORY {
+                                    st.odom.pop_front();
+                                }
+                                st.odom.push_back(odom);
                             }
                         }
                         None => s.reject(None, key, "odometry from a robot without a live token"),
@@ -405,18 +413,48 @@ fn leave(shared: &Shared, robot: &RobotId) {
     }
 }
 
+/// Odometry frames kept per robot: 0.4 s at 20 Hz, more than a scan ever waits.
+const ODOM_HISTORY: usize = 8;
+
+/// The odometry of a scan taken at `stamp_ns`: the newest at or before it (the pose the
+/// points were measured from), else the oldest kept.
+fn pose_at(history: &VecDeque<Odom>, stamp_ns: u64) -> Option<&Odom> {
+    history
+        .iter()
+        .rev()
+        .find(|o| o.stamp_ns <= stamp_ns)
+        .or_else(|| history.front())
+}
+
+/// The odometry to plan a scan stamped `stamp_ns` from. Frames on different keys may
+/// arrive out of order, so a scan newer than every pose waits up to `wait` for its own.
+async fn odom_for(slot: &RobotSlot, stamp_ns: u64, wait: Duration) -> Option<Odom> {
+    let give_up = Instant::now() + wait;
+    loop {
+        {
+            let st = lock(&slot.state);
+            let caught_up = st.odom.back().is_some_and(|o| o.stamp_ns >= stamp_ns);
+            if caught_up || Instant::now() >= give_up {
+                return pose_at(&st.odom, stamp_ns).cloned();
+            }
+        }
+        tokio::time::sleep(Duration::from_millis(1)).await;
+    }
+}
+
 /// One robot's planning task: wakes on each new scan, plans on the newest, publishes.
 async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
     let settings = &shared.settings;
     let mut planner = RobotPlanner::new(settings.perception, settings.safety);
     let mut stopwatch = MonotonicStopwatch::default();
     let budget = Duration::from_millis(settings.scan_budget_ms);
+    let odom_wait = Duration::from_millis(settings.odom_wait_ms);
     let deadline_ns = settings.deadline_ms * 1_000_000;
     let cmd_key = shared.keys.cmd(&slot.id);
     let telemetry_key = shared.keys.telemetry(&slot.id);
     loop {
         slot.wake.notified().await;
-        let (scan, arrived, odom) = {
+        let (scan, arrived) = {
             let mut st = lock(&slot.state);
             let Some((scan, arrived)) = st.newest_scan.take() else {
                 continue;
@@ -425,8 +463,9 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
                 st.counters.scans_skipped += 1;
                 continue;
             }
-            (scan, arrived, st.odom.clone())
+            (scan, arrived)
         };
+        let odom = odom_for(&slot, scan.stamp_ns, odom_wait).await;
         let goal = lock(&shared.goals).get(&slot.id).map(|g| g.1);
         // Without a pose or a goal there is nothing to command: the robot's own watchdog
         // keeps it stopped.
@@ -530,6 +569,26 @@ pub async fn query_status(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_scan_is_planned_from_the_pose_of_its_instant() {
+        let robot = RobotId::new("r").expect("id");
+        let odom = |stamp_ns: u64| Odom {
+            robot: robot.clone(),
+            seq: stamp_ns,
+            stamp_ns,
+            pose: Pose2::new(stamp_ns as f64, 0.0, 0.0),
+            v_mps: 0.0,
+            omega_radps: 0.0,
+        };
+        let history: VecDeque<Odom> = [10, 20, 30].into_iter().map(odom).collect();
+        let stamp = |s: u64| pose_at(&history, s).map(|o| o.stamp_ns);
+        assert_eq!(stamp(25), Some(20));
+        assert_eq!(stamp(30), Some(30));
+        assert_eq!(stamp(99), Some(30));
+        assert_eq!(stamp(5), Some(10), "older than all: the oldest");
+        assert_eq!(pose_at(&VecDeque::new(), 5), None);
+    }
 
     #[test]
     fn settings_read_from_toml_and_name_bad_fields() {

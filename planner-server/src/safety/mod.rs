@@ -26,7 +26,7 @@ mod barrier;
 mod qp;
 
 pub use barrier::{cbf_circle, cbf_ellipse, clf, Barrier, Lyapunov};
-pub use qp::{solve_qp, QpProblem, QpSolution, QpWorkspace};
+pub use qp::{solve_exact, solve_qp, QpProblem, QpSolution, QpWorkspace};
 
 use crate::perception::{ModelKind, ObstacleModel};
 use proto::{wrap_angle, Pose2};
@@ -68,6 +68,20 @@ pub struct SafetySettings {
     pub goal_tolerance_m: f64,
     /// Tolerance when checking a solved command against the barrier rows. Default 1e-6.
     pub row_tolerance: f64,
+    /// How eq. (11) is solved. Default `exact`.
+    pub qp_solver: QpSolver,
+}
+
+/// The solver of eq. (11).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum QpSolver {
+    /// The closed form of this one-variable QP ([`solve_exact`]): exact, and tens of
+    /// microseconds faster.
+    #[default]
+    Exact,
+    /// Clarabel's interior-point method, with its solver kept between steps.
+    Clarabel,
 }
 
 impl Default for SafetySettings {
@@ -86,6 +100,7 @@ impl Default for SafetySettings {
             min_speed_fraction: 0.25,
             goal_tolerance_m: 0.05,
             row_tolerance: 1e-6,
+            qp_solver: QpSolver::Exact,
         }
     }
 }
@@ -248,7 +263,10 @@ pub fn safe_command(
             .map(|b| (b.lg_h, b.lf_h + settings.c2 * b.h))
             .collect(),
     };
-    let solution = workspace.solve(&problem);
+    let solution = match settings.qp_solver {
+        QpSolver::Exact => solve_exact(&problem),
+        QpSolver::Clarabel => workspace.solve(&problem),
+    };
     let status = match &solution {
         Ok(sol) => {
             let breaks = problem
@@ -383,12 +401,13 @@ mod tests {
             gx in -2.0f64..2.0, gy in -2.0f64..2.0,
             obstacles in prop::collection::vec(obstacle_strategy(), 0..6),
         ) {
-            let s = SafetySettings::default();
+          for qp_solver in [QpSolver::Exact, QpSolver::Clarabel] {
+            let s = SafetySettings { qp_solver, ..SafetySettings::default() };
             let state = Pose2::new(x, y, theta);
             let cmd = safe_command(&state, [gx, gy], &obstacles, &s, &mut QpWorkspace::default());
             if cmd.status == QpStatus::AtGoal {
                 prop_assert_eq!((cmd.v_mps, cmd.omega_radps), (0.0, 0.0));
-                return Ok(());
+                continue;
             }
             let v = cmd.v_mps.max(speed_for_distance((gx - x).hypot(gy - y), &s));
             let problem = QpProblem {
@@ -430,6 +449,7 @@ mod tests {
                 }
                 (QpStatus::AtGoal, _) => unreachable!(),
             }
+          }
         }
     }
 

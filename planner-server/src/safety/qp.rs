@@ -40,6 +40,42 @@ pub fn solve_qp(problem: &QpProblem) -> Result<QpSolution, QpStatus> {
     read_solution(&solver, problem, delta0)
 }
 
+/// Solves `problem` exactly, without an iterative solver. Because `L_g V = 0` (eq. 10: the
+/// CLF does not depend on `omega`), the slack decouples: `delta = max(0, clf_rhs)`. What
+/// is left is one variable, `min (omega - omega_ref)^2` over the intersection of
+/// `|omega| <= omega_max` and the half-lines `g omega + c >= 0`: an interval, so the
+/// answer is `omega_ref` clamped to it, or infeasible when it is empty. O(rows), and exact
+/// where an interior-point solver stops ~1e-5 inside an active bound. Clarabel
+/// ([`solve_qp`]) stays for QPs that are not of this form.
+pub fn solve_exact(problem: &QpProblem) -> Result<QpSolution, QpStatus> {
+    check_finite(problem)?;
+    let (mut lo, mut hi) = (-problem.omega_max, problem.omega_max);
+    for &(g, c) in &problem.rows {
+        if g > 0.0 {
+            lo = lo.max(-c / g);
+        } else if g < 0.0 {
+            hi = hi.min(-c / g);
+        } else if c < 0.0 {
+            // A row with no omega in it holds or fails whatever the robot does.
+            return Err(QpStatus::Infeasible);
+        }
+    }
+    // A set thinner than rounding is a point, not an empty set.
+    let tolerance = 1e-12 * (1.0 + lo.abs().max(hi.abs()));
+    if lo > hi + tolerance || lo.is_nan() || hi.is_nan() {
+        return Err(QpStatus::Infeasible);
+    }
+    let omega = if lo > hi {
+        0.5 * (lo + hi)
+    } else {
+        problem.omega_ref.clamp(lo, hi)
+    };
+    Ok(QpSolution {
+        omega,
+        delta: problem.clf_rhs.max(0.0),
+    })
+}
+
 /// The Clarabel data of `problem`. Every CBF row keeps its `omega` entry, zero or not, so
 /// that problems with the same number of rows share one sparsity pattern.
 struct QpData {
@@ -219,5 +255,55 @@ mod tests {
                 }
             }
         }
+
+        #[test]
+        fn the_exact_path_agrees_with_clarabel(
+            omega_ref in -6.0f64..6.0,
+            clf_rhs in -2.0f64..2.0,
+            rows in prop::collection::vec((-2.0f64..2.0, -1.0f64..3.0), 0..8),
+        ) {
+            let p = QpProblem { omega_ref, omega_max: 2.84, h_weight: 1.0, p_weight: 10.0, clf_rhs, rows };
+            match (solve_exact(&p), solve_qp(&p)) {
+                (Ok(e), Ok(c)) => {
+                    prop_assert!((e.omega - c.omega).abs() < 1e-4, "exact {e:?} clarabel {c:?}");
+                    prop_assert!((e.delta - c.delta).abs() < 1e-4, "exact {e:?} clarabel {c:?}");
+                    for &(g, c) in &p.rows {
+                        prop_assert!(g * e.omega + c >= -1e-9 * (1.0 + c.abs()));
+                    }
+                }
+                (Err(QpStatus::Infeasible), Err(QpStatus::Infeasible)) => {}
+                // Clarabel's tolerances may call a sliver of a set either way; the exact
+                // path is right by construction, so only check that the set is a sliver.
+                (e, c) => {
+                    let (mut lo, mut hi) = (-p.omega_max, p.omega_max);
+                    for &(g, c) in &p.rows {
+                        if g > 0.0 { lo = lo.max(-c / g) } else if g < 0.0 { hi = hi.min(-c / g) }
+                    }
+                    prop_assert!((lo - hi).abs() < 1e-6, "exact {e:?} clarabel {c:?}, interval [{lo}, {hi}]");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_exact_path_clamps_to_the_feasible_interval() {
+        let p = QpProblem {
+            omega_ref: 2.0,
+            omega_max: 2.84,
+            h_weight: 1.0,
+            p_weight: 10.0,
+            clf_rhs: 0.7,
+            // omega >= -1 and omega <= 0.5.
+            rows: vec![(1.0, 1.0), (-2.0, 1.0)],
+        };
+        let s = solve_exact(&p).expect("feasible");
+        assert_eq!((s.omega, s.delta), (0.5, 0.7));
+        let mut q = p.clone();
+        q.rows.push((1.0, -0.6)); // omega >= 0.6: empty
+        assert_eq!(solve_exact(&q), Err(QpStatus::Infeasible));
+        q.rows = vec![(0.0, -1e-3)];
+        assert_eq!(solve_exact(&q), Err(QpStatus::Infeasible));
+        q.rows = vec![(0.0, 0.0)];
+        assert_eq!(solve_exact(&q).map(|s| s.omega), Ok(2.0));
     }
 }

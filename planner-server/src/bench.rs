@@ -1,0 +1,199 @@
+//! `planner-server bench`: the plan step (perception and the safety filter) timed on one
+//! input, repeated. Pure but for the stopwatch it is handed.
+
+use crate::inspect::{parse_points_csv, parse_scan_json, InputError};
+use crate::perception::{PerceptionSettings, SensorMount};
+use crate::planner::{RobotPlanner, Stopwatch};
+use crate::safety::SafetySettings;
+use nalgebra::Point2;
+use proto::{LaserScan, Pose2};
+use robot_agent::world::World;
+use serde::Serialize;
+use std::path::Path;
+
+/// What is planned on.
+#[derive(Clone, Debug)]
+pub enum BenchInput {
+    /// A scan taken at `world_from_robot`.
+    Scan {
+        scan: LaserScan,
+        world_from_robot: Pose2,
+        mount: SensorMount,
+    },
+    /// Obstacle points in the world frame, the robot at `world_from_robot`.
+    Points {
+        points_in_world: Vec<Point2<f64>>,
+        world_from_robot: Pose2,
+    },
+}
+
+/// The built-in scenes: `paper` (the paper's three rectangles, 360 beams) and `room` (ten
+/// obstacles and four walls, 2048 beams), each the first scan of its world's robot.
+pub const SCENES: [&str; 2] = ["paper", "room"];
+
+/// A built-in scene and the goal of its robot; `None` for an unknown name.
+pub fn builtin_scene(name: &str) -> Option<(BenchInput, [f64; 2])> {
+    let text = match name {
+        "paper" => include_str!("../../deploy/worlds/paper.toml"),
+        "room" => include_str!("../../deploy/worlds/room.toml"),
+        _ => return None,
+    };
+    let world = World::from_toml(Path::new(name), text).ok()?;
+    let robot = world.robots.first()?;
+    let scan = robot_agent::snapshot_scan(&world, 0, &robot.start, 0);
+    let input = BenchInput::Scan {
+        scan,
+        world_from_robot: robot.start,
+        mount: SensorMount::default(),
+    };
+    Some((input, robot.goal))
+}
+
+/// Reads a scan file (JSON) or a points file (CSV with an `x,y` header).
+pub fn read_input(path: &Path, text: &str, points: bool) -> Result<BenchInput, InputError> {
+    if points {
+        Ok(BenchInput::Points {
+            points_in_world: parse_points_csv(path, text)?,
+            world_from_robot: Pose2::new(0.0, 0.0, 0.0),
+        })
+    } else {
+        let (scan, world_from_robot, mount) = parse_scan_json(path, text)?;
+        Ok(BenchInput::Scan {
+            scan,
+            world_from_robot,
+            mount,
+        })
+    }
+}
+
+impl BenchInput {
+    /// The same input with the robot at `pose` (a scan moves with the robot).
+    pub fn at(mut self, pose: Pose2) -> Self {
+        match &mut self {
+            BenchInput::Scan {
+                world_from_robot, ..
+            }
+            | BenchInput::Points {
+                world_from_robot, ..
+            } => *world_from_robot = pose,
+        }
+        self
+    }
+}
+
+/// The figures `bench --json` prints.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BenchReport {
+    pub median_ns: u64,
+    pub p99_ns: u64,
+    pub iters: usize,
+    /// Valid points perception worked on.
+    pub points: usize,
+    pub clusters: usize,
+    pub model: String,
+    /// The safety filter alone, median.
+    pub qp_median_ns: u64,
+}
+
+/// Plans `iters` times on `input` towards `goal` (after `iters / 10` untimed warm-up
+/// steps) and reports the plan-step times.
+pub fn bench_plan(
+    input: &BenchInput,
+    goal: [f64; 2],
+    perception: PerceptionSettings,
+    safety: SafetySettings,
+    iters: usize,
+    clock: &mut dyn Stopwatch,
+) -> BenchReport {
+    let mut planner = RobotPlanner::new(perception, safety);
+    if let BenchInput::Scan { mount, .. } = input {
+        planner.mount = *mount;
+    }
+    let mut step = |clock: &mut dyn Stopwatch| match input {
+        BenchInput::Scan {
+            scan,
+            world_from_robot,
+            ..
+        } => planner.plan(scan, world_from_robot, goal, clock),
+        BenchInput::Points {
+            points_in_world,
+            world_from_robot,
+        } => planner.plan_points(points_in_world.clone(), world_from_robot, goal, clock),
+    };
+    let iters = iters.max(1);
+    for _ in 0..iters / 10 {
+        step(clock);
+    }
+    let mut plan_ns = Vec::with_capacity(iters);
+    let mut qp_ns = Vec::with_capacity(iters);
+    let mut last = None;
+    for _ in 0..iters {
+        let s = step(clock);
+        plan_ns.push(s.plan_ns);
+        qp_ns.push(s.qp_ns);
+        last = Some(s);
+    }
+    let (points, clusters) = last
+        .and_then(|s| s.percept)
+        .map_or((0, 0), |p| (p.points.len(), p.clusters.len()));
+    BenchReport {
+        median_ns: quantile(&mut plan_ns, 0.5),
+        p99_ns: quantile(&mut plan_ns, 0.99),
+        iters,
+        points,
+        clusters,
+        model: perception.model.to_string(),
+        qp_median_ns: quantile(&mut qp_ns, 0.5),
+    }
+}
+
+/// The `q` quantile (nearest rank) of `v`, 0 when empty.
+pub fn quantile(v: &mut [u64], q: f64) -> u64 {
+    if v.is_empty() {
+        return 0;
+    }
+    v.sort_unstable();
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A clock that advances 1 us per reading: every step then measures the same.
+    struct Ticks(u64);
+    impl Stopwatch for Ticks {
+        fn now_ns(&mut self) -> u64 {
+            self.0 += 1000;
+            self.0
+        }
+    }
+
+    #[test]
+    fn the_built_in_scenes_plan_and_report() {
+        for name in SCENES {
+            let (input, goal) = builtin_scene(name).expect("scene");
+            let r = bench_plan(
+                &input,
+                goal,
+                PerceptionSettings::default(),
+                SafetySettings::default(),
+                20,
+                &mut Ticks(0),
+            );
+            assert_eq!(r.iters, 20);
+            // Three readings per step, 1 us apart: start, filter start, end.
+            assert_eq!((r.median_ns, r.qp_median_ns), (2000, 1000));
+            assert!(r.points >= 50 && r.clusters >= 2, "{name}: {r:?}");
+        }
+        assert!(builtin_scene("nowhere").is_none());
+    }
+
+    #[test]
+    fn quantiles_are_nearest_rank() {
+        let mut v = vec![5, 1, 4, 2, 3];
+        assert_eq!(quantile(&mut v, 0.5), 3);
+        assert_eq!(quantile(&mut v, 0.99), 5);
+        assert_eq!(quantile(&mut [], 0.5), 0);
+    }
+}
