@@ -3,6 +3,7 @@
 //! process or over Zenoh.
 
 pub mod bench;
+pub mod eval;
 pub mod inspect;
 pub mod netsim;
 pub mod perception;

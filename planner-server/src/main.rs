@@ -239,6 +239,73 @@ enum Command {
     /// Time the plan step (perception and safety filter) on a scan, a points file or a
     /// built-in scene, repeated; prints median and p99.
     Bench(BenchArgs),
+    /// Run every model over the same seeded random worlds (in process, lockstep) and print
+    /// success, contacts, path length, time, clearance, infeasible and fallback rates.
+    Eval(EvalArgs),
+}
+
+#[derive(Args, Debug)]
+struct EvalArgs {
+    /// Number of random worlds.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..))]
+    scenes: u32,
+    /// Seed of the world series (the same seed, the same worlds).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Models to compare, comma-separated.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "circle-centroid,circle-min,ellipse-paper,ellipse-cover,ellipse-mvee"
+    )]
+    models: Vec<ModelKind>,
+    /// Output directory for eval.md and eval.json (created if missing).
+    #[arg(long, value_name = "DIR", default_value = "eval-out")]
+    out: PathBuf,
+    /// Give up on a world after this many simulated seconds.
+    #[arg(long, default_value_t = 40.0)]
+    max_time: f64,
+}
+
+fn run_eval(args: EvalArgs) -> Result<()> {
+    positive_s("--max-time", args.max_time)?;
+    let config = SimConfig {
+        max_time_s: args.max_time,
+        ..SimConfig::default()
+    };
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let scenes = args.scenes as usize;
+    let started = Instant::now();
+    let mut progress = |done: usize| {
+        if done % 10 == 0 || done == scenes {
+            tracing::info!(
+                done,
+                of = scenes,
+                elapsed_s = started.elapsed().as_secs(),
+                "worlds run"
+            );
+        }
+    };
+    let report = planner_server::eval::evaluate(
+        scenes,
+        args.seed,
+        &args.models,
+        &planner_server::eval::WorldParams::default(),
+        &config,
+        &mut MonotonicClock(Instant::now()),
+        &mut progress,
+    );
+    let table = planner_server::eval::eval_table(&report);
+    write(&args.out.join("eval.md"), &table)?;
+    write(
+        &args.out.join("eval.json"),
+        &serde_json::to_string_pretty(&report)?,
+    )?;
+    println!("{table}");
+    println!("wrote {}", args.out.display());
+    Ok(())
 }
 
 #[derive(Args, Debug)]
@@ -499,6 +566,7 @@ fn main() -> Result<()> {
         Command::Goal(args) => run_goal(args),
         Command::Status(args) => run_status(args),
         Command::Bench(args) => run_bench(args),
+        Command::Eval(args) => run_eval(args),
     }
 }
 
