@@ -9,6 +9,7 @@ pub mod gate;
 pub mod geometry;
 pub mod lidar;
 pub mod sim;
+pub mod swarm;
 pub mod transport;
 pub mod world;
 

@@ -1,0 +1,57 @@
+//! The full plan step (perception, barriers, QP) on the built-in scenes, with the exact QP
+//! path and with Clarabel.
+//!
+//! `cargo bench -p planner-server --bench step`
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use planner_server::bench::{builtin_scene, BenchInput, SCENES};
+use planner_server::perception::PerceptionSettings;
+use planner_server::planner::{RobotPlanner, Stopwatch};
+use planner_server::safety::{QpSolver, SafetySettings};
+use std::hint::black_box;
+
+/// Criterion measures; the planner's own readings are not needed.
+struct NoClock;
+impl Stopwatch for NoClock {
+    fn now_ns(&mut self) -> u64 {
+        0
+    }
+}
+
+fn step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("step");
+    for name in SCENES {
+        let Some((
+            BenchInput::Scan {
+                scan,
+                world_from_robot,
+                ..
+            },
+            goal,
+        )) = builtin_scene(name)
+        else {
+            continue;
+        };
+        for (label, qp_solver) in [("exact", QpSolver::Exact), ("clarabel", QpSolver::Clarabel)] {
+            let safety = SafetySettings {
+                qp_solver,
+                ..SafetySettings::default()
+            };
+            let mut planner = RobotPlanner::new(PerceptionSettings::default(), safety);
+            group.bench_function(BenchmarkId::new(label, name), |b| {
+                b.iter(|| {
+                    planner.plan(
+                        black_box(&scan),
+                        black_box(&world_from_robot),
+                        goal,
+                        &mut NoClock,
+                    )
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, step);
+criterion_main!(benches);

@@ -1,0 +1,277 @@
+//! A load generator: many light virtual robots in one process, each with its own keys and
+//! liveliness token, replaying one recorded scan to a real planner, measuring what comes
+//! back; then the raw Zenoh round trip of a frame of the same size, as the floor.
+
+use crate::agent::{lock, Clock, MonotonicClock};
+use crate::transport::{declare_error, TransportError, ZenohArgs};
+use proto::keys::Keys;
+use proto::msg::{self, Goal, Message, Odom, Scan};
+use proto::{LaserScan, Pose2, RobotId};
+use serde::Serialize;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// What the swarm does.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SwarmSettings {
+    pub robots: usize,
+    /// Scans per second per robot.
+    pub rate_hz: f64,
+    /// Measured time, after the warm-up.
+    pub duration_s: f64,
+    /// Time for the planner to find the robots and their goals before measuring.
+    pub warmup_s: f64,
+    pub prefix: String,
+    /// Robot ids are `<id_prefix>_<n>`.
+    pub id_prefix: String,
+    /// Zenoh sessions the robots are spread over.
+    pub sessions: usize,
+    /// Round trips of the raw floor measurement.
+    pub pings: usize,
+}
+
+impl Default for SwarmSettings {
+    fn default() -> Self {
+        Self {
+            robots: 10,
+            rate_hz: 10.0,
+            duration_s: 10.0,
+            warmup_s: 3.0,
+            prefix: "fleet".into(),
+            id_prefix: "swarm".into(),
+            sessions: 4,
+            pings: 500,
+        }
+    }
+}
+
+/// The figures of one swarm run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct SwarmReport {
+    pub robots: usize,
+    pub rate_hz: f64,
+    pub duration_s: f64,
+    pub scans_sent: u64,
+    pub scans_per_s: f64,
+    pub commands_received: u64,
+    /// Scan published to its command received.
+    pub latency_p50_ms: f64,
+    pub latency_p99_ms: f64,
+    pub latency_max_ms: f64,
+    /// Commands that arrived past their deadline, plus scans never answered.
+    pub deadline_misses: u64,
+    pub unanswered: u64,
+    pub frame_bytes: usize,
+    /// Raw Zenoh round trip of a frame of the same size (put, echo, put back), idle.
+    pub raw_rtt_p50_ms: f64,
+    pub raw_rtt_p99_ms: f64,
+}
+
+#[derive(Debug, Default)]
+struct Tally {
+    latencies_ns: Vec<u64>,
+    late: u64,
+}
+
+fn quantile_ms(sorted_ns: &[u64], q: f64) -> f64 {
+    if sorted_ns.is_empty() {
+        return 0.0;
+    }
+    sorted_ns[((sorted_ns.len() - 1) as f64 * q).round() as usize] as f64 * 1e-6
+}
+
+/// Runs the swarm against whatever planner serves `settings.prefix` on the network `args`
+/// reaches. `scan` is replayed at `pose` by every robot.
+pub async fn run_swarm(
+    args: &ZenohArgs,
+    settings: &SwarmSettings,
+    scan: LaserScan,
+    pose: Pose2,
+) -> Result<SwarmReport, TransportError> {
+    let keys = Keys::new(&settings.prefix).map_err(|e| TransportError::Setting {
+        field: "prefix",
+        value: settings.prefix.clone(),
+        reason: e.to_string(),
+    })?;
+    let mut sessions = Vec::new();
+    for _ in 0..settings.sessions.max(1) {
+        sessions.push(args.open().await?);
+    }
+    let clock = MonotonicClock::starting_now();
+    let tally = Arc::new(Mutex::new(Tally::default()));
+    // Only answers to scans sent in the measured window count.
+    let window_start_ns = Arc::new(AtomicU64::new(u64::MAX));
+    let mut ids = Vec::new();
+    let mut keep = Vec::new();
+    for n in 0..settings.robots {
+        let id = RobotId::new(format!("{}_{n}", settings.id_prefix)).map_err(|e| {
+            TransportError::Setting {
+                field: "id_prefix",
+                value: settings.id_prefix.clone(),
+                reason: e.to_string(),
+            }
+        })?;
+        let session = &sessions[n % sessions.len()];
+        let cmd_key = keys.cmd(&id);
+        let (t, w) = (tally.clone(), window_start_ns.clone());
+        let sub = session
+            .declare_subscriber(cmd_key.clone())
+            .callback(move |sample| {
+                let now_ns = clock.now_ns();
+                if let Ok(Message::Command(c)) = msg::decode(&sample.payload().to_bytes()) {
+                    if c.scan_stamp_ns >= w.load(Ordering::Relaxed) {
+                        let mut t = lock(&t);
+                        t.latencies_ns.push(now_ns.saturating_sub(c.scan_stamp_ns));
+                        t.late += u64::from(now_ns > c.deadline_ns);
+                    }
+                }
+            })
+            .await
+            .map_err(declare_error("subscriber", &cmd_key))?;
+        let alive_key = keys.alive(&id);
+        let token = session
+            .liveliness()
+            .declare_token(alive_key.clone())
+            .await
+            .map_err(declare_error("liveliness token", &alive_key))?;
+        keep.push((sub, token));
+        ids.push(id);
+    }
+    let goal_of = |id: &RobotId| {
+        Message::Goal(Goal {
+            robot: id.clone(),
+            seq: 0,
+            // Far ahead: the robots never arrive, so every scan gets a moving command.
+            x_m: pose.x_m + 100.0,
+            y_m: pose.y_m,
+        })
+    };
+    let frame_of = |id: &RobotId, seq: u64, stamp_ns: u64| {
+        let odom = Message::Odom(Odom {
+            robot: id.clone(),
+            seq,
+            stamp_ns,
+            pose,
+            v_mps: 0.0,
+            omega_radps: 0.0,
+        });
+        let scan = Message::Scan(Scan {
+            robot: id.clone(),
+            seq,
+            stamp_ns,
+            scan: scan.clone(),
+        });
+        (msg::encode(&odom).ok(), msg::encode(&scan).ok())
+    };
+    let frame_bytes = frame_of(&ids[0], 0, 0).1.map_or(0, |f| f.len());
+
+    // Scans go out round robin, spread evenly over each period.
+    let period = Duration::from_secs_f64(1.0 / settings.rate_hz);
+    let slot = period / settings.robots.max(1) as u32;
+    let mut tick = tokio::time::interval(slot.max(Duration::from_micros(20)));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Burst);
+    let start = Instant::now();
+    let warmup = Duration::from_secs_f64(settings.warmup_s);
+    let end = warmup + Duration::from_secs_f64(settings.duration_s);
+    let mut seq = vec![0u64; ids.len()];
+    let (mut sent, mut next, mut next_goal) = (0u64, 0usize, Duration::ZERO);
+    let mut window_sent = 0u64;
+    while start.elapsed() < end {
+        tick.tick().await;
+        let elapsed = start.elapsed();
+        if elapsed >= next_goal {
+            for (n, id) in ids.iter().enumerate() {
+                if let Ok(bytes) = msg::encode(&goal_of(id)) {
+                    let s = &sessions[n % sessions.len()];
+                    let _ = s.put(keys.goal(id).as_str(), bytes).await;
+                }
+            }
+            next_goal = elapsed + Duration::from_millis(500);
+        }
+        if elapsed >= warmup && window_start_ns.load(Ordering::Relaxed) == u64::MAX {
+            window_start_ns.store(clock.now_ns(), Ordering::Relaxed);
+        }
+        let n = next;
+        next = (next + 1) % ids.len().max(1);
+        let id = &ids[n];
+        let s = &sessions[n % sessions.len()];
+        let (odom, scan) = frame_of(id, seq[n], clock.now_ns());
+        seq[n] += 1;
+        if let (Some(odom), Some(scan)) = (odom, scan) {
+            let _ = s.put(keys.odom(id).as_str(), odom).await;
+            let _ = s.put(keys.scan(id).as_str(), scan).await;
+            sent += 1;
+            window_sent += u64::from(elapsed >= warmup);
+        }
+    }
+    // Stragglers.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let mut t = std::mem::take(&mut *lock(&tally));
+    drop(keep);
+    t.latencies_ns.sort_unstable();
+    let received = t.latencies_ns.len() as u64;
+    let unanswered = window_sent.saturating_sub(received);
+    let rtt = raw_round_trip(&sessions, &keys, frame_bytes, settings.pings).await?;
+    for s in sessions {
+        let _ = s.close().await;
+    }
+    tracing::info!(sent, window_sent, received, "swarm done");
+    Ok(SwarmReport {
+        robots: settings.robots,
+        rate_hz: settings.rate_hz,
+        duration_s: settings.duration_s,
+        scans_sent: window_sent,
+        scans_per_s: window_sent as f64 / settings.duration_s,
+        commands_received: received,
+        latency_p50_ms: quantile_ms(&t.latencies_ns, 0.5),
+        latency_p99_ms: quantile_ms(&t.latencies_ns, 0.99),
+        latency_max_ms: quantile_ms(&t.latencies_ns, 1.0),
+        deadline_misses: t.late + unanswered,
+        unanswered,
+        frame_bytes,
+        raw_rtt_p50_ms: quantile_ms(&rtt, 0.5),
+        raw_rtt_p99_ms: quantile_ms(&rtt, 0.99),
+    })
+}
+
+/// Put a frame of `bytes` from one session, echo it back from another, `pings` times;
+/// the sorted round trips, ns.
+async fn raw_round_trip(
+    sessions: &[zenoh::Session],
+    keys: &Keys,
+    bytes: usize,
+    pings: usize,
+) -> Result<Vec<u64>, TransportError> {
+    let (a, b) = (&sessions[0], &sessions[sessions.len() - 1]);
+    let ping_key = format!("{}/swarm_floor/ping", keys.prefix());
+    let pong_key = format!("{}/swarm_floor/pong", keys.prefix());
+    let echo_to = b.clone();
+    let pong_for_echo = pong_key.clone();
+    let _echo = b
+        .declare_subscriber(ping_key.clone())
+        .callback(move |sample| {
+            let bytes = sample.payload().to_bytes().into_owned();
+            let _ = zenoh::Wait::wait(echo_to.put(pong_for_echo.as_str(), bytes));
+        })
+        .await
+        .map_err(declare_error("subscriber", &ping_key))?;
+    let pongs = a
+        .declare_subscriber(pong_key.clone())
+        .await
+        .map_err(declare_error("subscriber", &pong_key))?;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let payload = vec![0xA5u8; bytes];
+    let mut out = Vec::with_capacity(pings);
+    for _ in 0..pings {
+        let t0 = Instant::now();
+        let _ = a.put(ping_key.as_str(), payload.clone()).await;
+        if let Ok(Ok(_)) =
+            tokio::time::timeout(Duration::from_millis(500), pongs.recv_async()).await
+        {
+            out.push(u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX));
+        }
+    }
+    out.sort_unstable();
+    Ok(out)
+}
