@@ -151,7 +151,7 @@ fn run_demo(args: DemoArgs) -> Result<()> {
         world.name, args.seed
     );
     println!("## Runs (Table 2 and more)\n");
-    println!("QP: barriers and the Clarabel solve; plan: perception and QP. Times vary run to run; the files do not.\n");
+    println!("QP: barriers and the QP solve; plan: perception and QP. Times vary run to run; the files do not.\n");
     println!("| model | reached | contact | time (s) | path length (m) | min clearance (m) | min h | QP median (us) | QP p99 (us) | plan median (us) | plan p99 (us) | infeasible | fallbacks |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (kind, runs) in &results {
