@@ -11,7 +11,7 @@ use planner_server::server::{self, ServerSettings};
 use planner_server::sim::{self, RobotRun, SimConfig, Stopwatch};
 use proto::keys::Keys;
 use proto::msg::{self, Goal, Message};
-use robot_agent::transport::{shutdown_signal, ZenohArgs};
+use robot_agent::transport::{parse_pose, parse_xy, shutdown_signal, ZenohArgs};
 use robot_agent::world::World;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -338,26 +338,6 @@ struct BenchArgs {
     /// Print `{"median_ns", "p99_ns", "iters", "points", "clusters", "model", ...}`.
     #[arg(long)]
     json: bool,
-}
-
-fn parse_numbers<const N: usize>(s: &str, what: &str) -> Result<[f64; N], String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|f| f.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("`{s}` is not {what}"))?;
-    match <[f64; N]>::try_from(v) {
-        Ok(a) if a.iter().all(|x| x.is_finite()) => Ok(a),
-        _ => Err(format!("`{s}` is not {N} finite numbers {what}")),
-    }
-}
-
-fn parse_pose(s: &str) -> Result<proto::Pose2, String> {
-    parse_numbers::<3>(s, "X,Y,THETA").map(|[x, y, t]| proto::Pose2::new(x, y, t))
-}
-
-fn parse_xy(s: &str) -> Result<[f64; 2], String> {
-    parse_numbers::<2>(s, "X,Y")
 }
 
 fn run_bench(args: BenchArgs) -> Result<()> {

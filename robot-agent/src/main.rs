@@ -5,7 +5,7 @@ use clap::{Parser, Subcommand};
 use proto::scan_file::ScanFile;
 use proto::{Pose2, BURGER_ROBOT_FROM_SENSOR};
 use robot_agent::agent::{self, AgentSettings, AgentStats, MonotonicClock, SimDriver};
-use robot_agent::transport::ZenohArgs;
+use robot_agent::transport::{parse_pose, parse_xy, ZenohArgs};
 use robot_agent::world::World;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -213,18 +213,6 @@ struct RunArgs {
     zenoh: ZenohArgs,
 }
 
-fn parse_xy(s: &str) -> Result<[f64; 2], String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|f| f.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("`{s}` is not X,Y"))?;
-    match v[..] {
-        [x, y] if x.is_finite() && y.is_finite() => Ok([x, y]),
-        _ => Err(format!("`{s}` is not two finite numbers X,Y")),
-    }
-}
-
 /// Settings from `path` (or the defaults), then the flags.
 fn agent_settings(path: Option<&Path>, args: &RunArgs) -> Result<AgentSettings> {
     let mut settings = match path {
@@ -299,18 +287,6 @@ fn run(args: RunArgs) -> Result<()> {
         }
         Ok(())
     })
-}
-
-fn parse_pose(s: &str) -> Result<Pose2, String> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|f| f.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("`{s}` is not X,Y,THETA"))?;
-    match v[..] {
-        [x, y, t] if v.iter().all(|f| f.is_finite()) => Ok(Pose2::new(x, y, t)),
-        _ => Err(format!("`{s}` is not three finite numbers X,Y,THETA")),
-    }
 }
 
 fn main() -> Result<()> {

@@ -158,6 +158,30 @@ pub fn declare_error<'k>(
     }
 }
 
+/// Parses `N` comma-separated finite numbers, as `X,Y` or `X,Y,THETA` flags are written;
+/// the error names `what` was expected.
+pub fn parse_numbers<const N: usize>(s: &str, what: &str) -> Result<[f64; N], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|f| f.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("`{s}` is not {what}"))?;
+    match <[f64; N]>::try_from(v) {
+        Ok(a) if a.iter().all(|x| x.is_finite()) => Ok(a),
+        _ => Err(format!("`{s}` is not {N} finite numbers {what}")),
+    }
+}
+
+/// A `--pose X,Y,THETA` flag (m, m, rad).
+pub fn parse_pose(s: &str) -> Result<proto::Pose2, String> {
+    parse_numbers::<3>(s, "X,Y,THETA").map(|[x, y, t]| proto::Pose2::new(x, y, t))
+}
+
+/// A `--goal X,Y` flag (m).
+pub fn parse_xy(s: &str) -> Result<[f64; 2], String> {
+    parse_numbers::<2>(s, "X,Y")
+}
+
 fn json_strings(items: &[String]) -> String {
     serde_json::to_string(items).unwrap_or_else(|_| "[]".into())
 }
@@ -189,6 +213,15 @@ mod tests {
                 .expect("scouting"),
             "false"
         );
+    }
+
+    #[test]
+    fn number_flags_take_exactly_n_finite_numbers() {
+        assert_eq!(parse_xy("1, -2.5"), Ok([1.0, -2.5]));
+        assert_eq!(parse_pose("0,1,3.1").map(|p| p.theta_rad), Ok(3.1));
+        for bad in ["1", "1,2,3", "1,x", "1,NaN", "inf,0"] {
+            assert!(parse_xy(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]
