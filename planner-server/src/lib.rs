@@ -12,3 +12,17 @@ pub mod report;
 pub mod safety;
 pub mod server;
 pub mod sim;
+
+/// Helpers shared by the unit tests.
+#[cfg(test)]
+pub(crate) mod testing {
+    /// Cases for a property test: `default`, or `PROPTEST_CASES` when set, so that a deep run
+    /// (`PROPTEST_CASES=20000 cargo test`) needs no edit. An explicit `with_cases` would
+    /// otherwise override the variable, which proptest only reads for its default config.
+    pub fn proptest_cases(default: u32) -> u32 {
+        std::env::var("PROPTEST_CASES")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(default)
+    }
+}

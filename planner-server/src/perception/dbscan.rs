@@ -710,7 +710,7 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(300))]
+        #![proptest_config(ProptestConfig::with_cases(crate::testing::proptest_cases(300)))]
 
         #[test]
         fn matches_brute_force_on_random_points(

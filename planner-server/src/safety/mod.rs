@@ -393,7 +393,7 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(200))]
+        #![proptest_config(ProptestConfig::with_cases(crate::testing::proptest_cases(200)))]
 
         #[test]
         fn qp_matches_brute_force_and_every_row_holds(

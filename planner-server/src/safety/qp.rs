@@ -230,7 +230,7 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(100))]
+        #![proptest_config(ProptestConfig::with_cases(crate::testing::proptest_cases(100)))]
 
         #[test]
         fn a_reused_solver_gives_the_fresh_answer(
