@@ -56,8 +56,8 @@ impl Ellipse {
             center: self.center,
             cos,
             sin,
-            a_m: self.a_m,
-            b_m: self.b_m,
+            inv_a: 1.0 / self.a_m,
+            inv_b: 1.0 / self.b_m,
         }
     }
 
@@ -116,8 +116,10 @@ pub struct AxesFrame {
     center: Point2<f64>,
     cos: f64,
     sin: f64,
-    a_m: f64,
-    b_m: f64,
+    /// `1 / a_m` and `1 / b_m`: a level is evaluated for every point of a cluster, and two
+    /// divisions per point were most of the cost.
+    inv_a: f64,
+    inv_b: f64,
 }
 
 impl AxesFrame {
@@ -135,7 +137,7 @@ impl AxesFrame {
     #[inline]
     pub fn level(&self, p: &Point2<f64>) -> f64 {
         let q = self.to_axes(p);
-        (q.x / self.a_m).powi(2) + (q.y / self.b_m).powi(2)
+        (q.x * self.inv_a).powi(2) + (q.y * self.inv_b).powi(2)
     }
 }
 

@@ -70,12 +70,20 @@ pub fn convex_hull_of_fan(
 
 /// Andrew's two passes over distinct finite points in x-order (or a fan in bearing order):
 /// the counter-clockwise hull into `hull`, without repeated or collinear vertices.
+///
+/// The first and last points are hull vertices, and the chord between them splits the rest:
+/// only points right of it can be on the lower chain, only points left of it on the upper
+/// one. Each pass skips the other side's points, which halves the stack work (the costly,
+/// unpredictable part) at the price of one orientation test per point and pass.
 fn two_chains(ordered: &[Point2<f64>], hull: &mut Vec<Point2<f64>>) {
     hull.clear();
-    if ordered.len() < 3 {
+    let n = ordered.len();
+    if n < 3 {
         hull.extend_from_slice(ordered);
         return;
     }
+    let (first, last) = (&ordered[0], &ordered[n - 1]);
+    let interior = &ordered[1..n - 1];
     // Lower chain forwards, then upper chain backwards; `<= 0` drops collinear points.
     let chain = |hull: &mut Vec<Point2<f64>>, p: &Point2<f64>, floor: usize| {
         while hull.len() >= floor + 2
@@ -85,15 +93,21 @@ fn two_chains(ordered: &[Point2<f64>], hull: &mut Vec<Point2<f64>>) {
         }
         hull.push(*p);
     };
-    for p in ordered {
+    hull.push(*first);
+    for p in interior.iter().filter(|p| cross(first, last, p) < 0.0) {
         chain(hull, p, 0);
     }
+    chain(hull, last, 0);
     // The last point of each chain is the first of the other.
-    hull.pop();
-    let floor = hull.len();
-    for p in ordered.iter().rev() {
+    let floor = hull.len() - 1;
+    for p in interior
+        .iter()
+        .rev()
+        .filter(|p| cross(first, last, p) > 0.0)
+    {
         chain(hull, p, floor);
     }
+    chain(hull, first, floor);
     hull.pop();
     if hull.len() < 3 {
         // All points were collinear: the chains collapsed onto the two extremes.

@@ -1,7 +1,7 @@
 //! The five obstacle models of DESIGN section 5, fitted to one cluster.
 
 use super::ellipse::Ellipse;
-use super::mvee::khachiyan_todd_yildirim;
+use super::mvee::minimum_area_ellipse;
 use super::PerceptionError;
 use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
@@ -77,10 +77,12 @@ pub struct ModelSettings {
     /// noise: one point, two points, duplicates and a wall seen edge-on would otherwise give a
     /// zero semi-axis and a singular CBF.
     pub min_semi_axis_m: f64,
-    /// Relative optimality gap at which the MVEE iteration stops. Default 1e-3, which bounds
-    /// the area excess over the true minimum well below 1%.
+    /// Relative optimality gap at which the first-order MVEE iteration stops, when the Newton
+    /// phase (which solves to 1e-9) gives up: points on a common conic. Default 1e-3, which
+    /// bounds the area excess over the true minimum well below 1%.
     pub mvee_tolerance: f64,
-    /// Iteration cap of the MVEE solve. Default 1000; hulls of LiDAR clusters need tens.
+    /// Iteration cap of each MVEE phase. Default 1000; hulls of LiDAR clusters need a few
+    /// Newton steps, or tens of first-order ones.
     pub mvee_max_iterations: usize,
 }
 
@@ -253,23 +255,33 @@ fn ellipse_mvee(points: &[Point2<f64>], hull: &[Point2<f64>], s: &ModelSettings)
     // and for thin clusters its answer is close to the diameter segment given the minimum
     // minor axis, not to the clamped MVEE (which is longer than the segment). Both are
     // enclosing ellipses, and so are the two closed-form ones (which win only by the
-    // solver's tolerance, on nearly round clusters): the smallest of them is our answer.
-    let segment = cover(diameter_ellipse(hull, s.min_semi_axis_m));
-    let solved = khachiyan_todd_yildirim(hull, s.mvee_tolerance, s.mvee_max_iterations)
+    // solver's last digits, on round or symmetric clusters): the smallest of them is our
+    // answer. `min_by` keeps the first of equal minima: on tiny clusters every candidate is
+    // the same minimum circle, and the MVEE centre (affine-covariant) comes first.
+    let smaller = |best: Ellipse, e: Ellipse| {
+        if e.area_m2() < best.area_m2() {
+            e
+        } else {
+            best
+        }
+    };
+    let diameter = diameter_ellipse(hull, s.min_semi_axis_m);
+    let solved = minimum_area_ellipse(hull, s.mvee_tolerance, s.mvee_max_iterations)
         .map(|(e, _)| cover(clamp_axes(e, s.min_semi_axis_m)));
-    let candidates = [
-        solved,
-        Some(segment),
-        Some(circle_min(hull, s)),
-        Some(ellipse_cover(points, hull, s)),
-    ];
-    // `min_by` keeps the first of equal minima: on tiny clusters every candidate is the
-    // same minimum circle, and the Khachiyan centre (affine-covariant) comes first.
-    candidates
-        .into_iter()
-        .flatten()
-        .min_by(|x, y| x.area_m2().total_cmp(&y.area_m2()))
-        .unwrap_or(segment)
+    // Lower bounds skip the candidates that cannot win: covering only grows the segment, and
+    // no circle holding both ends of the diameter (nor one of the minimum radius) is smaller
+    // than the one on it. The margin is far above the rounding of either bound.
+    let area_at_least = |bound_m2: f64, best: &Ellipse| bound_m2 * (1.0 - 1e-9) > best.area_m2();
+    let mut best = match solved {
+        Some(solved) if area_at_least(diameter.area_m2(), &solved) => solved,
+        Some(solved) => smaller(solved, cover(diameter)),
+        None => cover(diameter),
+    };
+    let circle_bound_m2 = std::f64::consts::PI * diameter.a_m * diameter.a_m;
+    if !area_at_least(circle_bound_m2, &best) {
+        best = smaller(best, circle_min(hull, s));
+    }
+    smaller(best, ellipse_cover(points, hull, s))
 }
 
 /// The ellipse on the two farthest hull vertices as major axis, with semi-minor axis
@@ -503,7 +515,7 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(400))]
+        #![proptest_config(ProptestConfig::with_cases(crate::testing::proptest_cases(400)))]
 
         #[test]
         fn enclosing_models_hold_every_point(pts in cluster_strategy()) {
