@@ -93,18 +93,25 @@ fn two_chains(ordered: &[Point2<f64>], hull: &mut Vec<Point2<f64>>) {
         }
         hull.push(*p);
     };
+    // Split without branches: which side a noisy wall's point falls on is a coin toss.
+    let mut sides = vec![Point2::origin(); 2 * interior.len()];
+    let (right, left) = sides.split_at_mut(interior.len());
+    let (mut n_right, mut n_left) = (0, 0);
+    for p in interior {
+        let side = cross(first, last, p);
+        right[n_right] = *p;
+        left[n_left] = *p;
+        n_right += usize::from(side < 0.0);
+        n_left += usize::from(side > 0.0);
+    }
     hull.push(*first);
-    for p in interior.iter().filter(|p| cross(first, last, p) < 0.0) {
+    for p in &right[..n_right] {
         chain(hull, p, 0);
     }
     chain(hull, last, 0);
     // The last point of each chain is the first of the other.
     let floor = hull.len() - 1;
-    for p in interior
-        .iter()
-        .rev()
-        .filter(|p| cross(first, last, p) > 0.0)
-    {
+    for p in left[..n_left].iter().rev() {
         chain(hull, p, floor);
     }
     chain(hull, first, floor);
