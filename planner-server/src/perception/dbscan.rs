@@ -471,12 +471,14 @@ impl Grid {
         // listed as they are first met and sorted, rather than found by sweeping the table.
         let mut table = vec![0u32; stride * (rows + 2 * PAD)];
         let mut occupied: Vec<u32> = Vec::new();
-        for &k in keys.iter().filter(|&&k| k != NONE) {
-            let count = &mut table[k as usize];
+        // Consecutive beams mostly fall in one cell: counting (and placing, below) a run at a
+        // time keeps a cell's counter out of a chain of dependent read-modify-writes.
+        for run in keys.chunk_by(|a, b| a == b).filter(|run| run[0] != NONE) {
+            let count = &mut table[run[0] as usize];
             if *count == 0 {
-                occupied.push(k);
+                occupied.push(run[0]);
             }
-            *count += 1;
+            *count += run.len() as u32;
         }
         occupied.sort_unstable();
         self.cells.reserve_exact(occupied.len());
@@ -494,15 +496,17 @@ impl Grid {
             start += count;
             table[k] = self.cells.len() as u32;
         }
-        for (id, &k) in keys.iter().enumerate() {
-            if k == NONE {
-                continue;
+        let mut first_id = 0;
+        for run in keys.chunk_by(|a, b| a == b) {
+            if run[0] != NONE {
+                let cell = &mut self.cells[table[run[0] as usize] as usize - 1];
+                let at = cell.end as usize;
+                cell.end += run.len() as u32;
+                for j in 0..run.len() {
+                    self.place(points, first_id + j, at + j);
+                }
             }
-            let cell = table[k as usize] - 1;
-            let slot = &mut self.cells[cell as usize].end;
-            let at = *slot as usize;
-            *slot += 1;
-            self.place(points, id, at);
+            first_id += run.len();
         }
         self.table = table;
         self.stride = stride;

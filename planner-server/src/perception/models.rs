@@ -78,7 +78,7 @@ pub struct ModelSettings {
     /// zero semi-axis and a singular CBF.
     pub min_semi_axis_m: f64,
     /// Relative optimality gap at which the first-order MVEE iteration stops, when the Newton
-    /// phase (which solves to 1e-9) gives up: points on a common conic. Default 1e-3, which
+    /// phase (which solves to 1e-6) gives up: points on a common conic. Default 1e-3, which
     /// bounds the area excess over the true minimum well below 1%.
     pub mvee_tolerance: f64,
     /// Iteration cap of each MVEE phase. Default 1000; hulls of LiDAR clusters need a few

@@ -17,9 +17,10 @@
 //! Hessian of `log det X` in the support's weights is `-(K o K)` with `K_ab = z_a^T X^-1 z_b`,
 //! and since `(K o K) u` is the vector of levels, the Newton step needs one solve of a 5 x 5
 //! system and no gradient. Points enter the support by Khachiyan's step when their level is
-//! the largest, and leave when a step takes their weight to zero. Newton ends with the
-//! support's levels equal to the last few digits, so the result is the optimum rather than a
-//! point within the tolerance of it; that also makes it the same, to rounding, in any frame.
+//! the largest, and leave when a step takes their weight to zero. Quadratic convergence takes
+//! the gap to 1e-6 for a step or two more than 1e-3 would cost, so the result is the optimum to
+//! 1.5e-6 in area rather than to the first-order tolerance, and the same, to that, in every
+//! frame.
 //!
 //! The Newton phase gives up, and Khachiyan-Todd-Yildirim runs from the start, when a support
 //! grows past six points or its system is singular to working precision: points on a common
@@ -127,7 +128,7 @@ fn rebuild(z: &mut [Support]) -> Option<Sym3> {
 }
 
 /// The minimum-area ellipse around `points` (at least three, not all collinear), in at most
-/// `max_iterations` steps of either phase: to a relative optimality gap of 1e-9 (or
+/// `max_iterations` steps of either phase: to a relative optimality gap of 1e-6 (or
 /// `tolerance`, if smaller) when the Newton phase succeeds, to `tolerance` when the first-order
 /// iteration has to take over. Returns `None` when the points span no area (or are not finite), for the caller to
 /// fall back on a degenerate model.
@@ -221,11 +222,12 @@ const D1: f64 = 3.0;
 /// Most points a Newton support holds: John's bound of five, and one entering.
 const MAX_SUPPORT: usize = 6;
 
-/// The gap the Newton phase stops at, unless `tolerance` asks for less: an answer that is the
-/// optimum to rounding is the same in every frame, and on LiDAR hulls the last digits cost a
-/// step or two. It bounds both halves of the gap: every level at most `3 (1 + NEWTON_GAP)`,
+/// The gap the Newton phase stops at, unless `tolerance` asks for less: the area is then
+/// within 1.5e-6 of the minimum, the same in every frame to that, and Newton's quadratic
+/// convergence makes the last digits cheap (a gap of 1e-9 costs 10% more steps on the room
+/// scan). It bounds both halves of the gap: every level at most `3 (1 + NEWTON_GAP)`,
 /// and every support level at least `3 (1 - NEWTON_GAP)`.
-const NEWTON_GAP: f64 = 1e-9;
+const NEWTON_GAP: f64 = 1e-6;
 
 /// Newton steps in a row on one support before the phase gives up: from an entering step
 /// they take 3 to 5, and stalling means the support's system is ill-conditioned.
@@ -542,20 +544,21 @@ mod tests {
 
     /// Both phases solve the same problem. The unscaled ellipse of any weights is no larger
     /// than the minimum (its `det X(u)` is a lower bound), and weights at gap `g` are within
-    /// `(1 + g)^1.5` of it in area; the Newton answer must sit in that bracket of a tightly
-    /// converged first-order answer.
+    /// `(1 + g)^1.5` of it in area: each answer must sit in the other's bracket.
     fn assert_same_as_first_order(pts: &[Point2<f64>]) -> Result<MveeReport, TestCaseError> {
         let (fast, report) = minimum_area_ellipse(pts, 1e-3, 1000).expect("spans an area");
         let (slow, slow_report) = solve(pts, 1e-8, 200_000, false).expect("spans an area");
         // Rounding stalls the first order near 1e-6 on some thin sets.
         prop_assert!(slow_report.gap <= 1e-5, "{slow_report:?}");
         let (fast_area, slow_area) = (fast.area_m2(), slow.area_m2());
+        // Across a thin set, rounding is relative to its length: it grows with the aspect.
+        let rounding = 1e-12 * slow.a_m / slow.b_m;
         prop_assert!(
-            fast_area >= slow_area * (1.0 - 1e-9),
-            "Newton {fast:?} below the first order's lower bound {slow:?} ({report:?})"
+            fast_area * (1.0 + report.gap).powf(1.5) >= slow_area * (1.0 - rounding),
+            "Newton {fast:?} below the first order's bracket {slow:?} ({report:?})"
         );
         prop_assert!(
-            fast_area <= slow_area * (1.0 + slow_report.gap).powf(1.5) * (1.0 + 1e-9),
+            fast_area <= slow_area * (1.0 + slow_report.gap).powf(1.5) * (1.0 + rounding),
             "Newton {fast:?} above the first order's bracket {slow:?} ({report:?}, {slow_report:?})"
         );
         prop_assert!(
