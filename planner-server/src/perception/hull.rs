@@ -73,8 +73,8 @@ pub fn convex_hull_of_fan(
 ///
 /// The first and last points are hull vertices, and the chord between them splits the rest:
 /// only points right of it can be on the lower chain, only points left of it on the upper
-/// one. Each pass skips the other side's points, which halves the stack work (the costly,
-/// unpredictable part) at the price of one orientation test per point and pass.
+/// one. Each pass takes only its side's points, which halves the stack work (the costly,
+/// unpredictable part) at the price of one orientation test per point.
 fn two_chains(ordered: &[Point2<f64>], hull: &mut Vec<Point2<f64>>) {
     hull.clear();
     let n = ordered.len();

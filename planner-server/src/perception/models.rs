@@ -256,8 +256,8 @@ fn ellipse_mvee(points: &[Point2<f64>], hull: &[Point2<f64>], s: &ModelSettings)
     // minor axis, not to the clamped MVEE (which is longer than the segment). Both are
     // enclosing ellipses, and so are the two closed-form ones (which win only by the
     // solver's last digits, on round or symmetric clusters): the smallest of them is our
-    // answer. `min_by` keeps the first of equal minima: on tiny clusters every candidate is
-    // the same minimum circle, and the MVEE centre (affine-covariant) comes first.
+    // answer. A tie keeps the earlier candidate: on tiny clusters every candidate is the same
+    // minimum circle, and the MVEE centre (affine-covariant) comes first.
     let smaller = |best: Ellipse, e: Ellipse| {
         if e.area_m2() < best.area_m2() {
             e

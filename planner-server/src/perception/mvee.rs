@@ -22,9 +22,9 @@
 //! 1.5e-6 in area rather than to the first-order tolerance, and the same, to that, in every
 //! frame.
 //!
-//! The Newton phase gives up, and Khachiyan-Todd-Yildirim runs from the start, when a support
-//! grows past six points or its system is singular to working precision: points on a common
-//! conic, where the optimal weights are not unique.
+//! The Newton phase gives up, and Khachiyan-Todd-Yildirim runs from the start, when a
+//! support's system is singular to working precision (six points on a common conic, where the
+//! optimal weights are not unique) or its steps stall.
 //!
 //! Everything is affine-invariant, so the points are first whitened (their covariance made the
 //! identity), which keeps `X` well conditioned for a wall seen edge-on.
@@ -129,9 +129,9 @@ fn rebuild(z: &mut [Support]) -> Option<Sym3> {
 
 /// The minimum-area ellipse around `points` (at least three, not all collinear), in at most
 /// `max_iterations` steps of either phase: to a relative optimality gap of 1e-6 (or
-/// `tolerance`, if smaller) when the Newton phase succeeds, to `tolerance` when the first-order
-/// iteration has to take over. Returns `None` when the points span no area (or are not finite), for the caller to
-/// fall back on a degenerate model.
+/// `tolerance`, if smaller) when the Newton phase succeeds, to `tolerance` when the
+/// first-order iteration has to take over. Returns `None` when the points span no area (or are
+/// not finite), for the caller to fall back on a degenerate model.
 ///
 /// The ellipse is not yet guaranteed to contain every point: the gap means points may sit up
 /// to `1 + 1.5 tolerance` in level. Callers scale it to cover.
