@@ -219,6 +219,12 @@ fn solve(
 /// The lifted dimension: the optimal levels are 3 on the support.
 const D1: f64 = 3.0;
 
+/// The exact line search along `X <- (1 - t) X + t z z^T` for a point of level `m`: the `t`
+/// that maximises `log det X`, negative (a step away from the point) when `m < 3`.
+fn line_search(m: f64) -> f64 {
+    (m - D1) / (D1 * (m - 1.0))
+}
+
 /// Most points a Newton support holds: John's bound of five, and one entering.
 const MAX_SUPPORT: usize = 6;
 
@@ -286,12 +292,14 @@ fn newton_on_support(
         let mut imbalance: f64 = 0.0;
         for (a, &i) in s.iter().enumerate() {
             let v = x_inv.apply(z[i].x, z[i].y);
+            let mut level = 0.0;
             for (b, &j) in s[..=a].iter().enumerate() {
                 let kab = v[0] * z[j].x + v[1] * z[j].y + v[2];
                 gram[a][b] = kab * kab;
+                level = kab; // the last is `K_aa`, the point's own level
             }
-            z[i].m = v[0] * z[i].x + v[1] * z[i].y + v[2];
-            imbalance = imbalance.max((z[i].m / D1 - 1.0).abs());
+            z[i].m = level;
+            imbalance = imbalance.max((level / D1 - 1.0).abs());
         }
         let (mut j, mut m_max) = (usize::MAX, f64::NEG_INFINITY);
         for (i, q) in z.iter_mut().enumerate().filter(|(_, q)| q.u == 0.0) {
@@ -319,8 +327,8 @@ fn newton_on_support(
         // A full support (six generic points have no balanced weights) takes Newton steps
         // until one leaves.
         if eps_outside > imbalance && k < MAX_SUPPORT {
-            // Khachiyan's step towards `j`, with exact line search.
-            let t = (m_max - D1) / (D1 * (m_max - 1.0));
+            // Khachiyan's step towards `j`.
+            let t = line_search(m_max);
             for &i in s {
                 z[i].u *= 1.0 - t;
             }
@@ -482,10 +490,10 @@ fn khachiyan_todd_yildirim(
         // Both steps are X <- (1 - t) X + t z_p z_p^T (t < 0 for the away step), so
         // Sherman-Morrison updates X^-1 and every M_i from w_i = z_i^T X^-1 z_p in O(n).
         let (p, t) = if eps_plus >= eps_minus {
-            (j, (m_max - D1) / (D1 * (m_max - 1.0)))
+            (j, line_search(m_max))
         } else {
             // Away step, capped so that u_k stays non-negative (a "drop" step at the cap).
-            let line = (D1 - m_min) / (D1 * (m_min - 1.0));
+            let line = -line_search(m_min);
             let cap = z[k].u / (1.0 - z[k].u);
             (
                 k,
