@@ -4,8 +4,9 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use planner_server::inspect::parse_scan_json;
+use planner_server::perception::dbscan::DbscanWorkspace;
 use planner_server::perception::{
-    dbscan, perceive_scan, scan_to_points, ModelKind, PerceptionSettings, ScanPoints,
+    scan_to_points, ModelKind, Perceiver, PerceptionSettings, ScanPoints,
 };
 use std::hint::black_box;
 use std::path::PathBuf;
@@ -37,8 +38,14 @@ fn perception(c: &mut Criterion) {
                 model: kind,
                 ..PerceptionSettings::default()
             };
+            // As a planner runs it: one perceiver per robot, kept from scan to scan.
+            let mut perceiver = Perceiver::default();
             group.bench_with_input(BenchmarkId::new(kind.name(), label), &scan, |b, scan| {
-                b.iter(|| perceive_scan(black_box(scan), &pose, &mount, &settings).expect("valid"))
+                b.iter(|| {
+                    perceiver
+                        .perceive_scan(black_box(scan), &pose, &mount, &settings)
+                        .expect("valid")
+                })
             });
         }
     }
@@ -54,8 +61,13 @@ fn perception(c: &mut Criterion) {
         });
         scan_to_points(&scan, &pose, &mount, &mut points);
         let settings = PerceptionSettings::default();
+        let mut workspace = DbscanWorkspace::default();
         group.bench_function(BenchmarkId::new("dbscan", label), |b| {
-            b.iter(|| dbscan(black_box(&points.points_in_world), &settings.dbscan).expect("valid"))
+            b.iter(|| {
+                workspace
+                    .run(black_box(&points.points_in_world), &settings.dbscan)
+                    .expect("valid")
+            })
         });
     }
     group.finish();

@@ -2,7 +2,7 @@
 //! the safety filter, a command and what was seen out. Pure but for the stopwatch it is
 //! handed, which only measures.
 
-use crate::perception::{perceive_points, perceive_scan, Percept, PerceptionSettings, SensorMount};
+use crate::perception::{Perceiver, Percept, PerceptionSettings, SensorMount};
 use crate::safety::{
     barrier_for, safe_command, QpStatus, QpWorkspace, SafetyCommand, SafetySettings,
 };
@@ -76,12 +76,14 @@ pub fn status_name(s: &QpStatus) -> &'static str {
     }
 }
 
-/// A robot's planner: its settings and the QP workspace it keeps from scan to scan.
+/// A robot's planner: its settings and the perception buffers and QP workspace it keeps from
+/// scan to scan.
 #[derive(Debug)]
 pub struct RobotPlanner {
     pub perception: PerceptionSettings,
     pub safety: SafetySettings,
     pub mount: SensorMount,
+    perceiver: Perceiver,
     workspace: QpWorkspace,
 }
 
@@ -94,6 +96,7 @@ impl RobotPlanner {
             mount: SensorMount {
                 robot_from_sensor: BURGER_ROBOT_FROM_SENSOR,
             },
+            perceiver: Perceiver::default(),
             workspace: QpWorkspace::default(),
         }
     }
@@ -107,7 +110,10 @@ impl RobotPlanner {
         clock: &mut dyn Stopwatch,
     ) -> PlanStep {
         let start_ns = clock.now_ns();
-        let percept = perceive_scan(scan, world_from_robot, &self.mount, &self.perception).ok();
+        let percept = self
+            .perceiver
+            .perceive_scan(scan, world_from_robot, &self.mount, &self.perception)
+            .ok();
         self.filter(percept, world_from_robot, goal, start_ns, clock)
     }
 
@@ -120,7 +126,10 @@ impl RobotPlanner {
         clock: &mut dyn Stopwatch,
     ) -> PlanStep {
         let start_ns = clock.now_ns();
-        let percept = perceive_points(points_in_world, &self.perception).ok();
+        let percept = self
+            .perceiver
+            .perceive_points(points_in_world, &self.perception)
+            .ok();
         self.filter(percept, world_from_robot, goal, start_ns, clock)
     }
 

@@ -25,14 +25,15 @@
 //! pair of neighbouring cells needing only one pair of points within `eps_m`. Neighbours then lie
 //! in the 5 x 5 block of cells around a point.
 //!
-//! Rounding could in principle break "one cell, all neighbours" for points far from the grid
-//! origin, so each cell checks it on its bounding box (`dx^2 + dy^2 <= eps^2` on the box bounds
-//! cannot be true unless it is true for every pair, in floating point too) and falls back to
-//! point-by-point tests when it fails.
+//! Rounding could break "one cell, all neighbours" on a grid of millions of cells a side, so
+//! past a bound (derived at `CLIQUE_BY_CONSTRUCTION_CELLS`) each cell checks it on its
+//! bounding box and falls back to point-by-point tests when it fails. A clique cell's core
+//! points are one set, so the union-find links only its first one.
 //!
 //! Cells are laid out by a counting sort over a dense, padded cell table when the extent allows
 //! (any LiDAR scan) and by a comparison sort of the points' cells otherwise. Expected cost
-//! O(n + c log c) for bounded density, with c occupied cells (a few hundred in a scan).
+//! O(n + c log c) for bounded density, with c occupied cells (a few hundred in a scan). The
+//! buffers, the table among them, live in a [`DbscanWorkspace`] that a stream of scans reuses.
 
 use super::PerceptionError;
 use nalgebra::Point2;
@@ -89,190 +90,250 @@ pub struct Clustering {
 }
 
 /// Clusters `points`. Non-finite points are never core and never neighbours: they come out as
-/// noise.
+/// noise. A caller that clusters one scan after another keeps a [`DbscanWorkspace`] instead.
 pub fn dbscan(
     points: &[Point2<f64>],
     settings: &DbscanSettings,
 ) -> Result<Clustering, PerceptionError> {
-    settings.validate()?;
-    let grid = Grid::new(points, settings.eps_m);
-    let eps2 = settings.eps_m * settings.eps_m;
-    let core = find_core_points(&grid, eps2, settings.min_points);
-    let mut sets = connect_core_points(&grid, &core, eps2);
-    let mut clustering = number_clusters(&grid, &core, &mut sets, points.len());
-    attach_border_points(&grid, &core, eps2, &mut clustering);
-    Ok(clustering)
+    DbscanWorkspace::default().run(points, settings)
 }
 
-/// Core flags by sorted position. A clique cell holding `min_points` points is core as a
-/// whole; elsewhere counting stops as soon as `min_points` is reached.
-#[inline(never)]
-fn find_core_points(grid: &Grid, eps2: f64, min_points: usize) -> Vec<bool> {
-    let mut core = vec![false; grid.ids.len()];
-    let mut hood: Vec<u32> = Vec::with_capacity(25);
-    for (c, cell) in grid.cells.iter().enumerate() {
-        let own = cell.len();
-        if cell.clique && own >= min_points {
-            core[cell.range()].iter_mut().for_each(|k| *k = true);
-            continue;
-        }
-        grid.hood(c, &mut hood);
-        for s in cell.range() {
-            let mut count = if cell.clique { own } else { 0 };
-            'hood: for &d in &hood {
-                if d as usize == c && cell.clique {
-                    continue;
-                }
-                for t in grid.cells[d as usize].range() {
-                    if grid.near(s, t, eps2) {
-                        count += 1;
-                        if count >= min_points {
-                            break 'hood;
+/// The buffers of DBSCAN, kept from one run to the next: once it has seen the largest scan of
+/// a stream, a run allocates only its result.
+#[derive(Debug, Default)]
+pub struct DbscanWorkspace {
+    grid: Grid,
+    /// Core flags by sorted position.
+    core: Vec<bool>,
+    sets: DisjointSets,
+    /// Per cell, the sorted position of its first core point, or [`NONE`].
+    first_core: Vec<u32>,
+    /// Per set root, the lowest input index among its core points, and then its label.
+    lowest_id: Vec<u32>,
+    roots: Vec<u32>,
+    hood: Vec<u32>,
+}
+
+impl DbscanWorkspace {
+    /// [`dbscan`] with this workspace's buffers.
+    pub fn run(
+        &mut self,
+        points: &[Point2<f64>],
+        settings: &DbscanSettings,
+    ) -> Result<Clustering, PerceptionError> {
+        settings.validate()?;
+        let eps2 = settings.eps_m * settings.eps_m;
+        self.grid.build(points, settings.eps_m);
+        self.find_core_points(eps2, settings.min_points);
+        self.connect_core_points(eps2);
+        let mut clustering = self.number_clusters(points.len());
+        self.attach_border_points(eps2, &mut clustering);
+        Ok(clustering)
+    }
+
+    /// Core flags by sorted position. A clique cell holding `min_points` points is core as a
+    /// whole; elsewhere counting stops as soon as `min_points` is reached.
+    #[inline(never)]
+    fn find_core_points(&mut self, eps2: f64, min_points: usize) {
+        let Self {
+            grid, core, hood, ..
+        } = self;
+        core.clear();
+        core.resize(grid.ids.len(), false);
+        for (c, cell) in grid.cells.iter().enumerate() {
+            let own = cell.len();
+            if cell.clique && own >= min_points {
+                core[cell.range()].fill(true);
+                continue;
+            }
+            grid.hood(c, hood);
+            for s in cell.range() {
+                let mut count = if cell.clique { own } else { 0 };
+                'hood: for &d in hood.iter() {
+                    if d as usize == c && cell.clique {
+                        continue;
+                    }
+                    for t in grid.cells[d as usize].range() {
+                        if grid.near(s, t, eps2) {
+                            count += 1;
+                            if count >= min_points {
+                                break 'hood;
+                            }
                         }
                     }
                 }
+                core[s] = count >= min_points;
             }
-            core[s] = count >= min_points;
         }
     }
-    core
-}
 
-/// Joins core points within eps of each other. Inside a clique cell all core points are one
-/// set; a pair of clique cells needs one core-core pair within eps, and is skipped when its
-/// cells are already joined. Non-clique cells (rare) are joined point by point.
-#[inline(never)]
-fn connect_core_points(grid: &Grid, core: &[bool], eps2: f64) -> DisjointSets {
-    let mut sets = DisjointSets::new(grid.ids.len());
-    let mut first_core: Vec<u32> = vec![NONE; grid.cells.len()];
-    for (cell, first) in grid.cells.iter().zip(first_core.iter_mut()) {
-        let mut cores = cell.range().filter(|&s| core[s]);
-        let Some(head) = cores.next() else { continue };
-        *first = head as u32;
-        if cell.clique {
-            // Every point is still a singleton here and the head is the cell's lowest slot,
-            // so linking straight to it is the union (lower root wins) without the finds.
-            cores.for_each(|s| sets.parent[s] = head as u32);
-        } else {
+    /// Joins core points within eps of each other. The core points of a clique cell are all
+    /// within eps of each other, so its first one stands for all of them in the union-find and
+    /// the others are never linked; a pair of clique cells needs one core-core pair within eps,
+    /// and is skipped when its cells are already joined. Non-clique cells (rare) are joined
+    /// point by point.
+    #[inline(never)]
+    fn connect_core_points(&mut self, eps2: f64) {
+        let Self {
+            grid,
+            core,
+            sets,
+            first_core,
+            hood,
+            ..
+        } = self;
+        sets.reset(grid.ids.len());
+        first_core.clear();
+        first_core.extend(
+            grid.cells
+                .iter()
+                .map(|cell| cell.range().find(|&s| core[s]).map_or(NONE, |s| s as u32)),
+        );
+        for (cell, &first) in grid.cells.iter().zip(first_core.iter()) {
+            if cell.clique || first == NONE {
+                continue;
+            }
             for s in cell.range().filter(|&s| core[s]) {
                 for t in (s + 1..cell.range().end).filter(|&t| core[t] && grid.near(s, t, eps2)) {
                     sets.union(s, t);
                 }
             }
         }
-    }
-    // Immediate neighbours first, so that most of the outer ring is already joined through
-    // them and skipped. Only the forward half of each ring: cells are in row-major order, so
-    // every unordered pair of cells is met once.
-    let mut hood: Vec<u32> = Vec::with_capacity(8);
-    for ring in [&FORWARD_INNER[..], &FORWARD_OUTER[..]] {
-        for (c, a) in grid.cells.iter().enumerate() {
-            if first_core[c] == NONE {
-                continue;
+        // Who stands for core point `s` of `cell`, whose first core point is `first`.
+        let representative = |cell: &Cell, first: u32, s: usize| {
+            if cell.clique {
+                first as usize
+            } else {
+                s
             }
-            hood.clear();
-            grid.collect(c, ring, &mut hood);
-            for &d in &hood {
-                let d = d as usize;
-                if first_core[d] == NONE {
+        };
+        // Immediate neighbours first, so that most of the outer ring is already joined through
+        // them and skipped. Only the forward half of each ring: cells are in row-major order, so
+        // every unordered pair of cells is met once.
+        for ring in [&FORWARD_INNER[..], &FORWARD_OUTER[..]] {
+            for (c, a) in grid.cells.iter().enumerate() {
+                let fa = first_core[c];
+                if fa == NONE {
                     continue;
                 }
-                let b = grid.cells[d];
-                if a.clique && b.clique {
-                    let (fa, fb) = (first_core[c] as usize, first_core[d] as usize);
-                    if sets.find(fa) == sets.find(fb) {
+                hood.clear();
+                grid.collect(c, ring, hood);
+                for &d in hood.iter() {
+                    let fb = first_core[d as usize];
+                    if fb == NONE {
                         continue;
                     }
-                    let linked = a
-                        .range()
-                        .filter(|&s| core[s])
-                        .any(|s| b.range().any(|t| core[t] && grid.near(s, t, eps2)));
-                    if linked {
-                        sets.union(fa, fb);
-                    }
-                } else {
-                    for s in a.range().filter(|&s| core[s]) {
-                        for t in b.range().filter(|&t| core[t] && grid.near(s, t, eps2)) {
-                            sets.union(s, t);
+                    let b = &grid.cells[d as usize];
+                    if a.clique && b.clique {
+                        if sets.find(fa as usize) == sets.find(fb as usize) {
+                            continue;
+                        }
+                        let linked = a
+                            .range()
+                            .filter(|&s| core[s])
+                            .any(|s| b.range().any(|t| core[t] && grid.near(s, t, eps2)));
+                        if linked {
+                            sets.union(fa as usize, fb as usize);
+                        }
+                    } else {
+                        for s in a.range().filter(|&s| core[s]) {
+                            for t in b.range().filter(|&t| core[t] && grid.near(s, t, eps2)) {
+                                sets.union(representative(a, fa, s), representative(b, fb, t));
+                            }
                         }
                     }
                 }
             }
         }
     }
-    sets
-}
 
-/// Labels core points: cluster ids in scan order of each set's lowest-indexed core point.
-///
-/// Works cell by cell (all core points of a clique cell share one root, found once): first
-/// each root's lowest input index, then the roots numbered in that order, then the labels.
-#[inline(never)]
-fn number_clusters(grid: &Grid, core: &[bool], sets: &mut DisjointSets, n: usize) -> Clustering {
-    let mut clustering = Clustering {
-        labels: vec![NOISE; n],
-        core: vec![false; n],
-        cluster_count: 0,
-    };
-    // Root of every core point (NONE elsewhere), and the lowest input index under each root.
-    let mut root_of: Vec<u32> = vec![NONE; grid.ids.len()];
-    let mut lowest_id: Vec<u32> = vec![NONE; grid.ids.len()];
-    for cell in &grid.cells {
-        let mut cell_root = NONE;
-        for s in cell.range().filter(|&s| core[s]) {
-            let root = if cell.clique && cell_root != NONE {
-                cell_root
-            } else {
-                sets.find(s) as u32
-            };
-            if cell.clique {
-                cell_root = root;
+    /// Labels core points: cluster ids in scan order of each set's lowest-indexed core point.
+    ///
+    /// A cell's slots hold its points in input order, so a clique cell's first core point is
+    /// its lowest-indexed one and the only one to look at.
+    #[inline(never)]
+    fn number_clusters(&mut self, n: usize) -> Clustering {
+        let Self {
+            grid,
+            core,
+            sets,
+            first_core,
+            lowest_id,
+            roots,
+            ..
+        } = self;
+        let mut clustering = Clustering {
+            labels: vec![NOISE; n],
+            core: vec![false; n],
+            cluster_count: 0,
+        };
+        lowest_id.clear();
+        lowest_id.resize(grid.ids.len(), NONE);
+        roots.clear();
+        let mut note = |s: usize| {
+            let root = sets.find(s);
+            let lowest = &mut lowest_id[root];
+            if *lowest == NONE {
+                roots.push(root as u32);
             }
-            root_of[s] = root;
-            let id = grid.ids[s];
-            let lowest = &mut lowest_id[root as usize];
-            *lowest = (*lowest).min(id);
+            *lowest = (*lowest).min(grid.ids[s]);
+        };
+        for (cell, &first) in grid.cells.iter().zip(first_core.iter()) {
+            if first == NONE {
+                continue;
+            }
+            if cell.clique {
+                note(first as usize);
+            } else {
+                cell.range().filter(|&s| core[s]).for_each(&mut note);
+            }
         }
-    }
-    let mut roots: Vec<(u32, u32)> = lowest_id
-        .iter()
-        .enumerate()
-        .filter(|(_, &id)| id != NONE)
-        .map(|(root, &id)| (id, root as u32))
-        .collect();
-    roots.sort_unstable();
-    // Reuse `lowest_id` as the label of each root.
-    for (label, &(_, root)) in roots.iter().enumerate() {
-        lowest_id[root as usize] = label as u32;
-    }
-    for (s, &root) in root_of.iter().enumerate() {
-        if root != NONE {
-            let id = grid.ids[s] as usize;
-            clustering.labels[id] = lowest_id[root as usize] as i32;
-            clustering.core[id] = true;
+        roots.sort_unstable_by_key(|&root| lowest_id[root as usize]);
+        // From here on `lowest_id` holds each root's label.
+        for (label, &root) in roots.iter().enumerate() {
+            lowest_id[root as usize] = label as u32;
         }
+        for (cell, &first) in grid.cells.iter().zip(first_core.iter()) {
+            if first == NONE {
+                continue;
+            }
+            let cell_label = lowest_id[sets.find(first as usize)];
+            for s in cell.range().filter(|&s| core[s]) {
+                let label = if cell.clique {
+                    cell_label
+                } else {
+                    lowest_id[sets.find(s)]
+                };
+                let id = grid.ids[s] as usize;
+                clustering.labels[id] = label as i32;
+                clustering.core[id] = true;
+            }
+        }
+        clustering.cluster_count = roots.len();
+        clustering
     }
-    clustering.cluster_count = roots.len();
-    clustering
-}
 
-/// Border points join the cluster of their lowest-indexed core neighbour.
-#[inline(never)]
-fn attach_border_points(grid: &Grid, core: &[bool], eps2: f64, clustering: &mut Clustering) {
-    let mut hood: Vec<u32> = Vec::with_capacity(25);
-    for (c, cell) in grid.cells.iter().enumerate() {
-        if cell.range().all(|s| core[s]) {
-            continue;
-        }
-        grid.hood(c, &mut hood);
-        for s in cell.range().filter(|&s| !core[s]) {
-            let best = hood
-                .iter()
-                .flat_map(|&d| grid.cells[d as usize].range())
-                .filter(|&t| core[t] && grid.near(s, t, eps2))
-                .min_by_key(|&t| grid.ids[t]);
-            if let Some(t) = best {
-                clustering.labels[grid.ids[s] as usize] = clustering.labels[grid.ids[t] as usize];
+    /// Border points join the cluster of their lowest-indexed core neighbour.
+    #[inline(never)]
+    fn attach_border_points(&mut self, eps2: f64, clustering: &mut Clustering) {
+        let Self {
+            grid, core, hood, ..
+        } = self;
+        for (c, cell) in grid.cells.iter().enumerate() {
+            if cell.range().all(|s| core[s]) {
+                continue;
+            }
+            grid.hood(c, hood);
+            for s in cell.range().filter(|&s| !core[s]) {
+                let best = hood
+                    .iter()
+                    .flat_map(|&d| grid.cells[d as usize].range())
+                    .filter(|&t| core[t] && grid.near(s, t, eps2))
+                    .min_by_key(|&t| grid.ids[t]);
+                if let Some(t) = best {
+                    clustering.labels[grid.ids[s] as usize] =
+                        clustering.labels[grid.ids[t] as usize];
+                }
             }
         }
     }
@@ -282,16 +343,16 @@ const NONE: u32 = u32::MAX;
 
 /// Union-find with path halving and union by index (the lower root wins), over sorted
 /// positions.
-#[derive(Debug)]
+#[derive(Debug, Default)]
 struct DisjointSets {
     parent: Vec<u32>,
 }
 
 impl DisjointSets {
-    fn new(n: usize) -> Self {
-        Self {
-            parent: (0..n as u32).collect(),
-        }
+    /// `n` singletons.
+    fn reset(&mut self, n: usize) {
+        self.parent.clear();
+        self.parent.extend(0..n as u32);
     }
 
     fn find(&mut self, mut x: usize) -> usize {
@@ -331,29 +392,62 @@ impl Cell {
     }
 }
 
+/// Consecutive input points that fall in one cell of the dense table.
+#[derive(Clone, Copy, Debug)]
+struct Run {
+    key: u32,
+    first: u32,
+    len: u32,
+}
+
 /// Finite points sorted by grid cell (row-major), stored as contiguous coordinates.
-#[derive(Debug)]
+#[derive(Debug, Default)]
 struct Grid {
     xs: Vec<f64>,
     ys: Vec<f64>,
     /// Input index of each sorted point.
     ids: Vec<u32>,
     cells: Vec<Cell>,
+    /// Whether `table` lays out this run's cells; otherwise they are found by binary search.
+    dense: bool,
     /// Dense layout: one more than the occupied-cell index of every `(row, col)`, 0 if empty,
     /// row-major with a margin of [`PAD`] empty cells on every side, so that any step of the
-    /// 5 x 5 block is an index offset with no bounds test. Empty in the sparse layout, where
-    /// cells are found by binary search.
+    /// 5 x 5 block is an index offset with no bounds test. All zeros between runs (a run
+    /// clears the entries the previous one set, listed in `occupied`), so a new layout never
+    /// pays for zeroing it.
     table: Vec<u32>,
     /// Row length of `table`.
     stride: usize,
+    occupied: Vec<u32>,
+    runs: Vec<Run>,
+    /// The sparse layout's sort.
+    order: Vec<(u64, u64, u32)>,
 }
 
 /// Empty cells around the dense table: the reach of the 5 x 5 block.
 const PAD: usize = 2;
 
+/// Largest row or column index of a dense layout whose cells are cliques by construction.
+///
+/// Two points share a cell when their computed `(x - min_x) * inv_cell` truncate to the same
+/// column `C` (and likewise rows). The subtraction and product are correctly rounded, and
+/// `inv_cell` carries four roundings, so that value is the exact one times `1 + t` with
+/// `|t| <= 6u` (`u = 2^-53`): the two differ by at most `side * (1 + (2C + 1) 7u)` in x, and in
+/// y. The test `dx^2 + dy^2 <= eps2` rounds five times more. With `side = eps (1 - 1e-9) /
+/// sqrt(2)`, it holds whenever `(2C + 1) 14u <= 2e-9 - 5u`, that is `C < 6.4e5`; this bound
+/// keeps a factor of six in hand. The argument is one of relative errors, so it also needs
+/// `eps^2` far from underflow and overflow.
+const CLIQUE_BY_CONSTRUCTION_CELLS: u64 = 100_000;
+
 impl Grid {
     #[inline(never)]
-    fn new(points: &[Point2<f64>], eps_m: f64) -> Self {
+    fn build(&mut self, points: &[Point2<f64>], eps_m: f64) {
+        for &k in &self.occupied {
+            self.table[k as usize] = 0;
+        }
+        self.occupied.clear();
+        self.cells.clear();
+        self.dense = false;
         let finite = |p: &Point2<f64>| p.x.is_finite() && p.y.is_finite();
         let (mut min_x, mut min_y) = (f64::INFINITY, f64::INFINITY);
         let (mut max_x, mut max_y) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
@@ -375,16 +469,12 @@ impl Grid {
             }
             finite_count += 1;
         }
-        let mut grid = Grid {
-            xs: vec![0.0; finite_count],
-            ys: vec![0.0; finite_count],
-            ids: vec![0; finite_count],
-            cells: Vec::new(),
-            table: Vec::new(),
-            stride: 0,
-        };
+        // The fill writes every slot, so old contents may stay.
+        self.xs.resize(finite_count, 0.0);
+        self.ys.resize(finite_count, 0.0);
+        self.ids.resize(finite_count, 0);
         if finite_count == 0 {
-            return grid;
+            return;
         }
         let inv_cell = std::f64::consts::SQRT_2 / (eps_m * (1.0 - 1e-9));
         // Offsets from the corner are never negative, so truncation is the floor. `as u64`
@@ -397,7 +487,7 @@ impl Grid {
             (row_of(max_y) as u64).saturating_add(1),
         );
         // A LiDAR scan covers a few metres: a dense table of cells, filled by counting sort,
-        // costs O(n) plus zeroing the table. Sparse or huge extents fall back to sorting.
+        // costs O(n). Sparse or huge extents fall back to sorting.
         let dense_budget = 16 * finite_count as u64 + 4096;
         let pad = 2 * PAD as u64;
         if cols
@@ -405,15 +495,23 @@ impl Grid {
             .saturating_mul(rows.saturating_add(pad))
             <= dense_budget
         {
-            grid.fill_dense(points, cols as usize, rows as usize, col_of, row_of);
+            self.fill_dense(points, cols as usize, rows as usize, col_of, row_of);
         } else {
-            grid.fill_sparse(points, |x| col_of(x) as u64, |y| row_of(y) as u64);
+            self.fill_sparse(points, |x| col_of(x) as u64, |y| row_of(y) as u64);
         }
+        let cliques_by_construction = self.dense
+            && cols.max(rows) <= CLIQUE_BY_CONSTRUCTION_CELLS
+            && (1e-140..=1e140).contains(&eps_m);
+        if cliques_by_construction {
+            return;
+        }
+        // Otherwise each cell checks on its bounding box: `dx^2 + dy^2 <= eps^2` on the box
+        // bounds cannot be true unless it is true for every pair, in floating point too.
         let eps2 = eps_m * eps_m;
-        for cell in grid.cells.iter_mut() {
+        for cell in self.cells.iter_mut() {
             let r = cell.range();
             let (mut x0, mut x1) = (f64::INFINITY, f64::NEG_INFINITY);
-            for &x in &grid.xs[r.clone()] {
+            for &x in &self.xs[r.clone()] {
                 if x < x0 {
                     x0 = x;
                 }
@@ -422,7 +520,7 @@ impl Grid {
                 }
             }
             let (mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY);
-            for &y in &grid.ys[r] {
+            for &y in &self.ys[r] {
                 if y < y0 {
                     y0 = y;
                 }
@@ -433,15 +531,6 @@ impl Grid {
             let (dx, dy) = (x1 - x0, y1 - y0);
             cell.clique = dx * dx + dy * dy <= eps2;
         }
-        grid
-    }
-
-    /// Places input point `id` at sorted position `slot`.
-    #[inline]
-    fn place(&mut self, points: &[Point2<f64>], id: usize, slot: usize) {
-        self.xs[slot] = points[id].x;
-        self.ys[slot] = points[id].y;
-        self.ids[slot] = id as u32;
     }
 
     fn fill_dense(
@@ -454,37 +543,58 @@ impl Grid {
     ) {
         let finite = |p: &Point2<f64>| p.x.is_finite() && p.y.is_finite();
         let stride = cols + 2 * PAD;
-        // Cells of the dense table fit u32 (its size is bounded by the point count), and a
-        // float-to-u32 cast saturates in fewer instructions than one to u64.
-        let keys: Vec<u32> = points
-            .iter()
-            .map(|p| {
-                if finite(p) {
-                    let (row, col) = (row_of(p.y) as u32, col_of(p.x) as u32);
-                    (row + PAD as u32) * stride as u32 + col + PAD as u32
-                } else {
-                    NONE
-                }
-            })
-            .collect();
+        let size = stride * (rows + 2 * PAD);
+        if self.table.len() < size {
+            self.table.resize(size, 0);
+        }
+        // Consecutive beams mostly fall in one cell: the points are taken a run of equal cells
+        // at a time, which keeps a cell's counter out of a chain of dependent
+        // read-modify-writes and copies the run in one go. Cells of the dense table fit u32
+        // (its size is bounded by the point count), and a float-to-u32 cast saturates in fewer
+        // instructions than one to u64.
+        self.runs.clear();
+        let mut run = Run {
+            key: NONE,
+            first: 0,
+            len: 0,
+        };
+        for (i, p) in points.iter().enumerate() {
+            let key = if finite(p) {
+                let (row, col) = (row_of(p.y) as u32, col_of(p.x) as u32);
+                (row + PAD as u32) * stride as u32 + col + PAD as u32
+            } else {
+                NONE
+            };
+            if key == run.key {
+                run.len += 1;
+                continue;
+            }
+            if run.key != NONE {
+                self.runs.push(run);
+            }
+            run = Run {
+                key,
+                first: i as u32,
+                len: 1,
+            };
+        }
+        if run.key != NONE {
+            self.runs.push(run);
+        }
         // Occupied cells are few next to the table (a scan's points lie on lines): they are
         // listed as they are first met and sorted, rather than found by sweeping the table.
-        let mut table = vec![0u32; stride * (rows + 2 * PAD)];
-        let mut occupied: Vec<u32> = Vec::new();
-        // Consecutive beams mostly fall in one cell: counting (and placing, below) a run at a
-        // time keeps a cell's counter out of a chain of dependent read-modify-writes.
-        for run in keys.chunk_by(|a, b| a == b).filter(|run| run[0] != NONE) {
-            let count = &mut table[run[0] as usize];
+        for run in &self.runs {
+            let count = &mut self.table[run.key as usize];
             if *count == 0 {
-                occupied.push(run[0]);
+                self.occupied.push(run.key);
             }
-            *count += run.len() as u32;
+            *count += run.len;
         }
-        occupied.sort_unstable();
-        self.cells.reserve_exact(occupied.len());
+        self.occupied.sort_unstable();
+        self.cells.reserve(self.occupied.len());
         let mut start = 0u32;
-        for &k in &occupied {
-            let count = table[k as usize];
+        for &k in &self.occupied {
+            let count = self.table[k as usize];
             let k = k as usize;
             self.cells.push(Cell {
                 row: (k / stride - PAD) as u64,
@@ -494,22 +604,25 @@ impl Grid {
                 clique: true,
             });
             start += count;
-            table[k] = self.cells.len() as u32;
+            self.table[k] = self.cells.len() as u32;
         }
-        let mut first_id = 0;
-        for run in keys.chunk_by(|a, b| a == b) {
-            if run[0] != NONE {
-                let cell = &mut self.cells[table[run[0] as usize] as usize - 1];
-                let at = cell.end as usize;
-                cell.end += run.len() as u32;
-                for j in 0..run.len() {
-                    self.place(points, first_id + j, at + j);
-                }
+        for run in &self.runs {
+            let cell = &mut self.cells[self.table[run.key as usize] as usize - 1];
+            let (at, len) = (cell.end as usize, run.len as usize);
+            cell.end += run.len;
+            let source = &points[run.first as usize..][..len];
+            let slots = self.xs[at..at + len]
+                .iter_mut()
+                .zip(&mut self.ys[at..at + len])
+                .zip(&mut self.ids[at..at + len]);
+            for (((x, y), id), (p, i)) in slots.zip(source.iter().zip(run.first..)) {
+                *x = p.x;
+                *y = p.y;
+                *id = i;
             }
-            first_id += run.len();
         }
-        self.table = table;
         self.stride = stride;
+        self.dense = true;
     }
 
     fn fill_sparse(
@@ -518,14 +631,16 @@ impl Grid {
         col_of: impl Fn(f64) -> u64,
         row_of: impl Fn(f64) -> u64,
     ) {
-        let mut order: Vec<(u64, u64, u32)> = points
-            .iter()
-            .enumerate()
-            .filter(|(_, p)| p.x.is_finite() && p.y.is_finite())
-            .map(|(i, p)| (row_of(p.y), col_of(p.x), i as u32))
-            .collect();
-        order.sort_unstable();
-        for (slot, &(row, col, id)) in order.iter().enumerate() {
+        self.order.clear();
+        self.order.extend(
+            points
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| p.x.is_finite() && p.y.is_finite())
+                .map(|(i, p)| (row_of(p.y), col_of(p.x), i as u32)),
+        );
+        self.order.sort_unstable();
+        for (slot, &(row, col, id)) in self.order.iter().enumerate() {
             match self.cells.last_mut() {
                 Some(cell) if (cell.row, cell.col) == (row, col) => cell.end += 1,
                 _ => self.cells.push(Cell {
@@ -536,7 +651,10 @@ impl Grid {
                     clique: true,
                 }),
             }
-            self.place(points, id as usize, slot);
+            let p = &points[id as usize];
+            self.xs[slot] = p.x;
+            self.ys[slot] = p.y;
+            self.ids[slot] = id;
         }
     }
 
@@ -565,7 +683,7 @@ impl Grid {
     /// Appends to `out` the occupied cells `steps` away from cell `c`.
     fn collect(&self, c: usize, steps: &[(i64, i64)], out: &mut Vec<u32>) {
         let cell = self.cells[c];
-        if !self.table.is_empty() {
+        if self.dense {
             // The table is small (bounded by the point count) and padded by the block's reach.
             let here = (cell.row as usize + PAD) * self.stride + cell.col as usize + PAD;
             for &(dr, dc) in steps {
@@ -751,6 +869,35 @@ mod tests {
                 .map(|k| Point2::new((k % cols) as f64 * eps_m, (k / cols) as f64 * eps_m))
                 .collect();
             check_against_brute_force(&points, &DbscanSettings { eps_m, min_points });
+        }
+
+        #[test]
+        fn a_reused_workspace_matches_a_fresh_run(
+            runs in prop::collection::vec(
+                (points_strategy(60, 1.0), 0.02f64..0.4, 1usize..5, 0u8..3),
+                1..6,
+            ),
+        ) {
+            // Dense and sparse layouts and changing extents in turn: whatever one run leaves
+            // in the buffers must not leak into the next.
+            let mut workspace = DbscanWorkspace::default();
+            for (points, eps_m, min_points, shape) in runs {
+                let points: Vec<_> = points
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| match shape {
+                        0 => *p,
+                        1 => Point2::new(p.x * 4.0, p.y * 0.5),
+                        _ if i % 2 == 0 => Point2::new(p.x + 1000.0, p.y),
+                        _ => *p,
+                    })
+                    .collect();
+                let settings = DbscanSettings { eps_m, min_points };
+                prop_assert_eq!(
+                    workspace.run(&points, &settings).expect("valid settings"),
+                    dbscan(&points, &settings).expect("valid settings")
+                );
+            }
         }
 
         #[test]

@@ -24,8 +24,8 @@ pub fn convex_hull(points: &[Point2<f64>]) -> Vec<Point2<f64>> {
     // and the stable sort merges runs in linear time.
     sorted.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
     sorted.dedup();
-    let mut hull = Vec::with_capacity(2 * sorted.len());
-    two_chains(&sorted, &mut hull);
+    let mut hull = Vec::new();
+    two_chains(&sorted, &mut hull, &mut Vec::new());
     hull
 }
 
@@ -48,24 +48,45 @@ pub fn convex_hull_of_fan(
     fan: &[Point2<f64>],
     viewpoint: &Point2<f64>,
 ) -> Option<Vec<Point2<f64>>> {
-    let (first, rest) = fan.split_first()?;
-    // Strictly increasing bearing within the open half-plane left of the first ray: then no
-    // two points share a ray, so there are no duplicates, and the span is under half a turn.
-    let mut previous = first;
-    for p in rest {
-        if !(cross(viewpoint, previous, p) > 0.0 && cross(viewpoint, first, p) > 0.0) {
-            return None;
+    HullWorkspace::default().of_fan(fan, viewpoint)
+}
+
+/// The buffers of the hull passes, kept by a caller that takes one hull after another.
+#[derive(Debug, Default)]
+pub struct HullWorkspace {
+    chain: Vec<Point2<f64>>,
+    sides: Vec<Point2<f64>>,
+}
+
+impl HullWorkspace {
+    /// [`convex_hull_of_fan`] with this workspace's buffers; the hull comes out sized to fit.
+    pub fn of_fan(
+        &mut self,
+        fan: &[Point2<f64>],
+        viewpoint: &Point2<f64>,
+    ) -> Option<Vec<Point2<f64>>> {
+        let (first, rest) = fan.split_first()?;
+        // Strictly increasing bearing within the open half-plane left of the first ray: then
+        // no two points share a ray, so there are no duplicates, and the span is under half a
+        // turn.
+        let mut previous = first;
+        for p in rest {
+            if !(cross(viewpoint, previous, p) > 0.0 && cross(viewpoint, first, p) > 0.0) {
+                return None;
+            }
+            previous = p;
         }
-        previous = p;
+        two_chains(fan, &mut self.chain, &mut self.sides);
+        let hull = &self.chain;
+        let lowest = (0..hull.len()).min_by(|&i, &j| {
+            let (a, b) = (&hull[i], &hull[j]);
+            a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y))
+        })?;
+        let mut rotated = Vec::with_capacity(hull.len());
+        rotated.extend_from_slice(&hull[lowest..]);
+        rotated.extend_from_slice(&hull[..lowest]);
+        Some(rotated)
     }
-    let mut hull = Vec::with_capacity(2 * fan.len());
-    two_chains(fan, &mut hull);
-    let lowest = (0..hull.len()).min_by(|&i, &j| {
-        let (a, b) = (&hull[i], &hull[j]);
-        a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y))
-    })?;
-    hull.rotate_left(lowest);
-    Some(hull)
 }
 
 /// Andrew's two passes over distinct finite points in x-order (or a fan in bearing order):
@@ -74,8 +95,8 @@ pub fn convex_hull_of_fan(
 /// The first and last points are hull vertices, and the chord between them splits the rest:
 /// only points right of it can be on the lower chain, only points left of it on the upper
 /// one. Each pass takes only its side's points, which halves the stack work (the costly,
-/// unpredictable part) at the price of one orientation test per point.
-fn two_chains(ordered: &[Point2<f64>], hull: &mut Vec<Point2<f64>>) {
+/// unpredictable part) at the price of one orientation test per point. `sides` is scratch.
+fn two_chains(ordered: &[Point2<f64>], hull: &mut Vec<Point2<f64>>, sides: &mut Vec<Point2<f64>>) {
     hull.clear();
     let n = ordered.len();
     if n < 3 {
@@ -94,7 +115,8 @@ fn two_chains(ordered: &[Point2<f64>], hull: &mut Vec<Point2<f64>>) {
         hull.push(*p);
     };
     // Split without branches: which side a noisy wall's point falls on is a coin toss.
-    let mut sides = vec![Point2::origin(); 2 * interior.len()];
+    // Every slot up to each side's count is written before it is read.
+    sides.resize(2 * interior.len(), Point2::origin());
     let (right, left) = sides.split_at_mut(interior.len());
     let (mut n_right, mut n_left) = (0, 0);
     for p in interior {

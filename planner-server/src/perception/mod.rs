@@ -9,9 +9,9 @@ pub mod models;
 pub mod mvee;
 pub mod scan;
 
-pub use dbscan::{dbscan, Clustering, DbscanSettings, NOISE};
+pub use dbscan::{dbscan, Clustering, DbscanSettings, DbscanWorkspace, NOISE};
 pub use ellipse::Ellipse;
-pub use hull::convex_hull;
+pub use hull::{convex_hull, HullWorkspace};
 pub use models::{fit_model, ModelKind, ModelSettings, ObstacleModel};
 pub use scan::{scan_to_points, ScanPoints, SensorMount};
 
@@ -68,21 +68,15 @@ pub struct Percept {
     pub clusters: Vec<Cluster>,
 }
 
-/// Clusters and models a scan taken at `world_from_robot`.
+/// Clusters and models a scan taken at `world_from_robot`. A caller with a stream of scans
+/// keeps a [`Perceiver`] instead.
 pub fn perceive_scan(
     scan: &LaserScan,
     world_from_robot: &Pose2,
     mount: &SensorMount,
     settings: &PerceptionSettings,
 ) -> Result<Percept, PerceptionError> {
-    settings.validate()?;
-    let mut sp = ScanPoints::default();
-    scan_to_points(scan, world_from_robot, mount, &mut sp);
-    let sensor = world_from_robot.compose(&mount.robot_from_sensor);
-    let viewpoint = Point2::new(sensor.x_m, sensor.y_m);
-    let mut percept = perceive(sp.points_in_world, Some(viewpoint), settings)?;
-    percept.beams = sp.beams;
-    Ok(percept)
+    Perceiver::default().perceive_scan(scan, world_from_robot, mount, settings)
 }
 
 /// Clusters and models a set of world-frame points. Non-finite points come out as noise.
@@ -90,54 +84,100 @@ pub fn perceive_points(
     points: Vec<Point2<f64>>,
     settings: &PerceptionSettings,
 ) -> Result<Percept, PerceptionError> {
-    perceive(points, None, settings)
+    Perceiver::default().perceive_points(points, settings)
 }
 
-/// `viewpoint`: where the sensor that saw `points`, in order, stood; it lets the hulls skip
-/// their sort.
-fn perceive(
-    points: Vec<Point2<f64>>,
-    viewpoint: Option<Point2<f64>>,
-    settings: &PerceptionSettings,
-) -> Result<Percept, PerceptionError> {
-    settings.validate()?;
-    let clustering = dbscan(&points, &settings.dbscan)?;
-    let mut sizes = vec![0usize; clustering.cluster_count];
-    for &label in clustering.labels.iter().filter(|&&l| l >= 0) {
-        sizes[label as usize] += 1;
+/// Perception's buffers, kept from one scan to the next (one per robot, as the QP keeps its
+/// workspace): once it has seen the largest scan of a stream, a step allocates only the
+/// percept it returns.
+#[derive(Debug, Default)]
+pub struct Perceiver {
+    dbscan: DbscanWorkspace,
+    hulls: HullWorkspace,
+    sizes: Vec<usize>,
+    /// One cluster's points, gathered in beam order.
+    gathered: Vec<Point2<f64>>,
+    fan: Vec<Point2<f64>>,
+}
+
+impl Perceiver {
+    /// [`perceive_scan`] with this perceiver's buffers.
+    pub fn perceive_scan(
+        &mut self,
+        scan: &LaserScan,
+        world_from_robot: &Pose2,
+        mount: &SensorMount,
+        settings: &PerceptionSettings,
+    ) -> Result<Percept, PerceptionError> {
+        settings.validate()?;
+        let mut sp = ScanPoints::default();
+        scan_to_points(scan, world_from_robot, mount, &mut sp);
+        let sensor = world_from_robot.compose(&mount.robot_from_sensor);
+        let viewpoint = Point2::new(sensor.x_m, sensor.y_m);
+        let mut percept = self.perceive(sp.points_in_world, Some(viewpoint), settings)?;
+        percept.beams = sp.beams;
+        Ok(percept)
     }
-    let mut members: Vec<Vec<u32>> = sizes.into_iter().map(Vec::with_capacity).collect();
-    for (i, &label) in clustering.labels.iter().enumerate() {
-        if label >= 0 {
-            members[label as usize].push(i as u32);
+
+    /// [`perceive_points`] with this perceiver's buffers.
+    pub fn perceive_points(
+        &mut self,
+        points: Vec<Point2<f64>>,
+        settings: &PerceptionSettings,
+    ) -> Result<Percept, PerceptionError> {
+        self.perceive(points, None, settings)
+    }
+
+    /// `viewpoint`: where the sensor that saw `points`, in order, stood; it lets the hulls
+    /// skip their sort.
+    fn perceive(
+        &mut self,
+        points: Vec<Point2<f64>>,
+        viewpoint: Option<Point2<f64>>,
+        settings: &PerceptionSettings,
+    ) -> Result<Percept, PerceptionError> {
+        settings.validate()?;
+        let clustering = self.dbscan.run(&points, &settings.dbscan)?;
+        let sizes = &mut self.sizes;
+        sizes.clear();
+        sizes.resize(clustering.cluster_count, 0);
+        for &label in clustering.labels.iter().filter(|&&l| l >= 0) {
+            sizes[label as usize] += 1;
         }
-    }
-    let mut scratch: Vec<Point2<f64>> = Vec::new();
-    let mut fan: Vec<Point2<f64>> = Vec::new();
-    let clusters = members
-        .into_iter()
-        .enumerate()
-        .map(|(id, members)| {
-            scratch.clear();
-            scratch.extend(members.iter().map(|&i| points[i as usize]));
-            let hull = viewpoint
-                .and_then(|o| hull_of_scan_cluster(&scratch, &o, &mut fan))
-                .unwrap_or_else(|| convex_hull(&scratch));
-            let model = fit_model(settings.model, &scratch, &hull, &settings.fit);
-            Cluster {
-                id: id as u32,
-                members,
-                hull,
-                model,
+        let mut members: Vec<Vec<u32>> = sizes.iter().map(|&n| Vec::with_capacity(n)).collect();
+        for (i, &label) in clustering.labels.iter().enumerate() {
+            if label >= 0 {
+                members[label as usize].push(i as u32);
             }
+        }
+        let clusters = members
+            .into_iter()
+            .enumerate()
+            .map(|(id, members)| {
+                let gathered = &mut self.gathered;
+                gathered.clear();
+                gathered.extend(members.iter().map(|&i| points[i as usize]));
+                let hull = viewpoint
+                    .and_then(|o| {
+                        hull_of_scan_cluster(gathered, &o, &mut self.fan, &mut self.hulls)
+                    })
+                    .unwrap_or_else(|| convex_hull(gathered));
+                let model = fit_model(settings.model, gathered, &hull, &settings.fit);
+                Cluster {
+                    id: id as u32,
+                    members,
+                    hull,
+                    model,
+                }
+            })
+            .collect();
+        Ok(Percept {
+            points,
+            beams: Vec::new(),
+            labels: clustering.labels,
+            clusters,
         })
-        .collect();
-    Ok(Percept {
-        points,
-        beams: Vec::new(),
-        labels: clustering.labels,
-        clusters,
-    })
+    }
 }
 
 /// The hull of a cluster of one scan, its points in beam order, without sorting when they
@@ -148,6 +188,7 @@ fn hull_of_scan_cluster(
     in_beam_order: &[Point2<f64>],
     sensor: &Point2<f64>,
     fan: &mut Vec<Point2<f64>>,
+    hulls: &mut HullWorkspace,
 ) -> Option<Vec<Point2<f64>>> {
     let points = in_beam_order;
     if points.len() < 3 {
@@ -159,12 +200,12 @@ fn hull_of_scan_cluster(
     } else {
         fan.extend_from_slice(points);
     }
-    if let Some(hull) = hull::convex_hull_of_fan(fan, sensor) {
+    if let Some(hull) = hulls.of_fan(fan, sensor) {
         return Some(hull);
     }
     let step_back = (1..fan.len()).find(|&i| hull::cross(sensor, &fan[i - 1], &fan[i]) <= 0.0)?;
     fan.rotate_left(step_back);
-    hull::convex_hull_of_fan(fan, sensor)
+    hulls.of_fan(fan, sensor)
 }
 
 #[cfg(test)]
@@ -198,7 +239,8 @@ mod tests {
                     .iter()
                     .map(|&i| percept.points[i as usize])
                     .collect();
-                let via_fan = hull_of_scan_cluster(&pts, &sensor, &mut fan);
+                let via_fan =
+                    hull_of_scan_cluster(&pts, &sensor, &mut fan, &mut HullWorkspace::default());
                 assert_eq!(
                     via_fan.as_ref(),
                     Some(&convex_hull(&pts)),
