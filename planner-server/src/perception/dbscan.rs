@@ -208,8 +208,8 @@ impl DbscanWorkspace {
             }
         };
         // Immediate neighbours first, so that most of the outer ring is already joined through
-        // them and skipped. Only the forward half of each ring: cells are in row-major order, so
-        // every unordered pair of cells is met once.
+        // them and skipped. Only the forward half of each ring: of the two steps between two
+        // cells one is forward, so every unordered pair of cells is met once.
         for ring in [&FORWARD_INNER[..], &FORWARD_OUTER[..]] {
             for (c, a) in grid.cells.iter().enumerate() {
                 let fa = first_core[c];
@@ -400,7 +400,9 @@ struct Run {
     len: u32,
 }
 
-/// Finite points sorted by grid cell (row-major), stored as contiguous coordinates.
+/// Finite points grouped by grid cell, stored as contiguous coordinates. Cells are in
+/// row-major order in the sparse layout (it finds them by binary search) and in the order the
+/// points first reach them in the dense one.
 #[derive(Debug, Default)]
 struct Grid {
     xs: Vec<f64>,
@@ -582,7 +584,8 @@ impl Grid {
             self.runs.push(run);
         }
         // Occupied cells are few next to the table (a scan's points lie on lines): they are
-        // listed as they are first met and sorted, rather than found by sweeping the table.
+        // listed as they are first met, rather than found by sweeping the table, and kept in
+        // that order, which is the scan's and needs no sort.
         for run in &self.runs {
             let count = &mut self.table[run.key as usize];
             if *count == 0 {
@@ -590,7 +593,6 @@ impl Grid {
             }
             *count += run.len;
         }
-        self.occupied.sort_unstable();
         self.cells.reserve(self.occupied.len());
         let mut start = 0u32;
         for &k in &self.occupied {

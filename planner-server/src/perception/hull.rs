@@ -24,9 +24,8 @@ pub fn convex_hull(points: &[Point2<f64>]) -> Vec<Point2<f64>> {
     // and the stable sort merges runs in linear time.
     sorted.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
     sorted.dedup();
-    let mut hull = Vec::new();
-    two_chains(&sorted, &mut hull, &mut Vec::new());
-    hull
+    let mut scratch = Vec::new();
+    two_chains(&sorted, &mut scratch).to_vec()
 }
 
 /// The hull of points that a sensor at `viewpoint` saw in order of increasing bearing (counter-
@@ -54,8 +53,7 @@ pub fn convex_hull_of_fan(
 /// The buffers of the hull passes, kept by a caller that takes one hull after another.
 #[derive(Debug, Default)]
 pub struct HullWorkspace {
-    chain: Vec<Point2<f64>>,
-    sides: Vec<Point2<f64>>,
+    scratch: Vec<Point2<f64>>,
 }
 
 impl HullWorkspace {
@@ -76,8 +74,7 @@ impl HullWorkspace {
             }
             previous = p;
         }
-        two_chains(fan, &mut self.chain, &mut self.sides);
-        let hull = &self.chain;
+        let hull = two_chains(fan, &mut self.scratch);
         let lowest = (0..hull.len()).min_by(|&i, &j| {
             let (a, b) = (&hull[i], &hull[j]);
             a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y))
@@ -90,34 +87,31 @@ impl HullWorkspace {
 }
 
 /// Andrew's two passes over distinct finite points in x-order (or a fan in bearing order):
-/// the counter-clockwise hull into `hull`, without repeated or collinear vertices.
+/// the counter-clockwise hull, without repeated or collinear vertices, as a slice of
+/// `scratch`.
 ///
 /// The first and last points are hull vertices, and the chord between them splits the rest:
 /// only points right of it can be on the lower chain, only points left of it on the upper
 /// one. Each pass takes only its side's points, which halves the stack work (the costly,
-/// unpredictable part) at the price of one orientation test per point. `sides` is scratch.
-fn two_chains(ordered: &[Point2<f64>], hull: &mut Vec<Point2<f64>>, sides: &mut Vec<Point2<f64>>) {
-    hull.clear();
+/// unpredictable part) at the price of one orientation test per point.
+fn two_chains<'a>(ordered: &[Point2<f64>], scratch: &'a mut Vec<Point2<f64>>) -> &'a [Point2<f64>] {
     let n = ordered.len();
     if n < 3 {
-        hull.extend_from_slice(ordered);
-        return;
+        scratch.clear();
+        scratch.extend_from_slice(ordered);
+        return scratch;
     }
     let (first, last) = (&ordered[0], &ordered[n - 1]);
     let interior = &ordered[1..n - 1];
-    // Lower chain forwards, then upper chain backwards; `<= 0` drops collinear points.
-    let chain = |hull: &mut Vec<Point2<f64>>, p: &Point2<f64>, floor: usize| {
-        while hull.len() >= floor + 2
-            && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], p) <= 0.0
-        {
-            hull.pop();
-        }
-        hull.push(*p);
-    };
+    // The two sides, then the stack, which never holds more than all points and `first` again.
+    // Every slot is written before it is read, so the buffer only ever grows.
+    let m = interior.len();
+    if scratch.len() < 3 * m + 3 {
+        scratch.resize(3 * m + 3, Point2::origin());
+    }
+    let (right, rest) = scratch.split_at_mut(m);
+    let (left, stack) = rest.split_at_mut(m);
     // Split without branches: which side a noisy wall's point falls on is a coin toss.
-    // Every slot up to each side's count is written before it is read.
-    sides.resize(2 * interior.len(), Point2::origin());
-    let (right, left) = sides.split_at_mut(interior.len());
     let (mut n_right, mut n_left) = (0, 0);
     for p in interior {
         let side = cross(first, last, p);
@@ -126,22 +120,30 @@ fn two_chains(ordered: &[Point2<f64>], hull: &mut Vec<Point2<f64>>, sides: &mut 
         n_right += usize::from(side < 0.0);
         n_left += usize::from(side > 0.0);
     }
-    hull.push(*first);
+    // Lower chain forwards, then upper chain backwards; `<= 0` drops collinear points. The
+    // stack's height stays in a local rather than in a `Vec`'s length behind a reference.
+    let mut height = 0;
+    let mut chain = |p: &Point2<f64>, floor: usize| {
+        while height >= floor + 2 && cross(&stack[height - 2], &stack[height - 1], p) <= 0.0 {
+            height -= 1;
+        }
+        stack[height] = *p;
+        height += 1;
+        height
+    };
+    chain(first, 0);
     for p in &right[..n_right] {
-        chain(hull, p, 0);
+        chain(p, 0);
     }
-    chain(hull, last, 0);
     // The last point of each chain is the first of the other.
-    let floor = hull.len() - 1;
+    let floor = chain(last, 0) - 1;
     for p in left[..n_left].iter().rev() {
-        chain(hull, p, floor);
+        chain(p, floor);
     }
-    chain(hull, first, floor);
-    hull.pop();
-    if hull.len() < 3 {
-        // All points were collinear: the chains collapsed onto the two extremes.
-        hull.truncate(2);
-    }
+    let closed = chain(first, floor);
+    // All points collinear: the chains collapsed onto the two extremes (and `first` again).
+    let vertices = if closed <= 3 { 2 } else { closed - 1 };
+    &stack[..vertices]
 }
 
 #[cfg(test)]

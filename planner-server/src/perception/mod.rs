@@ -94,9 +94,13 @@ pub fn perceive_points(
 pub struct Perceiver {
     dbscan: DbscanWorkspace,
     hulls: HullWorkspace,
-    sizes: Vec<usize>,
-    /// One cluster's points, gathered in beam order.
-    gathered: Vec<Point2<f64>>,
+    /// Where each cluster's points start in `grouped_points` and `grouped_ids`, and, last,
+    /// where the last one ends.
+    starts: Vec<usize>,
+    cursor: Vec<usize>,
+    /// The clusters' points, one cluster after another, each in input (beam) order.
+    grouped_points: Vec<Point2<f64>>,
+    grouped_ids: Vec<u32>,
     fan: Vec<Point2<f64>>,
 }
 
@@ -138,25 +142,45 @@ impl Perceiver {
     ) -> Result<Percept, PerceptionError> {
         settings.validate()?;
         let clustering = self.dbscan.run(&points, &settings.dbscan)?;
-        let sizes = &mut self.sizes;
-        sizes.clear();
-        sizes.resize(clustering.cluster_count, 0);
-        for &label in clustering.labels.iter().filter(|&&l| l >= 0) {
-            sizes[label as usize] += 1;
+        // Clusters' points grouped by a counting sort over the labels, a run of equal labels
+        // at a time: in a scan a cluster is a few runs of consecutive beams.
+        let runs = || {
+            let mut first = 0;
+            clustering.labels.chunk_by(|a, b| a == b).map(move |run| {
+                first += run.len();
+                (run[0], first - run.len()..first)
+            })
+        };
+        let starts = &mut self.starts;
+        starts.clear();
+        starts.resize(clustering.cluster_count + 1, 0);
+        for (label, run) in runs().filter(|(label, _)| *label >= 0) {
+            starts[label as usize + 1] += run.len();
         }
-        let mut members: Vec<Vec<u32>> = sizes.iter().map(|&n| Vec::with_capacity(n)).collect();
-        for (i, &label) in clustering.labels.iter().enumerate() {
-            if label >= 0 {
-                members[label as usize].push(i as u32);
+        for c in 1..starts.len() {
+            starts[c] += starts[c - 1];
+        }
+        let grouped = starts[clustering.cluster_count];
+        // Every slot is written before it is read, so the buffers only ever grow.
+        if self.grouped_ids.len() < grouped {
+            self.grouped_ids.resize(grouped, 0);
+            self.grouped_points.resize(grouped, Point2::origin());
+        }
+        let cursor = &mut self.cursor;
+        cursor.clear();
+        cursor.extend_from_slice(&starts[..clustering.cluster_count]);
+        for (label, run) in runs().filter(|(label, _)| *label >= 0) {
+            let at = cursor[label as usize];
+            cursor[label as usize] += run.len();
+            self.grouped_points[at..at + run.len()].copy_from_slice(&points[run.clone()]);
+            for (id, i) in self.grouped_ids[at..at + run.len()].iter_mut().zip(run) {
+                *id = i as u32;
             }
         }
-        let clusters = members
-            .into_iter()
-            .enumerate()
-            .map(|(id, members)| {
-                let gathered = &mut self.gathered;
-                gathered.clear();
-                gathered.extend(members.iter().map(|&i| points[i as usize]));
+        let clusters = (0..clustering.cluster_count)
+            .map(|id| {
+                let range = self.starts[id]..self.starts[id + 1];
+                let gathered = &self.grouped_points[range.clone()];
                 let hull = viewpoint
                     .and_then(|o| {
                         hull_of_scan_cluster(gathered, &o, &mut self.fan, &mut self.hulls)
@@ -165,7 +189,7 @@ impl Perceiver {
                 let model = fit_model(settings.model, gathered, &hull, &settings.fit);
                 Cluster {
                     id: id as u32,
-                    members,
+                    members: self.grouped_ids[range].to_vec(),
                     hull,
                     model,
                 }

@@ -150,31 +150,35 @@ pub fn fit_model(
     }
 }
 
-fn mean(points: &[Point2<f64>]) -> Point2<f64> {
-    if points.is_empty() {
-        return Point2::origin();
-    }
-    let sum = points
-        .iter()
-        .fold(nalgebra::Vector2::zeros(), |acc, p| acc + p.coords);
-    Point2::from(sum / points.len() as f64)
-}
-
-/// Population covariance (divided by n): for points spread evenly along a wall of length L
-/// it gives the variance L^2 / 12 that DESIGN's note on eq. (7) assumes.
-fn covariance(points: &[Point2<f64>], m: &Point2<f64>) -> (f64, f64, f64) {
-    if points.is_empty() {
-        return (0.0, 0.0, 0.0);
-    }
+/// Mean and population covariance (divided by n: for points spread evenly along a wall of
+/// length L it gives the variance L^2 / 12 that DESIGN's note on eq. (7) assumes).
+///
+/// One pass over the points, about the first of them rather than the origin, so that the
+/// moments are of the cluster's own size and the cancellation in `E[d^2] - E[d]^2` costs a
+/// few bits at most; two passes (mean, then deviations) cost twice the time in dependent
+/// additions.
+fn mean_and_covariance(points: &[Point2<f64>]) -> (Point2<f64>, (f64, f64, f64)) {
+    let Some(origin) = points.first() else {
+        return (Point2::origin(), (0.0, 0.0, 0.0));
+    };
+    let (mut sx, mut sy) = (0.0, 0.0);
     let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
     for p in points {
-        let d = p - m;
-        sxx += d.x * d.x;
-        sxy += d.x * d.y;
-        syy += d.y * d.y;
+        let (dx, dy) = (p.x - origin.x, p.y - origin.y);
+        sx += dx;
+        sy += dy;
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
     }
     let inv_n = 1.0 / points.len() as f64;
-    (sxx * inv_n, sxy * inv_n, syy * inv_n)
+    let (mx, my) = (sx * inv_n, sy * inv_n);
+    let covariance = (
+        (sxx * inv_n - mx * mx).max(0.0),
+        sxy * inv_n - mx * my,
+        (syy * inv_n - my * my).max(0.0),
+    );
+    (Point2::new(origin.x + mx, origin.y + my), covariance)
 }
 
 /// Raises both semi-axes to at least `min_m`. Growing a semi-axis with the centre and
@@ -216,13 +220,12 @@ fn scaled_to_cover(shape: Ellipse, hull: &[Point2<f64>], grow_only: bool) -> Ell
 }
 
 fn circle_centroid(points: &[Point2<f64>], hull: &[Point2<f64>], s: &ModelSettings) -> Ellipse {
-    let unit = Ellipse::circle(mean(points), 1.0);
+    let unit = Ellipse::circle(mean_and_covariance(points).0, 1.0);
     clamp_axes(scaled_to_cover(unit, hull, false), s.min_semi_axis_m)
 }
 
 fn ellipse_paper(points: &[Point2<f64>], s: &ModelSettings) -> Ellipse {
-    let m = mean(points);
-    let (sxx, sxy, syy) = covariance(points, &m);
+    let (m, (sxx, sxy, syy)) = mean_and_covariance(points);
     clamp_axes(
         Ellipse::from_scatter(m, sxx, sxy, syy, 1.5),
         s.min_semi_axis_m,
@@ -230,8 +233,7 @@ fn ellipse_paper(points: &[Point2<f64>], s: &ModelSettings) -> Ellipse {
 }
 
 fn ellipse_cover(points: &[Point2<f64>], hull: &[Point2<f64>], s: &ModelSettings) -> Ellipse {
-    let m = mean(points);
-    let (sxx, sxy, syy) = covariance(points, &m);
+    let (m, (sxx, sxy, syy)) = mean_and_covariance(points);
     // Clamp first: a collinear cluster has a zero minor axis, which no scale can fix.
     let shape = clamp_axes(
         Ellipse::from_scatter(m, sxx, sxy, syy, 1.0),

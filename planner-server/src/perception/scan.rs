@@ -48,32 +48,48 @@ pub fn scan_to_points(
     out.points_in_world.reserve(scan.ranges_m.len());
     out.beams.reserve(scan.ranges_m.len());
     let world_from_sensor = world_from_robot.compose(&mount.robot_from_sensor);
-    // Beam directions in the world frame by rotating the previous one by the increment: one
-    // complex multiply per beam instead of a sin_cos. The drift over 10^4 beams is ~1e-12 rad;
-    // every 256 beams the direction is recomputed exactly anyway.
-    let (step_sin, step_cos) = scan.angle_increment_rad.sin_cos();
-    let (mut sin, mut cos) = (0.0, 1.0);
+    // Beam directions in the world frame by rotation rather than a sin_cos per beam: every
+    // BLOCK beams the block's first direction turns by BLOCK increments, and each beam of the
+    // block is that direction turned by its own offset, from a table. Turning beam by beam
+    // would chain every beam's multiply on the one before it; this way only one in BLOCK
+    // does. The drift over 256 beams is ~1e-13 rad, and every 256 beams the direction is
+    // recomputed exactly anyway.
+    const BLOCK: usize = 16;
+    let step = scan.angle_increment_rad.sin_cos();
+    let mut offsets = [(0.0, 1.0); BLOCK];
+    for j in 1..BLOCK {
+        offsets[j] = turned(offsets[j - 1], step);
+    }
+    let block_step = turned(offsets[BLOCK - 1], step);
+    let mut block_direction = (0.0, 1.0);
     let (ox, oy) = (world_from_sensor.x_m, world_from_sensor.y_m);
-    for (beam, &range_m) in scan.ranges_m.iter().enumerate() {
-        if beam % 256 == 0 {
-            (sin, cos) = (world_from_sensor.theta_rad + scan.beam_angle_rad(beam)).sin_cos();
+    for (block, ranges_m) in scan.ranges_m.chunks(BLOCK).enumerate() {
+        let first_beam = block * BLOCK;
+        block_direction = if first_beam % 256 == 0 {
+            (world_from_sensor.theta_rad + scan.beam_angle_rad(first_beam)).sin_cos()
         } else {
-            (sin, cos) = (
-                sin * step_cos + cos * step_sin,
-                cos * step_cos - sin * step_sin,
-            );
-        }
-        if !is_valid_return(range_m, scan.range_min_m, scan.range_max_m) {
-            continue;
-        }
-        let r = f64::from(range_m);
-        let (x_m, y_m) = (ox + r * cos, oy + r * sin);
-        // A non-finite pose or angle would poison every model built from this point.
-        if x_m.is_finite() && y_m.is_finite() {
-            out.points_in_world.push(Point2::new(x_m, y_m));
-            out.beams.push(beam as u32);
+            turned(block_direction, block_step)
+        };
+        for ((j, &range_m), &offset) in ranges_m.iter().enumerate().zip(&offsets) {
+            if !is_valid_return(range_m, scan.range_min_m, scan.range_max_m) {
+                continue;
+            }
+            let (sin, cos) = turned(block_direction, offset);
+            let r = f64::from(range_m);
+            let (x_m, y_m) = (ox + r * cos, oy + r * sin);
+            // A non-finite pose or angle would poison every model built from this point.
+            if x_m.is_finite() && y_m.is_finite() {
+                out.points_in_world.push(Point2::new(x_m, y_m));
+                out.beams.push((first_beam + j) as u32);
+            }
         }
     }
+}
+
+/// The direction `(sin, cos)` turned by the angle whose `(sin, cos)` is `by`.
+#[inline]
+fn turned((sin, cos): (f64, f64), (by_sin, by_cos): (f64, f64)) -> (f64, f64) {
+    (sin * by_cos + cos * by_sin, cos * by_cos - sin * by_sin)
 }
 
 #[cfg(test)]
