@@ -108,9 +108,12 @@ pub struct DbscanWorkspace {
     sets: DisjointSets,
     /// Per cell, the sorted position of its first core point, or [`NONE`].
     first_core: Vec<u32>,
-    /// Per set root, the lowest input index among its core points, and then its label.
+    /// Per set root, the lowest input index among its core points, and then its label;
+    /// [`NONE`] elsewhere, and everywhere between runs.
     lowest_id: Vec<u32>,
     roots: Vec<u32>,
+    /// Per clique cell with core points, their label.
+    cell_label: Vec<u32>,
     hood: Vec<u32>,
 }
 
@@ -179,7 +182,6 @@ impl DbscanWorkspace {
             core,
             sets,
             first_core,
-            hood,
             ..
         } = self;
         sets.reset(grid.ids.len());
@@ -210,23 +212,21 @@ impl DbscanWorkspace {
         // Immediate neighbours first, so that most of the outer ring is already joined through
         // them and skipped. Only the forward half of each ring: of the two steps between two
         // cells one is forward, so every unordered pair of cells is met once.
-        for ring in [&FORWARD_INNER[..], &FORWARD_OUTER[..]] {
+        for ring in [Ring::ForwardInner, Ring::ForwardOuter] {
             for (c, a) in grid.cells.iter().enumerate() {
                 let fa = first_core[c];
                 if fa == NONE {
                     continue;
                 }
-                hood.clear();
-                grid.collect(c, ring, hood);
-                for &d in hood.iter() {
-                    let fb = first_core[d as usize];
+                grid.for_each_cell(c, ring, |d| {
+                    let fb = first_core[d];
                     if fb == NONE {
-                        continue;
+                        return;
                     }
-                    let b = &grid.cells[d as usize];
+                    let b = &grid.cells[d];
                     if a.clique && b.clique {
                         if sets.find(fa as usize) == sets.find(fb as usize) {
-                            continue;
+                            return;
                         }
                         let linked = a
                             .range()
@@ -242,7 +242,7 @@ impl DbscanWorkspace {
                             }
                         }
                     }
-                }
+                });
             }
         }
     }
@@ -250,7 +250,8 @@ impl DbscanWorkspace {
     /// Labels core points: cluster ids in scan order of each set's lowest-indexed core point.
     ///
     /// A cell's slots hold its points in input order, so a clique cell's first core point is
-    /// its lowest-indexed one and the only one to look at.
+    /// its lowest-indexed one and the only one to look at. Labels are written a run of the
+    /// layout at a time, in input order: a run of a clique cell that is all core is one fill.
     #[inline(never)]
     fn number_clusters(&mut self, n: usize) -> Clustering {
         let Self {
@@ -260,6 +261,7 @@ impl DbscanWorkspace {
             first_core,
             lowest_id,
             roots,
+            cell_label,
             ..
         } = self;
         let mut clustering = Clustering {
@@ -267,8 +269,10 @@ impl DbscanWorkspace {
             core: vec![false; n],
             cluster_count: 0,
         };
-        lowest_id.clear();
-        lowest_id.resize(grid.ids.len(), NONE);
+        // Per root, the lowest input index, then the label; NONE elsewhere between runs.
+        if lowest_id.len() < grid.ids.len() {
+            lowest_id.resize(grid.ids.len(), NONE);
+        }
         roots.clear();
         let mut note = |s: usize| {
             let root = sets.find(s);
@@ -289,25 +293,47 @@ impl DbscanWorkspace {
             }
         }
         roots.sort_unstable_by_key(|&root| lowest_id[root as usize]);
-        // From here on `lowest_id` holds each root's label.
         for (label, &root) in roots.iter().enumerate() {
             lowest_id[root as usize] = label as u32;
         }
-        for (cell, &first) in grid.cells.iter().zip(first_core.iter()) {
-            if first == NONE {
+        cell_label.clear();
+        cell_label.extend(
+            grid.cells
+                .iter()
+                .zip(first_core.iter())
+                .map(|(cell, &first)| {
+                    if cell.clique && first != NONE {
+                        lowest_id[sets.find(first as usize)]
+                    } else {
+                        NONE
+                    }
+                }),
+        );
+        for run in &grid.runs {
+            let c = run.cell as usize;
+            if first_core[c] == NONE {
                 continue;
             }
-            let cell_label = lowest_id[sets.find(first as usize)];
-            for s in cell.range().filter(|&s| core[s]) {
-                let label = if cell.clique {
-                    cell_label
+            let ids = run.first as usize..(run.first + run.len) as usize;
+            let slots = run.slot as usize..(run.slot + run.len) as usize;
+            let label = cell_label[c];
+            if label != NONE && core[slots.clone()].iter().all(|&k| k) {
+                clustering.labels[ids.clone()].fill(label as i32);
+                clustering.core[ids].fill(true);
+                continue;
+            }
+            for (id, s) in ids.zip(slots).filter(|&(_, s)| core[s]) {
+                let label = if label != NONE {
+                    label
                 } else {
                     lowest_id[sets.find(s)]
                 };
-                let id = grid.ids[s] as usize;
                 clustering.labels[id] = label as i32;
                 clustering.core[id] = true;
             }
+        }
+        for &root in roots.iter() {
+            lowest_id[root as usize] = NONE;
         }
         clustering.cluster_count = roots.len();
         clustering
@@ -392,12 +418,16 @@ impl Cell {
     }
 }
 
-/// Consecutive input points that fall in one cell of the dense table.
+/// Consecutive input points that fall in one cell, and where they went: input indices
+/// `first..first + len` are sorted positions `slot..slot + len` of cell `cell`.
 #[derive(Clone, Copy, Debug)]
 struct Run {
+    /// The dense table entry of the cell, until the cells are numbered.
     key: u32,
+    cell: u32,
     first: u32,
     len: u32,
+    slot: u32,
 }
 
 /// Finite points grouped by grid cell, stored as contiguous coordinates. Cells are in
@@ -420,6 +450,8 @@ struct Grid {
     table: Vec<u32>,
     /// Row length of `table`.
     stride: usize,
+    /// Each [`Ring`]'s steps as offsets in `table`, for this run's stride.
+    offsets: [Vec<isize>; 3],
     occupied: Vec<u32>,
     runs: Vec<Run>,
     /// The sparse layout's sort.
@@ -449,6 +481,7 @@ impl Grid {
         }
         self.occupied.clear();
         self.cells.clear();
+        self.runs.clear();
         self.dense = false;
         let finite = |p: &Point2<f64>| p.x.is_finite() && p.y.is_finite();
         let (mut min_x, mut min_y) = (f64::INFINITY, f64::INFINITY);
@@ -554,11 +587,12 @@ impl Grid {
         // read-modify-writes and copies the run in one go. Cells of the dense table fit u32
         // (its size is bounded by the point count), and a float-to-u32 cast saturates in fewer
         // instructions than one to u64.
-        self.runs.clear();
         let mut run = Run {
             key: NONE,
+            cell: NONE,
             first: 0,
             len: 0,
+            slot: 0,
         };
         for (i, p) in points.iter().enumerate() {
             let key = if finite(p) {
@@ -578,6 +612,7 @@ impl Grid {
                 key,
                 first: i as u32,
                 len: 1,
+                ..run
             };
         }
         if run.key != NONE {
@@ -608,8 +643,10 @@ impl Grid {
             start += count;
             self.table[k] = self.cells.len() as u32;
         }
-        for run in &self.runs {
-            let cell = &mut self.cells[self.table[run.key as usize] as usize - 1];
+        for run in self.runs.iter_mut() {
+            run.cell = self.table[run.key as usize] - 1;
+            let cell = &mut self.cells[run.cell as usize];
+            run.slot = cell.end;
             let (at, len) = (cell.end as usize, run.len as usize);
             cell.end += run.len;
             let source = &points[run.first as usize..][..len];
@@ -624,6 +661,14 @@ impl Grid {
             }
         }
         self.stride = stride;
+        for (offsets, steps) in self.offsets.iter_mut().zip(RING_STEPS) {
+            offsets.clear();
+            offsets.extend(
+                steps
+                    .iter()
+                    .map(|&(dr, dc)| dr as isize * stride as isize + dc as isize),
+            );
+        }
         self.dense = true;
     }
 
@@ -653,6 +698,17 @@ impl Grid {
                     clique: true,
                 }),
             }
+            let cell = self.cells.len() as u32 - 1;
+            match self.runs.last_mut() {
+                Some(run) if run.cell == cell && run.first + run.len == id => run.len += 1,
+                _ => self.runs.push(Run {
+                    key: NONE,
+                    cell,
+                    first: id,
+                    len: 1,
+                    slot: slot as u32,
+                }),
+            }
             let p = &points[id as usize];
             self.xs[slot] = p.x;
             self.ys[slot] = p.y;
@@ -677,27 +733,25 @@ impl Grid {
     /// Fills `out` with the occupied cells of the 5 x 5 block around cell `c` (itself included).
     fn hood(&self, c: usize, out: &mut Vec<u32>) {
         out.clear();
-        self.collect(c, &[(0, 0)], out);
-        self.collect(c, &INNER, out);
-        self.collect(c, &OUTER, out);
+        self.for_each_cell(c, Ring::Hood, |d| out.push(d as u32));
     }
 
-    /// Appends to `out` the occupied cells `steps` away from cell `c`.
-    fn collect(&self, c: usize, steps: &[(i64, i64)], out: &mut Vec<u32>) {
+    /// Calls `f` with each occupied cell `ring`'s steps away from cell `c`.
+    #[inline]
+    fn for_each_cell(&self, c: usize, ring: Ring, mut f: impl FnMut(usize)) {
         let cell = self.cells[c];
         if self.dense {
             // The table is small (bounded by the point count) and padded by the block's reach.
             let here = (cell.row as usize + PAD) * self.stride + cell.col as usize + PAD;
-            for &(dr, dc) in steps {
-                let k = here as i64 + dr * self.stride as i64 + dc;
-                let d = self.table[k as usize];
+            for &offset in &self.offsets[ring as usize] {
+                let d = self.table[here.wrapping_add_signed(offset)];
                 if d != 0 {
-                    out.push(d - 1);
+                    f(d as usize - 1);
                 }
             }
             return;
         }
-        for &(dr, dc) in steps {
+        for &(dr, dc) in RING_STEPS[ring as usize] {
             // A step off either end of u64 names no cell (and must not alias another).
             let (Some(row), Some(col)) = (
                 cell.row.checked_add_signed(dr),
@@ -706,14 +760,29 @@ impl Grid {
                 continue;
             };
             if let Some(d) = self.cell_at(row, col) {
-                out.push(d as u32);
+                f(d);
             }
         }
     }
 }
 
-/// Steps to the 8 cells around a cell.
-const INNER: [(i64, i64); 8] = [
+/// The sets of steps between cells that the stages walk.
+#[derive(Clone, Copy, Debug)]
+enum Ring {
+    /// The 5 x 5 block, the cell itself first, then the 8 cells around it, then the 16 two
+    /// steps away.
+    Hood,
+    /// The steps of the 8 cells around that lead to later cells in row-major order.
+    ForwardInner,
+    /// The steps of the 16 cells two steps away that lead to later cells in row-major order.
+    ForwardOuter,
+}
+
+/// Each [`Ring`]'s `(row, col)` steps.
+const RING_STEPS: [&[(i64, i64)]; 3] = [&HOOD, &FORWARD_INNER, &FORWARD_OUTER];
+
+const HOOD: [(i64, i64); 25] = [
+    (0, 0),
     (-1, -1),
     (-1, 0),
     (-1, 1),
@@ -722,10 +791,6 @@ const INNER: [(i64, i64); 8] = [
     (1, -1),
     (1, 0),
     (1, 1),
-];
-
-/// Steps to the 16 cells two steps away.
-const OUTER: [(i64, i64); 16] = [
     (-2, -2),
     (-2, -1),
     (-2, 0),
@@ -744,8 +809,8 @@ const OUTER: [(i64, i64); 16] = [
     (2, 2),
 ];
 
-/// The steps of [`INNER`] and [`OUTER`] that lead to later cells in row-major order.
 const FORWARD_INNER: [(i64, i64); 4] = [(0, 1), (1, -1), (1, 0), (1, 1)];
+
 const FORWARD_OUTER: [(i64, i64); 8] = [
     (0, 2),
     (1, -2),
