@@ -34,6 +34,20 @@ pub fn is_valid_return(range_m: f32, range_min_m: f32, range_max_m: f32) -> bool
     range_m.is_finite() && range_m > 0.0 && range_m >= range_min_m && range_m <= range_max_m
 }
 
+/// The window `[lo, hi]` that [`is_valid_return`] amounts to for a scan's limits: two
+/// comparisons a beam instead of four. `None` when no return can be valid (a NaN limit).
+fn valid_window(range_min_m: f32, range_max_m: f32) -> Option<(f32, f32)> {
+    if range_min_m.is_nan() || range_max_m.is_nan() {
+        return None;
+    }
+    // `r > 0` is `r >= ` the least positive float, and a finite `r <= max` is `r <=` the
+    // least of `max` and the greatest float; a NaN `r` fails both comparisons.
+    Some((
+        range_min_m.max(f32::from_bits(1)),
+        range_max_m.min(f32::MAX),
+    ))
+}
+
 /// Converts the valid returns of `scan`, taken at `world_from_robot`, to world-frame points.
 ///
 /// `out` is cleared and refilled so that a planner loop can reuse its buffers.
@@ -63,6 +77,24 @@ pub fn scan_to_points(
     let block_step = turned(offsets[BLOCK - 1], step);
     let mut block_direction = (0.0, 1.0);
     let (ox, oy) = (world_from_sensor.x_m, world_from_sensor.y_m);
+    let Some((lo_m, hi_m)) = valid_window(scan.range_min_m, scan.range_max_m) else {
+        return;
+    };
+    // With a finite origin and finite beam angles every point is finite: directions are unit
+    // vectors, ranges at most f32::MAX, and adding so little to a finite origin cannot
+    // overflow. Otherwise each point is checked.
+    let last_beam_rad = scan.beam_angle_rad(scan.ranges_m.len());
+    let all_finite = [
+        ox,
+        oy,
+        world_from_sensor.theta_rad,
+        scan.angle_min_rad,
+        last_beam_rad,
+    ]
+    .iter()
+    .all(|v| v.is_finite())
+        && (world_from_sensor.theta_rad + last_beam_rad).is_finite()
+        && scan.angle_increment_rad.is_finite();
     for (block, ranges_m) in scan.ranges_m.chunks(BLOCK).enumerate() {
         let first_beam = block * BLOCK;
         block_direction = if first_beam % 256 == 0 {
@@ -71,17 +103,18 @@ pub fn scan_to_points(
             turned(block_direction, block_step)
         };
         for ((j, &range_m), &offset) in ranges_m.iter().enumerate().zip(&offsets) {
-            if !is_valid_return(range_m, scan.range_min_m, scan.range_max_m) {
+            if !(range_m >= lo_m && range_m <= hi_m) {
                 continue;
             }
             let (sin, cos) = turned(block_direction, offset);
             let r = f64::from(range_m);
             let (x_m, y_m) = (ox + r * cos, oy + r * sin);
             // A non-finite pose or angle would poison every model built from this point.
-            if x_m.is_finite() && y_m.is_finite() {
-                out.points_in_world.push(Point2::new(x_m, y_m));
-                out.beams.push((first_beam + j) as u32);
+            if !(all_finite || (x_m.is_finite() && y_m.is_finite())) {
+                continue;
             }
+            out.points_in_world.push(Point2::new(x_m, y_m));
+            out.beams.push((first_beam + j) as u32);
         }
     }
 }
@@ -122,6 +155,22 @@ mod tests {
         let mut out = ScanPoints::default();
         scan_to_points(&s, &Pose2::default(), &SensorMount::default(), &mut out);
         assert_eq!(out.beams, vec![0, 6, 7]);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn the_window_is_the_validity_rule(
+            range in proptest::num::f32::ANY,
+            min in proptest::num::f32::ANY,
+            max in proptest::num::f32::ANY,
+            pick in 0usize..8,
+        ) {
+            // Arbitrary floats rarely hit the edges: pick some ranges at the limits too.
+            let edge = [range, min, max, 0.0, -0.0, f32::INFINITY, f32::NAN, f32::from_bits(1)];
+            let r = edge[pick];
+            let in_window = valid_window(min, max).is_some_and(|(lo, hi)| r >= lo && r <= hi);
+            proptest::prop_assert_eq!(in_window, is_valid_return(r, min, max));
+        }
     }
 
     #[test]
@@ -175,14 +224,15 @@ mod tests {
 
     #[test]
     fn non_finite_pose_gives_no_points_rather_than_nan_points() {
-        let s = scan(vec![1.0; 8]);
-        let mut out = ScanPoints::default();
-        scan_to_points(
-            &s,
-            &Pose2::new(f64::NAN, 0.0, 0.0),
-            &SensorMount::default(),
-            &mut out,
-        );
-        assert!(out.points_in_world.is_empty());
+        let s = scan(vec![1.0; 40]);
+        for pose in [
+            Pose2::new(f64::NAN, 0.0, 0.0),
+            Pose2::new(0.0, f64::INFINITY, 0.0),
+            Pose2::new(0.0, 0.0, f64::NAN),
+        ] {
+            let mut out = ScanPoints::default();
+            scan_to_points(&s, &pose, &SensorMount::default(), &mut out);
+            assert!(out.points_in_world.is_empty(), "{pose:?}");
+        }
     }
 }
