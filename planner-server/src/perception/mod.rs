@@ -245,6 +245,28 @@ mod tests {
         parse_scan_json(&path, &text).expect("valid scan")
     }
 
+    /// One perceiver over a stream of different inputs gives what a fresh one gives each time:
+    /// nothing a scan leaves in the buffers reaches the next.
+    #[test]
+    fn a_kept_perceiver_matches_fresh_ones() {
+        let scans = [shipped("room_2048.json"), shipped("paper_360.json")];
+        let mut perceiver = Perceiver::default();
+        for kind in ModelKind::ALL {
+            let settings = PerceptionSettings {
+                model: kind,
+                ..PerceptionSettings::default()
+            };
+            for (scan, pose, mount) in scans.iter().chain(scans.iter().rev()) {
+                let kept = perceiver.perceive_scan(scan, pose, mount, &settings);
+                assert_eq!(kept, perceive_scan(scan, pose, mount, &settings), "{kind}");
+            }
+            // A cluster-free input, and the points path.
+            let few = vec![Point2::new(0.0, 0.0), Point2::new(5.0, 5.0)];
+            let kept = perceiver.perceive_points(few.clone(), &settings);
+            assert_eq!(kept, perceive_points(few, &settings));
+        }
+    }
+
     /// Every cluster of the shipped scans, the one across the first beam included, takes the
     /// fan path, and its hull is the sorted chain's.
     #[test]
