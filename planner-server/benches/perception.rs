@@ -4,9 +4,9 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use planner_server::inspect::parse_scan_json;
-use planner_server::perception::dbscan::DbscanWorkspace;
 use planner_server::perception::{
-    scan_to_points, ModelKind, Perceiver, PerceptionSettings, ScanPoints,
+    perceive_scan, scan_to_points, DbscanWorkspace, ModelKind, Perceiver, PerceptionSettings,
+    ScanPoints,
 };
 use std::hint::black_box;
 use std::path::PathBuf;
@@ -48,6 +48,17 @@ fn perception(c: &mut Criterion) {
                 })
             });
         }
+    }
+    group.finish();
+
+    // The one-shot call, which sets up every buffer afresh: what `inspect` pays.
+    let mut group = c.benchmark_group("perceive_scan_one_shot");
+    for (label, file) in scenes {
+        let (scan, pose, mount) = load(file);
+        let settings = PerceptionSettings::default();
+        group.bench_with_input(BenchmarkId::new("ellipse-mvee", label), &scan, |b, scan| {
+            b.iter(|| perceive_scan(black_box(scan), &pose, &mount, &settings).expect("valid"))
+        });
     }
     group.finish();
 
