@@ -31,9 +31,10 @@
 //! points are one set, so the union-find links only its first one.
 //!
 //! Cells are laid out by a counting sort over a dense, padded cell table when the extent allows
-//! (any LiDAR scan) and by a comparison sort of the points' cells otherwise. Expected cost
-//! O(n + c log c) for bounded density, with c occupied cells (a few hundred in a scan). The
-//! buffers, the table among them, live in a [`DbscanWorkspace`] that a stream of scans reuses.
+//! (any LiDAR scan) and by a comparison sort of the points' cells otherwise. Expected cost O(n)
+//! for bounded density in the dense layout, O(n log n) in the sparse one. "Sorted positions"
+//! below are the points' places in that cell-by-cell order. The buffers, the table among them,
+//! live in a [`DbscanWorkspace`] that a stream of scans reuses.
 
 use super::PerceptionError;
 use nalgebra::Point2;
