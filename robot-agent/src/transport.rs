@@ -83,13 +83,23 @@ pub enum TransportError {
     },
 }
 
+/// A free port on the loopback interface.
+const LOOPBACK_ANY_PORT: &str = "tcp/127.0.0.1:0";
+
 impl ZenohArgs {
-    /// Flags for a session on loopback only, as tests and single-machine runs want it.
+    /// Flags for a session on loopback only, as tests and single-machine runs want it. A peer
+    /// or router given nothing to listen on listens on a free loopback port: zenoh's own
+    /// default for them is every interface.
     pub fn loopback(mode: Mode, connect: &[String], listen: &[String]) -> Self {
+        let listen = if listen.is_empty() && mode != Mode::Client {
+            vec![LOOPBACK_ANY_PORT.to_string()]
+        } else {
+            listen.to_vec()
+        };
         Self {
             mode: Some(mode),
             connect: connect.to_vec(),
-            listen: listen.to_vec(),
+            listen,
             no_multicast_scouting: true,
             config: None,
         }
@@ -253,6 +263,23 @@ mod tests {
                 .expect("scouting"),
             "false"
         );
+    }
+
+    #[test]
+    fn loopback_peers_and_routers_never_listen_beyond_loopback() {
+        for mode in [Mode::Peer, Mode::Router] {
+            let args = ZenohArgs::loopback(mode, &["tcp/127.0.0.1:7447".into()], &[]);
+            let config = args.to_config().expect("valid flags");
+            let listen = config.get_json("listen/endpoints").expect("listen");
+            assert!(listen.contains(LOOPBACK_ANY_PORT), "{mode:?}: {listen}");
+            assert!(
+                !listen.contains("[::]") && !listen.contains("0.0.0.0"),
+                "{listen}"
+            );
+        }
+        // A client does not listen at all: nothing is added for it.
+        let client = ZenohArgs::loopback(Mode::Client, &["tcp/127.0.0.1:7447".into()], &[]);
+        assert!(client.listen.is_empty());
     }
 
     #[test]
