@@ -80,25 +80,20 @@ pub fn scan_to_points(
     let Some((lo_m, hi_m)) = valid_window(scan.range_min_m, scan.range_max_m) else {
         return;
     };
-    // With a finite origin and finite beam angles every point is finite: directions are unit
-    // vectors, ranges at most f32::MAX, and adding so little to a finite origin cannot
-    // overflow. Otherwise each point is checked.
-    let last_beam_rad = scan.beam_angle_rad(scan.ranges_m.len());
-    let all_finite = [
-        ox,
-        oy,
-        world_from_sensor.theta_rad,
-        scan.angle_min_rad,
-        last_beam_rad,
-    ]
-    .iter()
-    .all(|v| v.is_finite())
-        && (world_from_sensor.theta_rad + last_beam_rad).is_finite()
-        && scan.angle_increment_rad.is_finite();
+    // With a finite origin and finite world angles for every beam, every point is finite:
+    // directions are unit vectors, ranges at most f32::MAX, and adding so little to a finite
+    // origin cannot overflow. The world angle of beam b is monotone in b, so it is finite for
+    // every beam when it is at both ends (a finite sum has finite terms, so this also covers
+    // the increment). Otherwise each point is checked.
+    let world_angle_rad = |beam: usize| world_from_sensor.theta_rad + scan.beam_angle_rad(beam);
+    let all_finite = ox.is_finite()
+        && oy.is_finite()
+        && world_angle_rad(0).is_finite()
+        && world_angle_rad(scan.ranges_m.len()).is_finite();
     for (block, ranges_m) in scan.ranges_m.chunks(BLOCK).enumerate() {
         let first_beam = block * BLOCK;
         block_direction = if first_beam % 256 == 0 {
-            (world_from_sensor.theta_rad + scan.beam_angle_rad(first_beam)).sin_cos()
+            world_angle_rad(first_beam).sin_cos()
         } else {
             turned(block_direction, block_step)
         };
@@ -234,5 +229,32 @@ mod tests {
             scan_to_points(&s, &pose, &SensorMount::default(), &mut out);
             assert!(out.points_in_world.is_empty(), "{pose:?}");
         }
+    }
+
+    #[test]
+    fn beam_angles_that_overflow_give_no_nan_points() {
+        // Every number finite, but heading plus the first beam's angle overflows while
+        // heading plus the last beam's does not.
+        let s = LaserScan {
+            angle_min_rad: 1e308,
+            angle_increment_rad: -1e307,
+            range_min_m: 0.1,
+            range_max_m: 10.0,
+            ranges_m: vec![1.0; 8],
+        };
+        let mut out = ScanPoints::default();
+        scan_to_points(
+            &s,
+            &Pose2::new(0.0, 0.0, 1e308),
+            &SensorMount::default(),
+            &mut out,
+        );
+        assert!(
+            out.points_in_world
+                .iter()
+                .all(|p| p.x.is_finite() && p.y.is_finite()),
+            "{:?}",
+            out.points_in_world
+        );
     }
 }
