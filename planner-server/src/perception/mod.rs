@@ -129,18 +129,18 @@ impl Perceiver {
         points: Vec<Point2<f64>>,
         settings: &PerceptionSettings,
     ) -> Result<Percept, PerceptionError> {
+        settings.validate()?;
         self.perceive(points, None, settings)
     }
 
     /// `viewpoint`: where the sensor that saw `points`, in order, stood; it lets the hulls
-    /// skip their sort.
+    /// skip their sort. The callers have validated `settings`.
     fn perceive(
         &mut self,
         points: Vec<Point2<f64>>,
         viewpoint: Option<Point2<f64>>,
         settings: &PerceptionSettings,
     ) -> Result<Percept, PerceptionError> {
-        settings.validate()?;
         let clustering = self.dbscan.run(&points, &settings.dbscan)?;
         // Clusters' points grouped by a counting sort over the labels, a run of equal labels
         // at a time: in a scan a cluster is a few runs of consecutive beams.
