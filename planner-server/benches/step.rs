@@ -37,13 +37,16 @@ fn step(c: &mut Criterion) {
                 qp_solver,
                 ..SafetySettings::default()
             };
-            let mut planner = RobotPlanner::new(PerceptionSettings::default(), safety);
+            let Ok(mut planner) = RobotPlanner::new(PerceptionSettings::default(), safety) else {
+                panic!("the default settings are valid");
+            };
             group.bench_function(BenchmarkId::new(label, name), |b| {
                 b.iter(|| {
                     planner.plan(
                         black_box(&scan),
                         black_box(&world_from_robot),
                         goal,
+                        &[],
                         &mut NoClock,
                     )
                 })

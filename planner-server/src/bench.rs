@@ -3,7 +3,7 @@
 
 use crate::inspect::{parse_points_csv, parse_scan_json, InputError};
 use crate::perception::{PerceptionSettings, SensorMount};
-use crate::planner::{RobotPlanner, Stopwatch};
+use crate::planner::{status_name, PlanError, RobotPlanner, Stopwatch};
 use crate::safety::SafetySettings;
 use nalgebra::Point2;
 use proto::{LaserScan, Pose2};
@@ -90,7 +90,12 @@ pub struct BenchReport {
     /// Valid points perception worked on.
     pub points: usize,
     pub clusters: usize,
+    /// Obstacle models the safety filter saw: a split cluster counts each piece.
+    pub models: usize,
     pub model: String,
+    pub controller: String,
+    /// The last step's outcome (`solved`, `sensor-fault`, ...).
+    pub status: String,
     /// The safety filter alone, median.
     pub qp_median_ns: u64,
 }
@@ -104,8 +109,8 @@ pub fn bench_plan(
     safety: SafetySettings,
     iters: usize,
     clock: &mut dyn Stopwatch,
-) -> BenchReport {
-    let mut planner = RobotPlanner::new(perception, safety);
+) -> Result<BenchReport, PlanError> {
+    let mut planner = RobotPlanner::new(perception, safety)?;
     if let BenchInput::Scan { mount, .. } = input {
         planner.mount = *mount;
     }
@@ -114,11 +119,11 @@ pub fn bench_plan(
             scan,
             world_from_robot,
             ..
-        } => planner.plan(scan, world_from_robot, goal, clock),
+        } => planner.plan(scan, world_from_robot, goal, &[], clock),
         BenchInput::Points {
             points_in_world,
             world_from_robot,
-        } => planner.plan_points(points_in_world.clone(), world_from_robot, goal, clock),
+        } => planner.plan_points(points_in_world.clone(), world_from_robot, goal, &[], clock),
     };
     let iters = iters.max(1);
     for _ in 0..iters / 10 {
@@ -133,18 +138,28 @@ pub fn bench_plan(
         qp_ns.push(s.qp_ns);
         last = Some(s);
     }
-    let (points, clusters) = last
-        .and_then(|s| s.percept)
-        .map_or((0, 0), |p| (p.points.len(), p.clusters.len()));
-    BenchReport {
+    let status = last
+        .as_ref()
+        .map_or("none", |s| status_name(&s.command.status));
+    let (points, clusters, models) = last.and_then(|s| s.percept).map_or((0, 0, 0), |p| {
+        (
+            p.points.len(),
+            p.clusters.len(),
+            p.obstacle_models().count(),
+        )
+    });
+    Ok(BenchReport {
         median_ns: quantile(&mut plan_ns, 0.5),
         p99_ns: quantile(&mut plan_ns, 0.99),
         iters,
         points,
         clusters,
+        models,
         model: perception.model.to_string(),
+        controller: safety.controller.name().to_string(),
+        status: status.to_string(),
         qp_median_ns: quantile(&mut qp_ns, 0.5),
-    }
+    })
 }
 
 /// The `q` quantile (nearest rank) of `v`, 0 when empty.
@@ -180,8 +195,11 @@ mod tests {
                 SafetySettings::default(),
                 20,
                 &mut Ticks(0),
-            );
+            )
+            .expect("valid settings");
             assert_eq!(r.iters, 20);
+            assert_eq!(r.status, "solved", "{name}");
+            assert!(r.models >= r.clusters, "{name}: {r:?}");
             // Three readings per step, 1 us apart: start, filter start, end.
             assert_eq!((r.median_ns, r.qp_median_ns), (2000, 1000));
             assert!(r.points >= 50 && r.clusters >= 2, "{name}: {r:?}");

@@ -1,12 +1,14 @@
 //! `planner-server eval`: every model over the same seeded random worlds, in lockstep, and
 //! the figures a user picks a safety layer on. Pure but for the stopwatch handed to the runs.
 
-use crate::perception::ModelKind;
+use crate::perception::{ModelKind, PerceptionSettings};
+use crate::planner::PlanError;
 use crate::report::median_p99_us;
+use crate::safety::{Controller, SafetySettings};
 use crate::sim::{self, RobotRun, SimConfig, Stopwatch};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use robot_agent::world::World;
+use robot_agent::world::{World, WorldError};
 use serde::Serialize;
 use std::fmt::Write;
 use std::path::Path;
@@ -102,77 +104,165 @@ pub fn random_world(seed: u64, index: usize, p: &WorldParams) -> World {
         .expect("generated worlds keep start and goal clear and every value valid")
 }
 
-/// One model's figures over the worlds.
+/// One configuration the evaluation runs: a model and a controller with their settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalConfig {
+    pub name: String,
+    pub perception: PerceptionSettings,
+    pub safety: SafetySettings,
+}
+
+impl EvalConfig {
+    /// `model` under `controller`: the paper's controller gets the paper's perception (one
+    /// model per cluster, no pieces), the clearance controller the default one.
+    pub fn new(model: ModelKind, controller: Controller) -> Self {
+        let mut perception = PerceptionSettings {
+            model,
+            ..PerceptionSettings::default()
+        };
+        let safety = match controller {
+            Controller::Paper => {
+                perception.pieces.enabled = false;
+                SafetySettings::paper()
+            }
+            Controller::Clearance => SafetySettings::default(),
+        };
+        Self {
+            name: format!("{} / {}", model.name(), controller.name()),
+            perception,
+            safety,
+        }
+    }
+
+    /// Every model under every controller, the default configuration first.
+    pub fn all() -> Vec<EvalConfig> {
+        let mut out = Vec::new();
+        for controller in [Controller::Clearance, Controller::Paper] {
+            let mut models = ModelKind::ALL.to_vec();
+            models.sort_by_key(|m| *m != ModelKind::default());
+            out.extend(models.into_iter().map(|m| EvalConfig::new(m, controller)));
+        }
+        out
+    }
+}
+
+/// One configuration's figures over the runs (a run is one robot in one world).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ModelEval {
+    /// The configuration: `model / controller`.
     pub model: String,
+    /// Robot runs.
     pub worlds: usize,
     /// Reached without contact.
     pub successes: usize,
     pub success_rate: f64,
+    /// Runs that touched an obstacle or another robot.
     pub contacts: usize,
-    /// Over the worlds every model succeeded in.
+    /// Over the runs every configuration succeeded in, or when there are none, over this
+    /// configuration's successes.
     pub mean_path_length_m: f64,
     pub mean_time_s: f64,
     pub min_clearance_m: f64,
     /// Steps whose QP was infeasible, over all steps.
     pub qp_infeasible_rate: f64,
     pub fallback_rate: f64,
+    /// Steps answered with a stop because the scan could not be trusted, over all steps.
+    pub sensor_fault_rate: f64,
     pub plan_median_us: f64,
 }
 
-/// What `eval` produced: per model figures and the per-world outcomes.
-#[derive(Clone, Debug, Serialize)]
-pub struct EvalReport {
-    pub scenes: usize,
-    pub seed: u64,
-    /// Worlds every model succeeded in (the path and time means are over these).
-    pub common_successes: usize,
-    pub models: Vec<ModelEval>,
+/// One world's outcome under each configuration.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct WorldOutcome {
+    pub world: String,
+    pub robots: usize,
+    /// Per configuration, in the report's order: robots that reached without contact, and
+    /// robots in contact.
+    pub successes: Vec<usize>,
+    pub contacts: Vec<usize>,
 }
 
-/// Runs every model of `models` on worlds `0..scenes` of series `seed`. `progress` is
-/// called after each world with the number done.
+/// What `eval` produced: per configuration figures and the per-world outcomes.
+#[derive(Clone, Debug, Serialize)]
+pub struct EvalReport {
+    pub suite: String,
+    pub scenes: usize,
+    pub seed: u64,
+    /// Runs every configuration succeeded in (the path and time means are over these).
+    pub common_successes: usize,
+    pub models: Vec<ModelEval>,
+    pub per_world: Vec<WorldOutcome>,
+}
+
+/// The random suite: worlds `0..scenes` of series `seed`.
+pub fn random_suite(scenes: usize, seed: u64, params: &WorldParams) -> Vec<World> {
+    (0..scenes).map(|w| random_world(seed, w, params)).collect()
+}
+
+/// Runs every configuration on every world of `worlds` (named `suite` in the report).
+/// `base` gives the physics step, time limit and seed (world `w` runs with `seed + w`).
+/// `progress` is called after each world with the number done.
 pub fn evaluate(
-    scenes: usize,
-    seed: u64,
-    models: &[ModelKind],
-    params: &WorldParams,
-    config: &SimConfig,
+    suite: &str,
+    worlds: &[World],
+    configs: &[EvalConfig],
+    base: &SimConfig,
     clock: &mut dyn Stopwatch,
     progress: &mut dyn FnMut(usize),
-) -> EvalReport {
-    // runs[m][w]: the run of model m in world w.
-    let mut runs: Vec<Vec<RobotRun>> = models.iter().map(|_| Vec::new()).collect();
-    for w in 0..scenes {
-        let world = random_world(seed, w, params);
-        for (m, &kind) in models.iter().enumerate() {
-            let mut c = *config;
-            c.perception.model = kind;
-            c.seed = seed.wrapping_add(w as u64);
-            let mut run = sim::run(&world, &c, clock);
-            runs[m].push(run.remove(0));
+) -> Result<EvalReport, PlanError> {
+    // runs[c]: the runs of configuration c, world after world, robot after robot.
+    let mut runs: Vec<Vec<RobotRun>> = configs.iter().map(|_| Vec::new()).collect();
+    let mut per_world = Vec::with_capacity(worlds.len());
+    let ok = |r: &RobotRun| r.summary.reached && !r.summary.collided;
+    for (w, world) in worlds.iter().enumerate() {
+        let mut outcome = WorldOutcome {
+            world: world.name.clone(),
+            robots: world.robots.len(),
+            successes: Vec::new(),
+            contacts: Vec::new(),
+        };
+        for (c, config) in configs.iter().enumerate() {
+            let sim_config = SimConfig {
+                perception: config.perception,
+                safety: config.safety,
+                seed: base.seed.wrapping_add(w as u64),
+                ..*base
+            };
+            let robot_runs = sim::run(world, &sim_config, clock)?;
+            outcome
+                .successes
+                .push(robot_runs.iter().filter(|r| ok(r)).count());
+            outcome
+                .contacts
+                .push(robot_runs.iter().filter(|r| r.summary.collided).count());
+            runs[c].extend(robot_runs);
         }
+        per_world.push(outcome);
         progress(w + 1);
     }
-    let ok = |r: &RobotRun| r.summary.reached && !r.summary.collided;
-    let common: Vec<usize> = (0..scenes)
-        .filter(|&w| runs.iter().all(|rs| ok(&rs[w])))
+    let total = runs.first().map_or(0, Vec::len);
+    let common: Vec<usize> = (0..total)
+        .filter(|&k| runs.iter().all(|rs| ok(&rs[k])))
         .collect();
-    let models = models
+    let models = configs
         .iter()
         .zip(&runs)
-        .map(|(kind, rs)| {
+        .map(|(config, rs)| {
             let successes = rs.iter().filter(|r| ok(r)).count();
             let steps: usize = rs.iter().map(|r| r.summary.steps).sum();
             let infeasible: usize = rs.iter().map(|r| r.summary.qp_infeasible).sum();
             let fallbacks: usize = rs.iter().map(|r| r.summary.fallbacks).sum();
+            let faults: usize = rs.iter().map(|r| r.summary.sensor_faults).sum();
             let plan_ns: Vec<u64> = rs.iter().flat_map(|r| r.plan_ns.iter().copied()).collect();
+            // Over the runs every configuration solved when there are any (a like-for-like
+            // comparison), else over this configuration's own successes.
+            let own: Vec<usize> = (0..rs.len()).filter(|&k| ok(&rs[k])).collect();
+            let over = if common.is_empty() { &own } else { &common };
             let mean = |f: &dyn Fn(&RobotRun) -> f64| {
-                if common.is_empty() {
+                if over.is_empty() {
                     f64::NAN
                 } else {
-                    common.iter().map(|&w| f(&rs[w])).sum::<f64>() / common.len() as f64
+                    over.iter().map(|&k| f(&rs[k])).sum::<f64>() / over.len() as f64
                 }
             };
             let rate = |n: usize| {
@@ -183,7 +273,7 @@ pub fn evaluate(
                 }
             };
             ModelEval {
-                model: kind.to_string(),
+                model: config.name.clone(),
                 worlds: rs.len(),
                 successes,
                 success_rate: if rs.is_empty() {
@@ -200,30 +290,35 @@ pub fn evaluate(
                     .fold(f64::INFINITY, f64::min),
                 qp_infeasible_rate: rate(infeasible),
                 fallback_rate: rate(fallbacks),
+                sensor_fault_rate: rate(faults),
                 plan_median_us: median_p99_us(&plan_ns).0,
             }
         })
         .collect();
-    EvalReport {
-        scenes,
-        seed,
+    Ok(EvalReport {
+        suite: suite.to_string(),
+        scenes: worlds.len(),
+        seed: base.seed,
         common_successes: common.len(),
         models,
-    }
+        per_world,
+    })
 }
 
-/// The report as a Markdown table.
+/// The report as Markdown: the per-configuration table, then (for a suite of named worlds)
+/// each world's successes per configuration.
 pub fn eval_table(r: &EvalReport) -> String {
+    let runs = r.models.first().map_or(0, |m| m.worlds);
     let mut out = format!(
-        "{} random worlds, seed {}; mean path and time over the {} worlds every model solved.\n\n\
-         | model | success | contacts | mean path (m) | mean time (s) | min clearance (m) | QP infeasible (% of steps) | fallbacks (% of steps) | plan median (us) |\n\
-         |---|---|---|---|---|---|---|---|---|\n",
-        r.scenes, r.seed, r.common_successes
+        "Suite `{}`: {} worlds, {} robot runs, seed {}; mean path and time over the {} runs every configuration solved (when none, over each configuration's own successes).\n\n\
+         | model / controller | success | contacts | mean path (m) | mean time (s) | min clearance (m) | QP infeasible (% of steps) | fallbacks (% of steps) | sensor faults (% of steps) | plan median (us) |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+        r.suite, r.scenes, runs, r.seed, r.common_successes
     );
     for m in &r.models {
         let _ = writeln!(
             out,
-            "| {} | {}/{} ({:.1}%) | {} | {:.3} | {:.2} | {:.4} | {:.2} | {:.2} | {:.1} |",
+            "| {} | {}/{} ({:.1}%) | {} | {:.3} | {:.2} | {:.4} | {:.2} | {:.2} | {:.2} | {:.1} |",
             m.model,
             m.successes,
             m.worlds,
@@ -234,10 +329,47 @@ pub fn eval_table(r: &EvalReport) -> String {
             m.min_clearance_m,
             100.0 * m.qp_infeasible_rate,
             100.0 * m.fallback_rate,
+            100.0 * m.sensor_fault_rate,
             m.plan_median_us
         );
     }
+    if r.suite != "random" {
+        let _ = write!(
+            out,
+            "\nReached without contact (contacts in brackets), per world:\n\n| world | robots |"
+        );
+        for m in &r.models {
+            let _ = write!(out, " {} |", m.model);
+        }
+        let _ = write!(out, "\n|---|---|{}\n", "---|".repeat(r.models.len()));
+        for w in &r.per_world {
+            let _ = write!(out, "| {} | {} |", w.world, w.robots);
+            for (s, c) in w.successes.iter().zip(&w.contacts) {
+                if *c > 0 {
+                    let _ = write!(out, " {s} ({c}) |");
+                } else {
+                    let _ = write!(out, " {s} |");
+                }
+            }
+            out.push('\n');
+        }
+    }
     out
+}
+
+/// The worlds of a suite directory (every `*.toml` in it), sorted by file name.
+pub fn suite_worlds(dir: &Path) -> Result<Vec<World>, WorldError> {
+    let io = |source| WorldError::Io {
+        path: dir.to_path_buf(),
+        source,
+    };
+    let mut paths: Vec<_> = std::fs::read_dir(dir)
+        .map_err(io)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    paths.sort();
+    paths.iter().map(|p| World::from_file(p)).collect()
 }
 
 #[cfg(test)]
@@ -272,27 +404,40 @@ mod tests {
     }
 
     #[test]
-    fn evaluation_counts_every_world_for_every_model() {
-        let models = [ModelKind::CircleMin, ModelKind::EllipseMvee];
+    fn evaluation_counts_every_world_for_every_configuration() {
+        let configs = [
+            EvalConfig::new(ModelKind::CircleMin, Controller::Paper),
+            EvalConfig::new(ModelKind::EllipseMvee, Controller::Clearance),
+        ];
         let mut seen = 0;
+        let worlds = random_suite(3, 1, &WorldParams::default());
         let r = evaluate(
-            3,
-            1,
-            &models,
-            &WorldParams::default(),
+            "random",
+            &worlds,
+            &configs,
             &SimConfig {
                 max_time_s: 30.0,
                 ..SimConfig::default()
             },
             &mut NoClock,
             &mut |n| seen = n,
-        );
+        )
+        .expect("valid settings");
         assert_eq!(seen, 3);
         assert_eq!(r.models.len(), 2);
         for m in &r.models {
             assert_eq!(m.worlds, 3);
             assert!(m.successes <= 3 && m.contacts <= 3);
         }
-        assert!(eval_table(&r).contains("| ellipse-mvee |"));
+        assert!(eval_table(&r).contains("| ellipse-mvee / clearance |"));
+    }
+
+    #[test]
+    fn every_model_under_every_controller_default_first() {
+        let all = EvalConfig::all();
+        assert_eq!(all.len(), 2 * ModelKind::ALL.len());
+        assert_eq!(all[0].name, "ellipse-mvee / clearance");
+        assert_eq!(all[0].safety, SafetySettings::default());
+        assert!(all.iter().any(|c| c.name == "circle-centroid / paper"));
     }
 }

@@ -3,7 +3,10 @@
 //! Input files are users' hand-made or exported data, so every error names the file and the
 //! line or field, and nothing in them can make perception panic.
 
-use crate::perception::{perceive_points, perceive_scan, Percept, PerceptionSettings, SensorMount};
+use crate::perception::{
+    perceive_points, perceive_scan, ModelKind, ObstacleModel, Percept, PerceptionSettings,
+    SensorMount,
+};
 use nalgebra::Point2;
 use proto::scan_file::ScanFile;
 use proto::{LaserScan, Pose2};
@@ -147,7 +150,8 @@ pub enum InspectError {
     Perception(#[from] crate::perception::PerceptionError),
 }
 
-/// The JSON `inspect` prints (DESIGN section 7), plus each model's coverage and the points.
+/// The JSON `inspect` prints (DESIGN section 7), plus each model's coverage, the points and
+/// each cluster's pieces.
 #[derive(Debug, Serialize)]
 pub struct InspectReport {
     pub model: String,
@@ -166,6 +170,15 @@ pub struct ClusterReport {
     pub size: usize,
     pub model: ModelReport,
     pub hull: Vec<[f64; 2]>,
+    /// Empty when the cluster is one piece (its model stands for it) or splitting is off.
+    pub pieces: Vec<PieceReport>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct PieceReport {
+    pub size: usize,
+    pub model: ModelReport,
+    pub hull: Vec<[f64; 2]>,
 }
 
 #[derive(Debug, Serialize)]
@@ -179,9 +192,28 @@ pub struct ModelReport {
     pub coverage: f64,
 }
 
+fn xy(p: &Point2<f64>) -> [f64; 2] {
+    [p.x, p.y]
+}
+
+impl ModelReport {
+    fn new(model: &ObstacleModel) -> Self {
+        let e = &model.ellipse;
+        let is_circle = matches!(model.kind, ModelKind::CircleCentroid | ModelKind::CircleMin);
+        Self {
+            kind: model.kind.name().to_string(),
+            center: xy(&e.center),
+            a: e.a_m,
+            b: e.b_m,
+            phi: if is_circle { 0.0 } else { e.phi_rad },
+            area: e.area_m2(),
+            coverage: model.coverage,
+        }
+    }
+}
+
 impl InspectReport {
     pub fn new(percept: &Percept, settings: &PerceptionSettings) -> Self {
-        let xy = |p: &Point2<f64>| [p.x, p.y];
         Self {
             model: settings.model.name().to_string(),
             eps_m: settings.dbscan.eps_m,
@@ -192,27 +224,20 @@ impl InspectReport {
             clusters: percept
                 .clusters
                 .iter()
-                .map(|c| {
-                    let e = &c.model.ellipse;
-                    let is_circle = matches!(
-                        c.model.kind,
-                        crate::perception::ModelKind::CircleCentroid
-                            | crate::perception::ModelKind::CircleMin
-                    );
-                    ClusterReport {
-                        id: c.id,
-                        size: c.members.len(),
-                        model: ModelReport {
-                            kind: c.model.kind.name().to_string(),
-                            center: xy(&e.center),
-                            a: e.a_m,
-                            b: e.b_m,
-                            phi: if is_circle { 0.0 } else { e.phi_rad },
-                            area: e.area_m2(),
-                            coverage: c.model.coverage,
-                        },
-                        hull: c.hull.iter().map(xy).collect(),
-                    }
+                .map(|c| ClusterReport {
+                    id: c.id,
+                    size: c.members.len(),
+                    model: ModelReport::new(&c.model),
+                    hull: c.hull.iter().map(xy).collect(),
+                    pieces: c
+                        .pieces
+                        .iter()
+                        .map(|p| PieceReport {
+                            size: p.members.len(),
+                            model: ModelReport::new(&p.model),
+                            hull: p.hull.iter().map(xy).collect(),
+                        })
+                        .collect(),
                 })
                 .collect(),
         }

@@ -4,9 +4,11 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use planner_server::inspect::{inspect, InspectInput, InspectReport};
 use planner_server::netsim::{self, NetSimOptions};
-use planner_server::perception::{DbscanSettings, ModelKind, ModelSettings, PerceptionSettings};
+use planner_server::perception::{
+    DbscanSettings, ModelKind, ModelSettings, PerceptionSettings, PieceSettings,
+};
 use planner_server::report;
-use planner_server::safety::QpSolver;
+use planner_server::safety::{Controller, QpSolver, SafetySettings};
 use planner_server::server::{self, ServerSettings};
 use planner_server::sim::{self, RobotRun, SimConfig, Stopwatch};
 use proto::keys::Keys;
@@ -53,26 +55,29 @@ fn tokio_runtime() -> Result<tokio::runtime::Runtime> {
         .build()?)
 }
 
-/// Runs `world` with `model` and writes its files into `dir`.
+/// Runs `world` with `model` under `controller` and writes its files into `dir`.
 fn simulate_into(
     world: &World,
     model: ModelKind,
+    controller: Controller,
     seed: u64,
     max_time_s: f64,
     dir: &Path,
     transport: &TransportArgs,
 ) -> Result<Vec<RobotRun>> {
-    let mut config = SimConfig {
+    let eval = planner_server::eval::EvalConfig::new(model, controller);
+    let config = SimConfig {
+        perception: eval.perception,
+        safety: eval.safety,
         seed,
         max_time_s,
         ..SimConfig::default()
     };
-    config.perception.model = model;
     config.perception.validate()?;
     sim::safety_for(world, &config.safety).validate()?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let runs = if transport.in_process {
-        sim::run(world, &config, &mut MonotonicClock(Instant::now()))
+        sim::run(world, &config, &mut MonotonicClock(Instant::now()))?
     } else {
         let opts = NetSimOptions {
             realtime: transport.realtime,
@@ -89,7 +94,7 @@ fn simulate_into(
     }
     write(
         &dir.join("summary.json"),
-        &report::summary_json(world, model, seed, &runs),
+        &report::summary_json(world, model, controller, seed, &runs),
     )?;
     for run in &runs {
         let (median, p99) = report::median_p99_us(&run.plan_ns);
@@ -114,6 +119,7 @@ fn run_sim(args: SimArgs) -> Result<()> {
     let runs = simulate_into(
         &world,
         args.model,
+        args.controller,
         args.seed,
         args.max_time,
         &args.out,
@@ -121,7 +127,7 @@ fn run_sim(args: SimArgs) -> Result<()> {
     )?;
     println!(
         "{}",
-        report::summary_json(&world, args.model, args.seed, &runs)
+        report::summary_json(&world, args.model, args.controller, args.seed, &runs)
     );
     println!("wrote {}", args.out.display());
     Ok(())
@@ -139,6 +145,7 @@ fn run_demo(args: DemoArgs) -> Result<()> {
         let runs = simulate_into(
             &world,
             kind,
+            Controller::Paper,
             args.seed,
             60.0,
             &args.out.join(kind.name()),
@@ -146,15 +153,30 @@ fn run_demo(args: DemoArgs) -> Result<()> {
         )?;
         results.push((kind, runs));
     }
+    // Beside the paper's method, the default configuration on the same world.
+    let default_runs = simulate_into(
+        &world,
+        ModelKind::default(),
+        Controller::default(),
+        args.seed,
+        60.0,
+        &args.out.join("default"),
+        &args.transport,
+    )?;
     println!(
         "# {}: the paper's experiment (seed {})\n",
         world.name, args.seed
     );
     println!("## Runs (Table 2 and more)\n");
-    println!("QP: barriers and the QP solve; plan: perception and QP. Times vary run to run; the files do not.\n");
+    println!("The paper's controller (fixed speed, eq. 12 inflation) with each model, then the default configuration (`ellipse-mvee / clearance`: exact clearance, v and omega decided together, concave clusters split). QP: barriers and the QP solve; plan: perception and QP. min h: eq. 9/12's value for the paper's rows, the clearance beyond the margin (m) for the default. Times vary run to run; the files do not.\n");
     println!("| model | reached | contact | time (s) | path length (m) | min clearance (m) | min h | QP median (us) | QP p99 (us) | plan median (us) | plan p99 (us) | infeasible | fallbacks |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for (kind, runs) in &results {
+    let default_label = format!("{} / clearance (default)", ModelKind::default());
+    let labelled = results
+        .iter()
+        .map(|(kind, runs)| (kind.to_string(), runs))
+        .chain(std::iter::once((default_label, &default_runs)));
+    for (kind, runs) in labelled {
         for run in runs {
             let s = &run.summary;
             let (median, p99) = report::median_p99_us(&run.plan_ns);
@@ -167,7 +189,7 @@ fn run_demo(args: DemoArgs) -> Result<()> {
     }
     // Areas: every model fitted to the same (largest) cluster of each obstacle, taken from
     // our ellipse's run.
-    let d_safe_m = sim::safety_for(&world, &SimConfig::default().safety).d_safe_m();
+    let d_safe_m = sim::safety_for(&world, &SafetySettings::paper()).d_safe_m();
     let (_, ours) = &results[results.len() - 1];
     let rows = ours
         .first()
@@ -244,12 +266,29 @@ enum Command {
     Eval(EvalArgs),
 }
 
+/// The suites `eval` runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Suite {
+    /// Seeded random worlds: boxes and circles around a start-goal line.
+    Random,
+    /// The hand-made worlds of `deploy/worlds/structured/`: rooms, corridors, doorways, wall
+    /// ends, L and U furniture, poles, chairs, robot swaps and corridor passes.
+    Structured,
+}
+
 #[derive(Args, Debug)]
 struct EvalArgs {
+    /// Which worlds: `random` (seeded, `--scenes` of them) or `structured` (every world file
+    /// of `--worlds`).
+    #[arg(long, value_enum, default_value_t = Suite::Random)]
+    suite: Suite,
     /// Number of random worlds.
     #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..))]
     scenes: u32,
-    /// Seed of the world series (the same seed, the same worlds).
+    /// The structured suite's folder of world files.
+    #[arg(long, value_name = "DIR", default_value = "deploy/worlds/structured")]
+    worlds: PathBuf,
+    /// Seed of the world series and of the LiDAR noise (the same seed, the same runs).
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Models to compare, comma-separated.
@@ -257,54 +296,101 @@ struct EvalArgs {
         long,
         value_enum,
         value_delimiter = ',',
-        default_value = "circle-centroid,circle-min,ellipse-paper,ellipse-cover,ellipse-mvee"
+        default_value = "ellipse-mvee,circle-centroid,circle-min,ellipse-paper,ellipse-cover"
     )]
     models: Vec<ModelKind>,
+    /// Controllers to compare, comma-separated: `clearance` (the default) and `paper`.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "clearance,paper"
+    )]
+    controllers: Vec<Controller>,
     /// Output directory for eval.md and eval.json (created if missing).
     #[arg(long, value_name = "DIR", default_value = "eval-out")]
     out: PathBuf,
-    /// Give up on a world after this many simulated seconds.
-    #[arg(long, default_value_t = 40.0)]
-    max_time: f64,
+    /// Give up on a robot after this many simulated seconds [default: 40 for random worlds,
+    /// 90 for structured ones].
+    #[arg(long)]
+    max_time: Option<f64>,
 }
 
 fn run_eval(args: EvalArgs) -> Result<()> {
-    positive_s("--max-time", args.max_time)?;
-    let config = SimConfig {
-        max_time_s: args.max_time,
+    use planner_server::eval::{self, EvalConfig};
+    let (suite, worlds, default_max_time) = match args.suite {
+        Suite::Random => (
+            "random",
+            eval::random_suite(
+                args.scenes as usize,
+                args.seed,
+                &eval::WorldParams::default(),
+            ),
+            40.0,
+        ),
+        Suite::Structured => (
+            "structured",
+            eval::suite_worlds(&args.worlds).with_context(|| {
+                format!(
+                    "reading the structured suite from {} (run from the repository root, or give --worlds)",
+                    args.worlds.display()
+                )
+            })?,
+            90.0,
+        ),
+    };
+    anyhow::ensure!(
+        !worlds.is_empty(),
+        "no world files (*.toml) in {}",
+        args.worlds.display()
+    );
+    let max_time = args.max_time.unwrap_or(default_max_time);
+    positive_s("--max-time", max_time)?;
+    let base = SimConfig {
+        max_time_s: max_time,
+        seed: args.seed,
         ..SimConfig::default()
     };
+    let configs: Vec<EvalConfig> = args
+        .controllers
+        .iter()
+        .flat_map(|&c| args.models.iter().map(move |&m| EvalConfig::new(m, c)))
+        .collect();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let scenes = args.scenes as usize;
+    let total = worlds.len();
     let started = Instant::now();
     let mut progress = |done: usize| {
-        if done % 10 == 0 || done == scenes {
+        if done % 10 == 0 || done == total {
             tracing::info!(
                 done,
-                of = scenes,
+                of = total,
                 elapsed_s = started.elapsed().as_secs(),
                 "worlds run"
             );
         }
     };
-    let report = planner_server::eval::evaluate(
-        scenes,
-        args.seed,
-        &args.models,
-        &planner_server::eval::WorldParams::default(),
-        &config,
+    let report = eval::evaluate(
+        suite,
+        &worlds,
+        &configs,
+        &base,
         &mut MonotonicClock(Instant::now()),
         &mut progress,
-    );
-    let table = planner_server::eval::eval_table(&report);
+    )?;
+    let table = eval::eval_table(&report);
     write(&args.out.join("eval.md"), &table)?;
     write(
         &args.out.join("eval.json"),
         &serde_json::to_string_pretty(&report)?,
     )?;
     println!("{table}");
-    println!("wrote {}", args.out.display());
+    println!(
+        "{} runs in {:.0} s; wrote {}",
+        report.models.iter().map(|m| m.worlds).sum::<usize>(),
+        started.elapsed().as_secs_f64(),
+        args.out.display()
+    );
     Ok(())
 }
 
@@ -332,6 +418,10 @@ struct BenchArgs {
     /// How the QP is solved.
     #[arg(long, value_enum, default_value_t = QpSolver::default())]
     qp_solver: QpSolver,
+    /// Which controller: `clearance` (the default) or `paper` (with the paper's perception:
+    /// one model per cluster).
+    #[arg(long, value_enum, default_value_t = Controller::default())]
+    controller: Controller,
     /// Timed plan steps (after a tenth as many untimed ones).
     #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u32).range(1..))]
     iters: u32,
@@ -358,16 +448,12 @@ fn run_bench(args: BenchArgs) -> Result<()> {
         Some(pose) => input.at(pose),
         None => input,
     };
-    let perception = PerceptionSettings {
-        model: args.model,
-        ..PerceptionSettings::default()
-    };
-    let safety = planner_server::safety::SafetySettings {
+    let config = planner_server::eval::EvalConfig::new(args.model, args.controller);
+    let perception = config.perception;
+    let safety = SafetySettings {
         qp_solver: args.qp_solver,
-        ..Default::default()
+        ..config.safety
     };
-    perception.validate()?;
-    safety.validate()?;
     let report = planner_server::bench::bench_plan(
         &input,
         args.goal.unwrap_or(scene_goal),
@@ -375,13 +461,14 @@ fn run_bench(args: BenchArgs) -> Result<()> {
         safety,
         args.iters as usize,
         &mut MonotonicClock(Instant::now()),
-    );
+    )?;
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
         println!(
-            "plan step ({}, {} QP): median {:.1} us, p99 {:.1} us over {} iterations; safety filter median {:.1} us; {} points, {} clusters",
+            "plan step ({} / {}, {} QP): median {:.1} us, p99 {:.1} us over {} iterations; safety filter median {:.1} us; {} points, {} clusters, {} models (pieces counted), last status {}",
             report.model,
+            report.controller,
             match args.qp_solver {
                 QpSolver::Exact => "exact",
                 QpSolver::Clarabel => "Clarabel",
@@ -391,7 +478,9 @@ fn run_bench(args: BenchArgs) -> Result<()> {
             report.iters,
             report.qp_median_ns as f64 * 1e-3,
             report.points,
-            report.clusters
+            report.clusters,
+            report.models,
+            report.status
         );
     }
     Ok(())
@@ -414,6 +503,10 @@ struct ServeArgs {
     /// Command deadline after the scan's stamp, ms [default: 150].
     #[arg(long)]
     deadline_ms: Option<u64>,
+    /// Serve with a model that does not hold every point of its cluster (`ellipse-paper`):
+    /// the ends of a wall stick out of it, so its barrier does not keep robots off them.
+    #[arg(long)]
+    allow_uncovering_model: bool,
     #[command(flatten)]
     zenoh: ZenohArgs,
 }
@@ -461,6 +554,10 @@ struct SimArgs {
     /// Obstacle model fitted to each cluster.
     #[arg(long, value_enum, default_value_t = ModelKind::default())]
     model: ModelKind,
+    /// Controller: `clearance` (the default) or `paper` (fixed speed, eq. 12, one model per
+    /// cluster).
+    #[arg(long, value_enum, default_value_t = Controller::default())]
+    controller: Controller,
     /// Output directory (created if missing).
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
@@ -522,6 +619,16 @@ struct InspectArgs {
     /// Smallest semi-axis in metres any model reports (single points, walls seen edge-on).
     #[arg(long, default_value_t = ModelSettings::default().min_semi_axis_m, value_parser = positive_m)]
     min_semi_axis: f64,
+    /// Fit one model per cluster, as the paper does, instead of splitting concave or long
+    /// clusters into pieces.
+    #[arg(long)]
+    no_pieces: bool,
+    /// Every point of a piece lies within this of the piece's chord, m.
+    #[arg(long, default_value_t = PieceSettings::default().tolerance_m, value_parser = positive_m)]
+    piece_tolerance: f64,
+    /// Pieces longer than this are cut into equal parts, m.
+    #[arg(long, default_value_t = PieceSettings::default().max_length_m, value_parser = positive_m)]
+    piece_max_length: f64,
     /// Print the JSON on one line instead of indented.
     #[arg(long)]
     compact: bool,
@@ -572,6 +679,15 @@ fn run_serve(args: ServeArgs) -> Result<()> {
         settings.deadline_ms = deadline_ms;
     }
     settings.validate()?;
+    let model = settings.perception.model;
+    anyhow::ensure!(
+        model.encloses_all_points() || args.allow_uncovering_model,
+        "model `{model}` does not hold every point of its cluster (eq. 7's ellipse leaves a \
+         wall's ends outside), so its barriers do not keep robots off real obstacles; it is \
+         for the paper's tables. Choose another model (the default is `{}`), or pass \
+         --allow-uncovering-model to serve it anyway",
+        ModelKind::default()
+    );
     tokio_runtime()?.block_on(async {
         // Without --config, the planner starts from the settings for links that carry a
         // fleet (`deploy/zenoh/router.json5` sets the same).
@@ -681,6 +797,12 @@ fn run_inspect(args: InspectArgs) -> Result<()> {
         fit: ModelSettings {
             min_semi_axis_m: args.min_semi_axis,
             ..ModelSettings::default()
+        },
+        pieces: PieceSettings {
+            enabled: !args.no_pieces,
+            tolerance_m: args.piece_tolerance,
+            max_length_m: args.piece_max_length,
+            ..PieceSettings::default()
         },
     };
     settings.validate()?;

@@ -2,13 +2,25 @@
 //! the safety filter, a command and what was seen out. Pure but for the stopwatch it is
 //! handed, which only measures.
 
-use crate::perception::{Perceiver, Percept, PerceptionSettings, SensorMount};
+use crate::perception::{
+    Perceiver, Percept, PerceptionError, PerceptionSettings, SensorMount, NOISE,
+};
 use crate::safety::{
-    barrier_for, safe_command, QpStatus, QpWorkspace, SafetyCommand, SafetySettings,
+    barrier_value, plan_command, sensor_fault_stop, Neighbour, QpStatus, SafetyCommand,
+    SafetyError, SafetySettings, SafetyWorkspace, Scene,
 };
 use nalgebra::Point2;
 use proto::msg::ModelTelemetry;
 use proto::{LaserScan, Pose2, BURGER_ROBOT_FROM_SENSOR};
+
+/// Why a planner could not be made: its settings, named by field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    #[error(transparent)]
+    Perception(#[from] PerceptionError),
+    #[error(transparent)]
+    Safety(#[from] SafetyError),
+}
 
 /// Measures the plan step; binaries pass a monotonic clock, tests a fake.
 pub trait Stopwatch {
@@ -35,7 +47,7 @@ impl Stopwatch for MonotonicStopwatch {
 #[derive(Clone, Debug)]
 pub struct PlanStep {
     pub command: SafetyCommand,
-    /// `None` when the scan could not be perceived (the settings were refused).
+    /// `None` on a sensor fault (the scan was not perceived).
     pub percept: Option<Percept>,
     /// Perception plus safety filter.
     pub plan_ns: u64,
@@ -44,22 +56,22 @@ pub struct PlanStep {
 }
 
 impl PlanStep {
-    /// The models as the wire carries them, each with its barrier value at `pose`.
+    /// The models as the wire carries them (pieces where clusters were split), each with its
+    /// barrier value at `pose`.
     pub fn model_telemetry(&self, pose: &Pose2, safety: &SafetySettings) -> Vec<ModelTelemetry> {
         let Some(percept) = &self.percept else {
             return Vec::new();
         };
         percept
-            .clusters
-            .iter()
-            .map(|c| {
-                let e = &c.model.ellipse;
+            .obstacle_models()
+            .map(|m| {
+                let e = &m.ellipse;
                 ModelTelemetry {
                     center: [e.center.x, e.center.y],
                     a_m: e.a_m,
                     b_m: e.b_m,
                     phi_rad: e.phi_rad,
-                    h: barrier_for(&c.model, pose, self.command.v_mps, safety).h,
+                    h: barrier_value(m, pose, self.command.v_mps, safety),
                 }
             })
             .collect()
@@ -73,48 +85,93 @@ pub fn status_name(s: &QpStatus) -> &'static str {
         QpStatus::Infeasible => "infeasible",
         QpStatus::SolverError(_) => "solver-error",
         QpStatus::AtGoal => "at-goal",
+        QpStatus::SensorFault(_) => "sensor-fault",
     }
 }
 
-/// A robot's planner: its settings and the perception buffers and QP workspace it keeps from
-/// scan to scan.
+/// A robot's planner: its settings, validated once, and the perception buffers and QP
+/// workspace it keeps from scan to scan.
 #[derive(Debug)]
 pub struct RobotPlanner {
-    pub perception: PerceptionSettings,
-    pub safety: SafetySettings,
+    perception: PerceptionSettings,
+    safety: SafetySettings,
     pub mount: SensorMount,
     perceiver: Perceiver,
-    workspace: QpWorkspace,
+    workspace: SafetyWorkspace,
+    near_noise: Vec<Point2<f64>>,
+}
+
+/// Why a scan cannot be trusted, if it cannot: its geometry, then its valid returns.
+pub fn scan_fault(scan: &LaserScan, pose: &Pose2) -> Option<String> {
+    if !(pose.x_m.is_finite() && pose.y_m.is_finite() && pose.theta_rad.is_finite()) {
+        return Some("the pose is not finite".into());
+    }
+    if scan.ranges_m.is_empty() {
+        return Some("the scan has no beams".into());
+    }
+    if !scan.angle_min_rad.is_finite() {
+        return Some(format!("angle_min is {}", scan.angle_min_rad));
+    }
+    let increment = scan.angle_increment_rad;
+    let span = increment.abs() * (scan.ranges_m.len() - 1) as f64;
+    if !(increment.is_finite() && increment != 0.0 && span <= std::f64::consts::TAU * 1.001) {
+        return Some(format!(
+            "angle_increment {increment} rad over {} beams is not one revolution or less",
+            scan.ranges_m.len()
+        ));
+    }
+    let (lo, hi) = (scan.range_min_m, scan.range_max_m);
+    if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && hi > lo) {
+        return Some(format!("range window [{lo}, {hi}] m is not a valid window"));
+    }
+    None
 }
 
 impl RobotPlanner {
-    /// A planner for a TurtleBot3 Burger (its LiDAR mount).
-    pub fn new(perception: PerceptionSettings, safety: SafetySettings) -> Self {
-        Self {
+    /// A planner for a TurtleBot3 Burger (its LiDAR mount). The settings are checked here,
+    /// once, so that no plan step can fail on them.
+    pub fn new(perception: PerceptionSettings, safety: SafetySettings) -> Result<Self, PlanError> {
+        perception.validate()?;
+        safety.validate()?;
+        Ok(Self {
             perception,
             safety,
             mount: SensorMount {
                 robot_from_sensor: BURGER_ROBOT_FROM_SENSOR,
             },
             perceiver: Perceiver::default(),
-            workspace: QpWorkspace::default(),
-        }
+            workspace: SafetyWorkspace::default(),
+            near_noise: Vec::new(),
+        })
     }
 
-    /// Plans on `scan`, taken at `world_from_robot`, towards `goal` (world frame, m).
+    pub fn perception(&self) -> &PerceptionSettings {
+        &self.perception
+    }
+
+    pub fn safety(&self) -> &SafetySettings {
+        &self.safety
+    }
+
+    /// Plans on `scan`, taken at `world_from_robot`, towards `goal` (world frame, m), with the
+    /// fleet's other robots as `neighbours`. A scan that cannot be trusted gives a stop with
+    /// status [`QpStatus::SensorFault`], never "no obstacles".
     pub fn plan(
         &mut self,
         scan: &LaserScan,
         world_from_robot: &Pose2,
         goal: [f64; 2],
+        neighbours: &[Neighbour],
         clock: &mut dyn Stopwatch,
     ) -> PlanStep {
         let start_ns = clock.now_ns();
-        let percept = self
-            .perceiver
-            .perceive_scan(scan, world_from_robot, &self.mount, &self.perception)
-            .ok();
-        self.filter(percept, world_from_robot, goal, start_ns, clock)
+        if let Some(reason) = scan_fault(scan, world_from_robot) {
+            return self.fault(reason, start_ns, clock);
+        }
+        let percept =
+            self.perceiver
+                .perceive_scan(scan, world_from_robot, &self.mount, &self.perception);
+        self.filter(percept, world_from_robot, goal, neighbours, start_ns, clock)
     }
 
     /// Plans on obstacle points already in the world frame, the robot at `world_from_robot`.
@@ -123,41 +180,79 @@ impl RobotPlanner {
         points_in_world: Vec<Point2<f64>>,
         world_from_robot: &Pose2,
         goal: [f64; 2],
+        neighbours: &[Neighbour],
         clock: &mut dyn Stopwatch,
     ) -> PlanStep {
         let start_ns = clock.now_ns();
         let percept = self
             .perceiver
-            .perceive_points(points_in_world, &self.perception)
-            .ok();
-        self.filter(percept, world_from_robot, goal, start_ns, clock)
+            .perceive_points(points_in_world, &self.perception);
+        self.filter(percept, world_from_robot, goal, neighbours, start_ns, clock)
+    }
+
+    fn fault(&mut self, reason: String, start_ns: u64, clock: &mut dyn Stopwatch) -> PlanStep {
+        let end_ns = clock.now_ns();
+        PlanStep {
+            command: sensor_fault_stop(reason),
+            percept: None,
+            plan_ns: end_ns.saturating_sub(start_ns),
+            qp_ns: 0,
+        }
     }
 
     /// The safety filter on what perception found; `start_ns` is when perception began.
     fn filter(
         &mut self,
-        percept: Option<Percept>,
+        percept: Result<Percept, PerceptionError>,
         world_from_robot: &Pose2,
         goal: [f64; 2],
+        neighbours: &[Neighbour],
         start_ns: u64,
         clock: &mut dyn Stopwatch,
     ) -> PlanStep {
-        let models: Vec<_> = percept
-            .as_ref()
-            .map(|p| p.clusters.iter().map(|c| c.model).collect())
-            .unwrap_or_default();
+        let percept = match percept {
+            Ok(p) => p,
+            Err(e) => return self.fault(format!("perception: {e}"), start_ns, clock),
+        };
+        if percept.points.len() < self.safety.min_valid_returns {
+            let reason = format!(
+                "{} valid returns, fewer than min_valid_returns = {}",
+                percept.points.len(),
+                self.safety.min_valid_returns
+            );
+            return self.fault(reason, start_ns, clock);
+        }
+        let robot = Point2::new(world_from_robot.x_m, world_from_robot.y_m);
+        let horizon2 = self.safety.noise_horizon_m * self.safety.noise_horizon_m;
+        self.near_noise.clear();
+        self.near_noise.extend(
+            percept
+                .points
+                .iter()
+                .zip(&percept.labels)
+                .filter(|(p, &l)| l == NOISE && (*p - robot).norm_squared() <= horizon2)
+                .map(|(p, _)| *p),
+        );
+        let models: Vec<_> = percept.obstacle_models().copied().collect();
+        let scene = Scene {
+            models: &models,
+            points: &self.near_noise,
+            point_radius_m: self.perception.fit.min_semi_axis_m,
+            all_points: &percept.points,
+            neighbours,
+        };
         let qp_start_ns = clock.now_ns();
-        let command = safe_command(
+        let command = plan_command(
             world_from_robot,
             goal,
-            &models,
+            &scene,
             &self.safety,
             &mut self.workspace,
         );
         let end_ns = clock.now_ns();
         PlanStep {
             command,
-            percept,
+            percept: Some(percept),
             plan_ns: end_ns.saturating_sub(start_ns),
             qp_ns: end_ns.saturating_sub(qp_start_ns),
         }

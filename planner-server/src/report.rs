@@ -2,6 +2,7 @@
 //! SVG figures. Pure: strings out, the binary writes them.
 
 use crate::perception::{fit_model, Ellipse, ModelKind, ModelSettings};
+use crate::safety::Controller;
 use crate::sim::{RobotRun, TraceRow};
 use robot_agent::geometry::Shape;
 use robot_agent::world::World;
@@ -39,15 +40,23 @@ pub fn trace_csv(trace: &[TraceRow]) -> String {
 struct SummaryFile<'a> {
     world: &'a str,
     model: &'a str,
+    controller: &'a str,
     seed: u64,
     robots: Vec<&'a crate::sim::RobotSummary>,
 }
 
 /// `summary.json`.
-pub fn summary_json(world: &World, model: ModelKind, seed: u64, runs: &[RobotRun]) -> String {
+pub fn summary_json(
+    world: &World,
+    model: ModelKind,
+    controller: Controller,
+    seed: u64,
+    runs: &[RobotRun],
+) -> String {
     let file = SummaryFile {
         world: &world.name,
         model: model.name(),
+        controller: controller.name(),
         seed,
         robots: runs.iter().map(|r| &r.summary).collect(),
     };

@@ -7,7 +7,7 @@
 
 use crate::perception::PerceptionSettings;
 use crate::planner::{status_name, MonotonicStopwatch, PlanStep, RobotPlanner};
-use crate::safety::{QpStatus, SafetySettings};
+use crate::safety::{Neighbour, QpStatus, SafetySettings};
 use proto::keys::Keys;
 use proto::msg::{self, Command, Message, Odom, RobotStatus, Scan, Status, Telemetry};
 use proto::{Pose2, RobotId};
@@ -108,6 +108,7 @@ struct Counters {
     deadline_misses: u64,
     fallbacks: u64,
     qp_infeasible: u64,
+    sensor_faults: u64,
     rejected: u64,
 }
 
@@ -118,7 +119,11 @@ struct RobotState {
     last_scan_at: Option<Instant>,
     /// Recent odometry, oldest first: a scan is planned from the pose of its own instant.
     odom: VecDeque<Odom>,
+    /// When the newest odometry frame arrived, on the planner's clock: the other robots'
+    /// planners judge its age by it (robots' clocks are not synchronised).
+    odom_arrived: Option<Instant>,
     at_goal: bool,
+    last_sensor_fault: Option<String>,
     solve_ns: VecDeque<u64>,
     counters: Counters,
 }
@@ -196,6 +201,8 @@ impl Shared {
                     commands_sent: st.counters.commands_sent,
                     scans_skipped: st.counters.scans_skipped,
                     qp_infeasible: st.counters.qp_infeasible,
+                    sensor_faults: st.counters.sensor_faults,
+                    last_sensor_fault: st.last_sensor_fault.clone(),
                     goal: goals.get(&slot.id).map(|g| g.1),
                     at_goal: st.at_goal,
                     pose: st.odom.back().map(|o| o.pose),
@@ -308,6 +315,7 @@ pub async fn serve(
                         st.odom.pop_front();
                     }
                     st.odom.push_back(odom);
+                    st.odom_arrived = Some(Instant::now());
                 }
                 Ok(())
             }
@@ -456,10 +464,39 @@ async fn odom_for(slot: &RobotSlot, stamp_ns: u64, wait: Duration) -> Option<Odo
     }
 }
 
+/// The fleet's other live robots as `robot`'s planner sees them for a scan that arrived at
+/// `scan_arrived`: each one's newest pose and velocity, aged by the time between the two
+/// arrivals.
+fn neighbours_of(shared: &Shared, robot: &RobotId, scan_arrived: Instant) -> Vec<Neighbour> {
+    let slots: Vec<Arc<RobotSlot>> = lock(&shared.robots)
+        .iter()
+        .filter(|(id, _)| *id != robot)
+        .map(|(_, (slot, _))| slot.clone())
+        .collect();
+    slots
+        .iter()
+        .filter_map(|slot| {
+            let st = lock(&slot.state);
+            let (odom, at) = (st.odom.back()?, st.odom_arrived?);
+            let age = scan_arrived.saturating_duration_since(at);
+            Some(Neighbour {
+                pose: odom.pose,
+                v_mps: odom.v_mps,
+                omega_radps: odom.omega_radps,
+                age_s: age.as_secs_f64(),
+            })
+        })
+        .collect()
+}
+
 /// One robot's planning task: wakes on each new scan, plans on the newest, publishes.
 async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
     let settings = &shared.settings;
-    let mut planner = RobotPlanner::new(settings.perception, settings.safety);
+    // The settings were validated when the server started.
+    let Ok(mut planner) = RobotPlanner::new(settings.perception, settings.safety) else {
+        tracing::error!(robot = %slot.id, "planner settings refused");
+        return;
+    };
     let mut stopwatch = MonotonicStopwatch::default();
     let budget = Duration::from_millis(settings.scan_budget_ms);
     let odom_wait = Duration::from_millis(settings.odom_wait_ms);
@@ -486,7 +523,8 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
         let (Some(odom), Some(goal)) = (odom, goal) else {
             continue;
         };
-        let step = planner.plan(&scan.scan, &odom.pose, goal, &mut stopwatch);
+        let neighbours = neighbours_of(&shared, &slot.id, arrived);
+        let step = planner.plan(&scan.scan, &odom.pose, goal, &neighbours, &mut stopwatch);
         if let Some(observer) = &shared.observer {
             observer.on_plan(&slot.id, &scan, &odom.pose, &step);
         }
@@ -522,7 +560,7 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
             let t = Telemetry {
                 robot: slot.id.clone(),
                 scan_seq: scan.seq,
-                models: step.model_telemetry(&odom.pose, &planner.safety),
+                models: step.model_telemetry(&odom.pose, planner.safety()),
                 solve_ns: step.plan_ns,
                 status: status_name(&step.command.status).into(),
                 fallback: step.command.fallback,
@@ -541,6 +579,10 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
         }
         st.counters.fallbacks += u64::from(step.command.fallback);
         st.counters.qp_infeasible += u64::from(step.command.status == QpStatus::Infeasible);
+        if let QpStatus::SensorFault(reason) = &step.command.status {
+            st.counters.sensor_faults += 1;
+            st.last_sensor_fault = Some(reason.clone());
+        }
         st.at_goal = step.command.status == QpStatus::AtGoal;
         if st.solve_ns.len() == settings.solve_window {
             st.solve_ns.pop_front();

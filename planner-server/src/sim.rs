@@ -5,8 +5,8 @@
 //! produces is a function of the world, the settings and the seed.
 
 use crate::perception::{ObstacleModel, PerceptionSettings};
-use crate::planner::{status_name, PlanStep, RobotPlanner};
-use crate::safety::{QpStatus, SafetySettings};
+use crate::planner::{status_name, PlanError, PlanStep, RobotPlanner};
+use crate::safety::{Neighbour, QpStatus, SafetySettings};
 use nalgebra::Point2;
 use proto::{LaserScan, Pose2};
 use robot_agent::sim::Simulator;
@@ -83,6 +83,8 @@ pub struct RobotSummary {
     pub fallbacks: usize,
     /// Always 0 in process: there is no network to be late on.
     pub deadline_misses: usize,
+    /// Steps answered with a stop because the scan could not be trusted.
+    pub sensor_faults: usize,
 }
 
 /// One cluster of one scan, kept for figures and the area tables.
@@ -124,6 +126,7 @@ impl RobotRun {
                 solver_errors: 0,
                 fallbacks: 0,
                 deadline_misses: 0,
+                sensor_faults: 0,
             },
             plan_ns: Vec::new(),
             qp_ns: Vec::new(),
@@ -175,6 +178,7 @@ impl RobotRun {
                 run.summary.reached = true;
                 run.summary.time_s = t;
             }
+            QpStatus::SensorFault(_) => run.summary.sensor_faults += 1,
             QpStatus::Solved => {}
         }
         run.summary.fallbacks += usize::from(cmd.fallback);
@@ -280,6 +284,23 @@ impl Lockstep {
         self.runs[i].push_step(t, &due.pose, step, (v_mps, omega_radps), clearance_m);
     }
 
+    /// The other robots of the world as robot `i`'s planner knows them: their poses now and
+    /// the commands they hold.
+    pub fn neighbours(&self, i: usize) -> Vec<Neighbour> {
+        self.sim
+            .robots
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .map(|(_, r)| Neighbour {
+                pose: r.pose,
+                v_mps: r.command.0,
+                omega_radps: r.command.1,
+                age_s: 0.0,
+            })
+            .collect()
+    }
+
     /// Moves the physics on by one LiDAR period; false when nothing is left to run.
     pub fn advance(&mut self, had_due: bool) -> bool {
         if !had_due || self.ticks_left == 0 {
@@ -311,19 +332,26 @@ impl Lockstep {
 /// Runs every robot of `world` until each has reached its goal, collided, or run out of
 /// time. Planning happens once per LiDAR period, on the scan of that instant, at the
 /// robot's true pose (the simulator's odometry is perfect).
-pub fn run(world: &World, config: &SimConfig, clock: &mut dyn Stopwatch) -> Vec<RobotRun> {
+pub fn run(
+    world: &World,
+    config: &SimConfig,
+    clock: &mut dyn Stopwatch,
+) -> Result<Vec<RobotRun>, PlanError> {
     let safety = safety_for(world, &config.safety);
-    let mut planners: Vec<RobotPlanner> = world
+    let mut planners = world
         .robots
         .iter()
         .map(|_| RobotPlanner::new(config.perception, safety))
-        .collect();
+        .collect::<Result<Vec<_>, _>>()?;
     let mut lockstep = Lockstep::new(world, config);
     loop {
         let due = lockstep.due();
-        for d in &due {
+        // Every robot of a tick plans on the same instant: the others' poses before any moves.
+        let neighbours: Vec<Vec<Neighbour>> =
+            due.iter().map(|d| lockstep.neighbours(d.robot)).collect();
+        for (d, neighbours) in due.iter().zip(&neighbours) {
             let goal = world.robots[d.robot].goal;
-            let step = planners[d.robot].plan(&d.scan, &d.pose, goal, clock);
+            let step = planners[d.robot].plan(&d.scan, &d.pose, goal, neighbours, clock);
             let (v, omega) = (step.command.v_mps, step.command.omega_radps);
             lockstep.record(d, Some(&step), v, omega);
         }
@@ -331,5 +359,5 @@ pub fn run(world: &World, config: &SimConfig, clock: &mut dyn Stopwatch) -> Vec<
             break;
         }
     }
-    lockstep.finish()
+    Ok(lockstep.finish())
 }

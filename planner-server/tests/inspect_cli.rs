@@ -88,6 +88,52 @@ fn shipped_paper_scan_gives_the_documented_json() {
     }
 }
 
+/// Each cluster lists its pieces, each with a size, a model of the cluster's fields and a hull;
+/// the pieces' sizes add up to the cluster's, and a single-piece cluster lists none.
+#[test]
+fn clusters_list_their_pieces() {
+    let room = deploy("scans/room_2048.json");
+    let v = stdout_json(&run(&["inspect", "--scan", room.to_str().expect("utf-8")]));
+    let clusters = v["clusters"].as_array().expect("clusters");
+    let mut split = 0;
+    for c in clusters {
+        let pieces = c["pieces"].as_array().expect("pieces");
+        if pieces.is_empty() {
+            continue;
+        }
+        split += 1;
+        assert!(pieces.len() >= 2, "{c}");
+        let sizes: u64 = pieces
+            .iter()
+            .map(|p| p["size"].as_u64().expect("size"))
+            .sum();
+        assert_eq!(sizes, c["size"].as_u64().expect("size"));
+        for p in pieces {
+            let m = &p["model"];
+            assert_eq!(m["kind"], c["model"]["kind"]);
+            for key in ["a", "b", "phi", "area"] {
+                assert!(m[key].as_f64().is_some_and(f64::is_finite), "{key} in {m}");
+            }
+            assert_eq!(m["coverage"], 1.0);
+            assert_eq!(m["center"].as_array().expect("center").len(), 2);
+            assert!(!p["hull"].as_array().expect("hull").is_empty());
+        }
+    }
+    assert!(split > 0, "the room's walls split into pieces");
+    // A short wall is one piece.
+    let mut csv = String::from("x,y\n");
+    for i in 0..20 {
+        csv += &format!("{},1.0\n", i as f64 * 0.01);
+    }
+    let path = write_tmp("short_wall.csv", &csv);
+    let v = stdout_json(&run(&[
+        "inspect",
+        "--points",
+        path.to_str().expect("utf-8"),
+    ]));
+    assert_eq!(v["clusters"][0]["pieces"], serde_json::json!([]));
+}
+
 #[test]
 fn points_csv_with_two_blobs_and_noise() {
     let mut csv = String::from("x,y\n# a comment\n");

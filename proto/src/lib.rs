@@ -143,6 +143,26 @@ impl Pose2 {
 /// unless told otherwise.
 pub const BURGER_ROBOT_FROM_SENSOR: Pose2 = Pose2::new(-0.032, 0.0, 0.0);
 
+/// The TurtleBot3 Burger's outline seen from above, in its base frame (x forward from the wheel
+/// axis, y to the left), metres, counter-clockwise: the body box (0.14 x 0.14 m, centred 3.2 cm
+/// behind the axis, like the LiDAR) and the two wheels (radius 0.033 m, 0.160 m apart, outer
+/// faces at y = +-0.089 m) that stick out of its sides. The rear corners are 0.124 m from the
+/// axis: a 0.105 m disc about the axis does not cover the robot.
+pub const BURGER_OUTLINE_IN_ROBOT: [[f64; 2]; 12] = [
+    [0.038, -0.070],
+    [0.038, 0.070],
+    [0.033, 0.070],
+    [0.033, 0.089],
+    [-0.033, 0.089],
+    [-0.033, 0.070],
+    [-0.102, 0.070],
+    [-0.102, -0.070],
+    [-0.033, -0.070],
+    [-0.033, -0.089],
+    [0.033, -0.089],
+    [0.033, -0.070],
+];
+
 /// One LiDAR revolution, laid out as ROS `sensor_msgs/LaserScan` so that a ROS 2 driver maps
 /// onto it field by field. Beam `i` points at `angle_min + i * angle_increment` in the sensor
 /// frame.

@@ -10,7 +10,7 @@ use crate::{LaserScan, Pose2, RobotId};
 use serde::{Deserialize, Serialize};
 
 /// Bumped on any change to the encoding of any message.
-pub const PROTOCOL_VERSION: u16 = 1;
+pub const PROTOCOL_VERSION: u16 = 2;
 
 /// The largest frame accepted: a 4096-beam scan is about 16 KiB.
 pub const MAX_FRAME_BYTES: usize = 256 * 1024;
@@ -101,6 +101,11 @@ pub struct RobotStatus {
     /// Scans dropped for a newer one, or for waiting past the budget.
     pub scans_skipped: u64,
     pub qp_infeasible: u64,
+    /// Scans that could not be trusted (too few valid returns, inconsistent geometry): each
+    /// was answered with a stop.
+    pub sensor_faults: u64,
+    /// Why the newest such scan was refused, if any was.
+    pub last_sensor_fault: Option<String>,
     pub goal: Option<[f64; 2]>,
     /// The last plan found the robot at its goal.
     pub at_goal: bool,
@@ -260,7 +265,7 @@ mod tests {
     }
 
     /// Pinned bytes: a change here is a wire-format change and must bump the version.
-    /// Worked by hand: 01 version, 02 variant Command, 05 "tb3_0", 2a seq 42, varints of
+    /// Worked by hand: 02 version, 02 variant Command, 05 "tb3_0", 2a seq 42, varints of
     /// 1e9 and 1.15e9 ns, then 0.2 and -1.5 as little-endian f64.
     #[test]
     fn golden_command_bytes() {
@@ -268,7 +273,7 @@ mod tests {
         let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
         assert_eq!(
             hex,
-            "0102057462335f302a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf"
+            "0202057462335f302a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf"
         );
         assert_eq!(decode(&bytes), Ok(command()));
     }
@@ -277,12 +282,12 @@ mod tests {
     fn strict_decoding() {
         let good = encode(&command()).expect("encodes");
         let mut wrong_version = good.clone();
-        wrong_version[0] = 2;
+        wrong_version[0] = 1;
         assert_eq!(
             decode(&wrong_version),
             Err(DecodeError::UnknownVersion {
-                found: 2,
-                expected: 1
+                found: 1,
+                expected: 2
             })
         );
         let mut trailing = good.clone();
@@ -425,6 +430,8 @@ mod tests {
                             commands_sent: n / 6,
                             scans_skipped: n % 11,
                             qp_infeasible: n % 13,
+                            sensor_faults: n % 7,
+                            last_sensor_fault: None,
                             goal: (n % 2 == 0).then_some([n as f64 * 1e-3, -1.5]),
                             at_goal: n % 2 == 1,
                             pose: (n % 3 == 0).then_some(Pose2::new(1.0, 2.0, 0.5)),

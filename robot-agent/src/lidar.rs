@@ -1,13 +1,14 @@
 //! Ray-cast LiDAR against the true geometry of a world.
 
-use crate::geometry::{Shape, Vec2};
+use crate::geometry::Shape;
 use crate::world::LidarSettings;
 use proto::{LaserScan, Pose2};
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
-/// Casts one revolution from `world_from_sensor` against `shapes` and the discs in
-/// `other_bodies` (other robots: centre and radius).
+/// Casts one revolution from `world_from_sensor` against `shapes` and `other_bodies` (the
+/// other robots' bodies in the world frame, as [`crate::geometry::Footprint::body_at`] gives
+/// them).
 ///
 /// Returns behave as on an LDS-01: the true range plus Gaussian noise, and 0.0 where nothing
 /// lies within `[range_min, range_max]`. The noise comes from `rng`, so a seeded generator
@@ -16,16 +17,12 @@ pub fn cast_scan(
     settings: &LidarSettings,
     world_from_sensor: &Pose2,
     shapes: &[Shape],
-    other_bodies: &[(Vec2, f64)],
+    other_bodies: &[Shape],
     rng: &mut impl Rng,
 ) -> LaserScan {
     let angle_increment_rad = std::f64::consts::TAU / settings.beams as f64;
     let noise = Normal::new(0.0, settings.noise_std).ok();
     let origin = [world_from_sensor.x_m, world_from_sensor.y_m];
-    let bodies: Vec<Shape> = other_bodies
-        .iter()
-        .map(|&(center, radius_m)| Shape::Circle { center, radius_m })
-        .collect();
     let ranges_m = (0..settings.beams)
         .map(|beam| {
             let angle = world_from_sensor.theta_rad
@@ -34,7 +31,7 @@ pub fn cast_scan(
             let dir = [angle.cos(), angle.sin()];
             let hit = shapes
                 .iter()
-                .chain(&bodies)
+                .chain(other_bodies)
                 .filter_map(|s| s.ray_hit_m(origin, dir))
                 .fold(f64::INFINITY, f64::min);
             // Draw noise for every beam, hit or not, so that one obstacle moving does not
@@ -66,7 +63,7 @@ pub fn cast_scan(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::rect_vertices;
+    use crate::geometry::{rect_vertices, Footprint};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -97,11 +94,12 @@ mod tests {
     #[test]
     fn other_robots_are_seen_and_range_limits_apply() {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let disc = Footprint::Disc { radius_m: 0.105 };
         let scan = cast_scan(
             &quiet(),
             &Pose2::default(),
             &[],
-            &[([0.0, 2.0], 0.105)],
+            &[disc.body_at(&Pose2::new(0.0, 2.0, 0.0))],
             &mut rng,
         );
         assert!((f64::from(scan.ranges_m[90]) - 1.895).abs() < 1e-5);
@@ -109,10 +107,46 @@ mod tests {
             &quiet(),
             &Pose2::default(),
             &[],
-            &[([0.0, 5.0], 0.105)],
+            &[disc.body_at(&Pose2::new(0.0, 5.0, 0.0))],
             &mut rng,
         );
         assert!(scan.ranges_m.iter().all(|&r| r == 0.0), "beyond range_max");
+    }
+
+    #[test]
+    fn other_burgers_are_seen_as_their_outline() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let burger = |x_m: f64, y_m: f64, theta_rad: f64| {
+            Footprint::Burger.body_at(&Pose2::new(x_m, y_m, theta_rad))
+        };
+        // A Burger 2 m to the left, facing +x: straight to the left lies the outer face of its
+        // right wheel, 0.089 m to the right of its axis (a disc would show 2 - 0.105 m).
+        let scan = cast_scan(
+            &quiet(),
+            &Pose2::default(),
+            &[],
+            &[burger(0.0, 2.0, 0.0)],
+            &mut rng,
+        );
+        assert!((f64::from(scan.ranges_m[90]) - 1.911).abs() < 1e-5);
+        // Seen nose on, 2 m ahead and facing back: its front face at 2 - 0.038 m.
+        let scan = cast_scan(
+            &quiet(),
+            &Pose2::default(),
+            &[],
+            &[burger(2.0, 0.0, std::f64::consts::PI)],
+            &mut rng,
+        );
+        assert!((f64::from(scan.ranges_m[0]) - 1.962).abs() < 1e-5);
+        // Seen from behind, 2 m ahead and facing away: its rear face at 2 - 0.102 m.
+        let scan = cast_scan(
+            &quiet(),
+            &Pose2::default(),
+            &[],
+            &[burger(2.0, 0.0, 0.0)],
+            &mut rng,
+        );
+        assert!((f64::from(scan.ranges_m[0]) - 1.898).abs() < 1e-5);
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! The simulated world in motion: unicycle robots at a fixed physics step, each holding its
 //! last command, with contact detection against the true geometry. Deterministic for a seed.
 
-use crate::geometry::Vec2;
+use crate::geometry::{shape_distance_capped_m, Shape};
 use crate::lidar::cast_scan;
 use crate::world::World;
 use proto::{wrap_angle, LaserScan, Pose2, BURGER_ROBOT_FROM_SENSOR};
@@ -17,7 +17,8 @@ pub struct SimRobot {
     /// Set at the first contact; the robot is stopped from then on.
     pub collided: bool,
     pub path_length_m: f64,
-    /// Smallest clearance seen so far (body to nearest obstacle or robot), m.
+    /// Smallest clearance seen so far (body to nearest obstacle or robot body), m; 0 once in
+    /// contact.
     pub min_clearance_m: f64,
 }
 
@@ -74,25 +75,37 @@ impl Simulator {
         };
     }
 
-    /// Distance from robot `i`'s body to the nearest obstacle or other robot body, m
-    /// (negative or zero in contact).
+    /// Distance from robot `i`'s body ([`World::footprint`] at its pose) to the nearest
+    /// obstacle or other robot's body, m: 0 in contact (touching or overlapping).
     pub fn clearance_m(&self, i: usize) -> f64 {
-        let p = [self.robots[i].pose.x_m, self.robots[i].pose.y_m];
-        let r = self.world.robot_radius_m;
-        let to_obstacles = self
-            .world
-            .shapes
+        self.clearance_among_m(i, &self.bodies())
+    }
+
+    /// Every robot's body at its current pose, in the world frame, index for index.
+    fn bodies(&self) -> Vec<Shape> {
+        self.robots
             .iter()
-            .map(|s| s.distance_m(p) - r)
-            .fold(f64::INFINITY, f64::min);
-        let to_robots = self
-            .robots
+            .map(|r| self.world.footprint.body_at(&r.pose))
+            .collect()
+    }
+
+    /// [`Self::clearance_m`] with the bodies already placed.
+    fn clearance_among_m(&self, i: usize, bodies: &[Shape]) -> f64 {
+        let body = &bodies[i];
+        let others = bodies
             .iter()
             .enumerate()
-            .filter(|(j, _)| *j != i)
-            .map(|(_, o)| (o.pose.x_m - p[0]).hypot(o.pose.y_m - p[1]) - 2.0 * r)
-            .fold(f64::INFINITY, f64::min);
-        to_obstacles.min(to_robots)
+            .filter(|&(j, _)| j != i)
+            .map(|(_, b)| b);
+        let mut clearance_m = f64::INFINITY;
+        for other in self.world.shapes.iter().chain(others) {
+            // The cap lets far shapes be dismissed on their bounding circles alone.
+            clearance_m = shape_distance_capped_m(body, other, clearance_m);
+            if clearance_m <= 0.0 {
+                break;
+            }
+        }
+        clearance_m
     }
 
     /// Advances every robot by one physics step along the exact arc of its held command.
@@ -113,8 +126,9 @@ impl Simulator {
             r.path_length_m += v.abs() * dt;
         }
         self.time_s += dt;
+        let bodies = self.bodies();
         for i in 0..self.robots.len() {
-            let c = self.clearance_m(i);
+            let c = self.clearance_among_m(i, &bodies);
             let r = &mut self.robots[i];
             r.min_clearance_m = r.min_clearance_m.min(c);
             if c <= 0.0 && !r.collided {
@@ -126,12 +140,12 @@ impl Simulator {
 
     /// The scan robot `i`'s LiDAR sees now; the other robots' bodies are in it.
     pub fn scan(&mut self, i: usize) -> LaserScan {
-        let others: Vec<(Vec2, f64)> = self
+        let others: Vec<Shape> = self
             .robots
             .iter()
             .enumerate()
             .filter(|(j, _)| *j != i)
-            .map(|(_, o)| ([o.pose.x_m, o.pose.y_m], self.world.robot_radius_m))
+            .map(|(_, o)| self.world.footprint.body_at(&o.pose))
             .collect();
         let world_from_sensor = self.robots[i].pose.compose(&BURGER_ROBOT_FROM_SENSOR);
         cast_scan(
@@ -180,20 +194,105 @@ goal = [2.0, 0.0]
         assert!((sim.robots[0].path_length_m - 0.2 * std::f64::consts::TAU).abs() < 3e-3);
     }
 
-    #[test]
-    fn driving_into_an_obstacle_is_a_contact_and_stops_the_robot() {
-        let mut sim = Simulator::new(world(ONE), 1, 0.01);
+    /// Drives robot 0 of `text` straight at 0.2 m/s until it stops; its final x.
+    fn contact_x_m(text: &str) -> f64 {
+        let mut sim = Simulator::new(world(text), 1, 0.01);
         sim.set_command(0, 0.2, 0.0);
         for _ in 0..600 {
             sim.step();
         }
         let r = &sim.robots[0];
         assert!(r.collided);
-        // Contact at 1.0 - 0.2 - 0.105 = 0.695 m; stopped within one step of it.
-        assert!((r.pose.x_m - 0.695).abs() < 0.003, "{:?}", r.pose);
         assert!(r.min_clearance_m <= 0.0);
         sim.set_command(0, 0.2, 0.0);
         assert_eq!(sim.robots[0].command, (0.0, 0.0));
+        sim.robots[0].pose.x_m
+    }
+
+    #[test]
+    fn driving_into_an_obstacle_is_a_contact_and_stops_the_robot() {
+        // The Burger's front face (x = 0.038 m ahead of the axis, spanning y = +-0.070 m)
+        // meets the circle's nearest point (0.8, 0): contact with the axis at 0.8 - 0.038 =
+        // 0.762 m, stopped within one 0.002 m step of it. (Under the disc model this figure
+        // was 1.0 - 0.2 - 0.105 = 0.695 m, kept below for the `disc` footprint.)
+        let x_m = contact_x_m(ONE);
+        assert!((x_m - 0.762).abs() < 0.003, "{x_m}");
+    }
+
+    #[test]
+    fn the_disc_footprint_touches_at_the_disc_radius() {
+        let x_m = contact_x_m(&format!("footprint = \"disc\"\n{ONE}"));
+        assert!((x_m - 0.695).abs() < 0.003, "{x_m}");
+    }
+
+    const TWO: &str = r#"
+name = "two"
+[lidar]
+noise_std = 0.0
+[[robots]]
+id = "a"
+start = [0.0, 0.0, 0.0]
+goal = [2.0, 0.0]
+[[robots]]
+id = "b"
+start = [0.0, 0.2, 0.0]
+goal = [2.0, 0.2]
+"#;
+
+    #[test]
+    fn burgers_side_by_side_clear_by_the_wheel_gap_and_touch_wheel_to_wheel() {
+        let mut sim = Simulator::new(world(TWO), 1, 0.01);
+        // Axes 0.2 m apart, wheel faces at y = 0.089 and 0.2 - 0.089.
+        for i in 0..2 {
+            assert!((sim.clearance_m(i) - 0.022).abs() < 1e-12);
+            assert!((sim.robots[i].min_clearance_m - 0.022).abs() < 1e-12);
+        }
+        // Moved to 0.17 m, the wheels overlap: both robots are in contact.
+        sim.robots[1].pose = Pose2::new(0.0, 0.17, 0.0);
+        assert_eq!(sim.clearance_m(0), 0.0);
+        sim.step();
+        assert!(sim
+            .robots
+            .iter()
+            .all(|r| r.collided && r.min_clearance_m == 0.0));
+    }
+
+    #[test]
+    fn burgers_nose_to_nose_touch_when_their_front_faces_meet() {
+        let text = TWO.replace("[0.0, 0.2, 0.0]", "[0.1, 0.0, 3.141592653589793]");
+        let mut sim = Simulator::new(world(&text), 1, 0.01);
+        // Axes 0.1 m apart, front faces 0.038 m ahead of each: 0.024 m between them.
+        assert!((sim.clearance_m(0) - 0.024).abs() < 1e-12);
+        // Closing at 0.2 m/s, they meet after 0.12 s, each 0.012 m along.
+        sim.set_command(0, 0.1, 0.0);
+        sim.set_command(1, 0.1, 0.0);
+        for _ in 0..100 {
+            sim.step();
+        }
+        assert!(sim.robots.iter().all(|r| r.collided));
+        let x_m = sim.robots[0].pose.x_m;
+        assert!((x_m - 0.012).abs() < 0.0015, "{x_m}");
+    }
+
+    #[test]
+    fn another_robot_is_scanned_as_its_burger_outline() {
+        let text = TWO.replace("[0.0, 0.2, 0.0]", "[1.0, 0.0, 0.0]");
+        let mut sim = Simulator::new(world(&text), 1, 0.01);
+        // From `a`'s LiDAR (0.032 m behind its axis) straight ahead to `b`'s rear face
+        // (0.102 m behind its axis): 1.0 + 0.032 - 0.102.
+        let scan = sim.scan(0);
+        assert!(
+            (f64::from(scan.ranges_m[0]) - 0.930).abs() < 1e-5,
+            "{}",
+            scan.ranges_m[0]
+        );
+        // And back from `b`'s LiDAR to `a`'s front face: 1.0 - 0.032 - 0.038.
+        let scan = sim.scan(1);
+        assert!(
+            (f64::from(scan.ranges_m[180]) - 0.930).abs() < 1e-5,
+            "{}",
+            scan.ranges_m[180]
+        );
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! World files (DESIGN section 6): obstacles, robots and the LiDAR, in TOML.
 
-use crate::geometry::{rect_vertices, Shape, Vec2};
+use crate::geometry::{rect_vertices, shape_distance_m, Footprint, Shape, Vec2};
 use proto::{Pose2, RobotId};
 use serde::Deserialize;
 use std::collections::HashSet;
@@ -148,6 +148,8 @@ struct WorldFile {
     name: String,
     #[serde(default = "default_robot_radius")]
     robot_radius: f64,
+    /// `"burger"` (the default) or `"disc"`.
+    footprint: Option<String>,
     #[serde(default)]
     lidar: LidarSettings,
     #[serde(default)]
@@ -164,8 +166,12 @@ fn default_robot_radius() -> f64 {
 #[derive(Clone, Debug, PartialEq)]
 pub struct World {
     pub name: String,
-    /// Radius of every robot's body disc, metres (TurtleBot3 Burger: 0.105).
+    /// The robot radius the planner keeps clear of obstacles (its d_safe), metres (TurtleBot3
+    /// Burger: 0.105); also the radius of the `disc` footprint.
     pub robot_radius_m: f64,
+    /// Every robot's body: what the simulator checks contact with and other robots' LiDARs
+    /// see.
+    pub footprint: Footprint,
     pub lidar: LidarSettings,
     pub obstacles: Vec<ObstacleSpec>,
     /// The obstacles' true geometry, index for index.
@@ -199,6 +205,18 @@ impl World {
                 format!("must be positive, got {}", file.robot_radius),
             ));
         }
+        let footprint = match file.footprint.as_deref().unwrap_or("burger") {
+            "burger" => Footprint::Burger,
+            "disc" => Footprint::Disc {
+                radius_m: file.robot_radius,
+            },
+            other => {
+                return Err(item_err(
+                    "footprint".into(),
+                    format!("unknown footprint `{other}`: expected \"burger\" or \"disc\""),
+                ))
+            }
+        };
         check_lidar(&file.lidar)
             .map_err(|(field, reason)| item_err(format!("lidar.{field}"), reason))?;
 
@@ -214,6 +232,8 @@ impl World {
         let shapes: Vec<Shape> = obstacles.iter().map(ObstacleSpec::shape).collect();
 
         let mut robots: Vec<RobotStart> = Vec::with_capacity(file.robots.len());
+        // The bodies at the start poses, index for index with `robots`.
+        let mut bodies: Vec<Shape> = Vec::with_capacity(file.robots.len());
         let mut seen = HashSet::new();
         for (i, value) in file.robots.into_iter().enumerate() {
             let spec: RobotSpec = value.try_into().map_err(|e: toml::de::Error| {
@@ -229,42 +249,46 @@ impl World {
                 return Err(item_err(item, "start and goal must be finite".into()));
             }
             let start = Pose2::new(spec.start[0], spec.start[1], spec.start[2]);
-            let at = [start.x_m, start.y_m];
-            for (k, shape) in shapes.iter().enumerate() {
-                let d = shape.distance_m(at);
-                if d <= file.robot_radius {
-                    return Err(item_err(
-                        item,
-                        format!(
-                            "starts in contact with obstacles[{k}]: its centre is {d:.3} m from it, \
-                             less than the robot radius {} m",
-                            file.robot_radius
-                        ),
-                    ));
-                }
+            let body = footprint.body_at(&start);
+            if let Some(k) = shapes
+                .iter()
+                .position(|shape| shape_distance_m(&body, shape) <= 0.0)
+            {
+                return Err(item_err(
+                    item,
+                    format!(
+                        "starts in contact with obstacles[{k}]: its {} body at the start touches it",
+                        footprint.name()
+                    ),
+                ));
             }
-            for other in &robots {
-                let gap =
-                    ((other.start.x_m - at[0]).powi(2) + (other.start.y_m - at[1]).powi(2)).sqrt();
-                if gap <= 2.0 * file.robot_radius {
-                    return Err(item_err(
-                        item,
-                        format!(
-                            "starts in contact with robot `{}` ({gap:.3} m apart)",
-                            other.id
-                        ),
-                    ));
-                }
+            if let Some(j) = bodies
+                .iter()
+                .position(|other| shape_distance_m(&body, other) <= 0.0)
+            {
+                let other = &robots[j].start;
+                let axes_m = (other.x_m - start.x_m).hypot(other.y_m - start.y_m);
+                return Err(item_err(
+                    item,
+                    format!(
+                        "starts in contact with robot `{}`: their {} bodies at the start touch \
+                         ({axes_m:.3} m between the wheel axes)",
+                        robots[j].id,
+                        footprint.name()
+                    ),
+                ));
             }
             robots.push(RobotStart {
                 id,
                 start,
                 goal: spec.goal,
             });
+            bodies.push(body);
         }
         Ok(World {
             name: file.name,
             robot_radius_m: file.robot_radius,
+            footprint,
             lidar: file.lidar,
             obstacles,
             shapes,
@@ -386,5 +410,66 @@ goal = [-1.2, 1.2]
 
         let e = refused("name = 3");
         assert!(e.contains("w.toml"), "{e}");
+
+        let e = refused(&format!("footprint = \"square\"\n{GOOD}"));
+        assert!(
+            e.contains("w.toml") && e.contains("footprint") && e.contains("square"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn the_footprint_is_the_burger_unless_the_file_asks_for_the_disc() {
+        assert_eq!(parse(GOOD).expect("valid").footprint, Footprint::Burger);
+        let w = parse(&format!("footprint = \"burger\"\n{GOOD}")).expect("valid");
+        assert_eq!(w.footprint, Footprint::Burger);
+        let w = parse(&format!(
+            "footprint = \"disc\"\nrobot_radius = 0.12\n{GOOD}"
+        ))
+        .expect("valid");
+        assert_eq!(w.footprint, Footprint::Disc { radius_m: 0.12 });
+        assert_eq!(w.robot_radius_m, 0.12);
+    }
+
+    const SIDE_BY_SIDE: &str = r#"
+name = "pair"
+[[robots]]
+id = "a"
+start = [0.0, 0.0, 0.0]
+goal = [2.0, 0.0]
+[[robots]]
+id = "b"
+start = [0.0, 0.2, 0.0]
+goal = [2.0, 0.2]
+"#;
+
+    #[test]
+    fn starts_are_checked_against_the_footprint() {
+        // Axes 0.2 m apart: the Burgers' wheels are 0.022 m apart, the discs overlap.
+        parse(SIDE_BY_SIDE).expect("Burgers side by side 0.2 m apart are clear");
+        let e = refused(&format!("footprint = \"disc\"\n{SIDE_BY_SIDE}"));
+        assert!(
+            e.contains("robots[1] (b)") && e.contains("robot `a`") && e.contains("disc"),
+            "{e}"
+        );
+        // At 0.17 m the wheels overlap.
+        let e = refused(&SIDE_BY_SIDE.replace("[0.0, 0.2, 0.0]", "[0.0, 0.17, 0.0]"));
+        assert!(
+            e.contains("robots[1] (b)") && e.contains("robot `a`") && e.contains("burger"),
+            "{e}"
+        );
+
+        // A post behind-left of `a` reaching into its body box (y = 0.065 < 0.070) but
+        // 0.00624 m clear of the disc.
+        let post = format!(
+            "{SIDE_BY_SIDE}[[obstacles]]\nkind = \"circle\"\ncenter = [-0.1, 0.085]\nradius = 0.02\n"
+        )
+        .replace("[0.0, 0.2, 0.0]", "[0.0, 1.0, 0.0]");
+        let e = refused(&post);
+        assert!(
+            e.contains("robots[0] (a)") && e.contains("obstacles[0]"),
+            "{e}"
+        );
+        parse(&format!("footprint = \"disc\"\n{post}")).expect("the disc misses the post");
     }
 }

@@ -230,10 +230,15 @@ async fn lockstep_over_a_router_matches_the_in_process_run() {
         server: settings_with_prefix("fleet_lockstep"),
         ..NetSimOptions::default()
     };
-    let config = SimConfig {
+    // Rows for the other robots come from the poses the planner has heard of: in process,
+    // every robot's pose of this tick; over Zenoh, whichever odometry has arrived when a scan
+    // is planned, which can be the tick before. That is the fleet's real behaviour, but not a
+    // deterministic one, so this comparison of the transports leaves those rows out.
+    let mut config = SimConfig {
         max_time_s: 30.0,
         ..SimConfig::default()
     };
+    config.safety.fleet_range_m = 0.0;
     let over_zenoh = within(
         Duration::from_secs(120),
         "lockstep run",
@@ -247,7 +252,7 @@ async fn lockstep_over_a_router_matches_the_in_process_run() {
             0
         }
     }
-    let in_process = planner_server::sim::run(&w, &config, &mut NoClock);
+    let in_process = planner_server::sim::run(&w, &config, &mut NoClock).expect("valid settings");
     for (z, p) in over_zenoh.iter().zip(&in_process) {
         assert_eq!(z.summary, p.summary);
         assert_eq!(

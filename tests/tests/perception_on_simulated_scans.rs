@@ -32,9 +32,10 @@ fn paper_scene_points_lie_on_the_true_obstacles_from_every_pose_along_the_path()
             start.y_m + t * (goal[1] - start.y_m) - offset_m * heading.cos(),
             heading,
         );
+        let body = w.footprint.body_at(&pose);
         if w.shapes
             .iter()
-            .any(|s| s.distance_m([pose.x_m, pose.y_m]) < w.robot_radius_m)
+            .any(|s| robot_agent::geometry::shape_distance_m(s, &body) <= 0.0)
         {
             continue;
         }
@@ -134,7 +135,7 @@ fn paper_experiment_every_model_reaches_the_goal_and_ours_encloses_less_than_the
     for kind in kinds {
         let mut config = SimConfig::default();
         config.perception.model = kind;
-        let runs = run(&w, &config, &mut NoClock);
+        let runs = run(&w, &config, &mut NoClock).expect("valid settings");
         let s = &runs[0].summary;
         assert!(s.reached && !s.collided, "{kind}: {s:?}");
         assert!(s.min_clearance_m > 0.0, "{kind}: {s:?}");

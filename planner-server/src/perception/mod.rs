@@ -1,4 +1,5 @@
-//! Perception: scan -> world points -> DBSCAN clusters -> one obstacle model per cluster.
+//! Perception: scan -> world points -> DBSCAN clusters -> one obstacle model per cluster, and
+//! one per piece of a cluster (see [`pieces`]).
 //!
 //! Everything here is pure: settings and inputs in, data out; no clock, no I/O.
 
@@ -7,12 +8,15 @@ pub mod ellipse;
 pub mod hull;
 pub mod models;
 pub mod mvee;
+pub mod pieces;
 pub mod scan;
 
 pub use dbscan::{dbscan, Clustering, DbscanSettings, DbscanWorkspace, NOISE};
 pub use ellipse::Ellipse;
 pub use hull::{convex_hull, HullWorkspace};
 pub use models::{fit_model, ModelKind, ModelSettings, ObstacleModel};
+pub use pieces::{piece_ranges, Piece, PieceSettings};
+use pieces::{PieceFit, PieceWorkspace};
 pub use scan::{scan_to_points, ScanPoints, SensorMount};
 
 use nalgebra::Point2;
@@ -35,12 +39,14 @@ pub struct PerceptionSettings {
     pub dbscan: DbscanSettings,
     pub model: ModelKind,
     pub fit: ModelSettings,
+    pub pieces: PieceSettings,
 }
 
 impl PerceptionSettings {
     pub fn validate(&self) -> Result<(), PerceptionError> {
         self.dbscan.validate()?;
-        self.fit.validate()
+        self.fit.validate()?;
+        self.pieces.validate()
     }
 }
 
@@ -53,7 +59,12 @@ pub struct Cluster {
     pub members: Vec<u32>,
     /// Counter-clockwise convex hull of the members.
     pub hull: Vec<Point2<f64>>,
+    /// The model of the whole cluster (the paper's tables use it).
     pub model: ObstacleModel,
+    /// The cluster's pieces, each with its own model; empty when splitting is off or the
+    /// cluster is one piece, and then `model` stands for it. The pieces' members together are
+    /// the cluster's.
+    pub pieces: Vec<Piece>,
 }
 
 /// What perception makes of one scan.
@@ -66,6 +77,17 @@ pub struct Percept {
     /// DBSCAN label of each point, [`NOISE`] for noise.
     pub labels: Vec<i32>,
     pub clusters: Vec<Cluster>,
+}
+
+impl Percept {
+    /// The models the safety filter keeps clear of: per cluster, its pieces' models when it
+    /// has pieces, else its own.
+    pub fn obstacle_models(&self) -> impl Iterator<Item = &ObstacleModel> {
+        self.clusters.iter().flat_map(|c| {
+            let whole = c.pieces.is_empty().then_some(&c.model);
+            c.pieces.iter().map(|p| &p.model).chain(whole)
+        })
+    }
 }
 
 /// Clusters and models a scan taken at `world_from_robot`. A caller with a stream of scans
@@ -102,6 +124,7 @@ pub struct Perceiver {
     grouped_points: Vec<Point2<f64>>,
     grouped_ids: Vec<u32>,
     fan: Vec<Point2<f64>>,
+    pieces: PieceWorkspace,
 }
 
 impl Perceiver {
@@ -117,8 +140,12 @@ impl Perceiver {
         let mut sp = ScanPoints::default();
         scan_to_points(scan, world_from_robot, mount, &mut sp);
         let sensor = world_from_robot.compose(&mount.robot_from_sensor);
-        let viewpoint = Point2::new(sensor.x_m, sensor.y_m);
-        let mut percept = self.perceive(sp.points_in_world, Some(viewpoint), settings)?;
+        let seen_from = SeenFrom {
+            viewpoint: Point2::new(sensor.x_m, sensor.y_m),
+            beams: &sp.beams,
+            beam_count: scan.ranges_m.len(),
+        };
+        let mut percept = self.perceive(sp.points_in_world, Some(seen_from), settings)?;
         percept.beams = sp.beams;
         Ok(percept)
     }
@@ -133,14 +160,15 @@ impl Perceiver {
         self.perceive(points, None, settings)
     }
 
-    /// `viewpoint`: where the sensor that saw `points`, in order, stood; it lets the hulls
-    /// skip their sort. The callers have validated `settings`.
+    /// `seen_from`: the scan that `points` come from, if they do. The callers have validated
+    /// `settings`.
     fn perceive(
         &mut self,
         points: Vec<Point2<f64>>,
-        viewpoint: Option<Point2<f64>>,
+        seen_from: Option<SeenFrom<'_>>,
         settings: &PerceptionSettings,
     ) -> Result<Percept, PerceptionError> {
+        let viewpoint = seen_from.as_ref().map(|s| s.viewpoint);
         let clustering = self.dbscan.run(&points, &settings.dbscan)?;
         // Clusters' points grouped by a counting sort over the labels, a run of equal labels
         // at a time: in a scan a cluster is a few runs of consecutive beams.
@@ -187,11 +215,32 @@ impl Perceiver {
                     })
                     .unwrap_or_else(|| convex_hull(gathered));
                 let model = fit_model(settings.model, gathered, &hull, &settings.fit);
+                let ids = &self.grouped_ids[range];
+                let pieces = if settings.pieces.enabled {
+                    let start = seen_from.as_ref().map_or(0, |s| s.split_start(ids));
+                    let fit = PieceFit {
+                        kind: settings.model,
+                        fit: &settings.fit,
+                        viewpoint,
+                    };
+                    self.pieces.pieces(
+                        gathered,
+                        ids,
+                        start,
+                        &settings.pieces,
+                        &fit,
+                        &mut self.fan,
+                        &mut self.hulls,
+                    )
+                } else {
+                    Vec::new()
+                };
                 Cluster {
                     id: id as u32,
-                    members: self.grouped_ids[range].to_vec(),
+                    members: ids.to_vec(),
                     hull,
                     model,
+                    pieces,
                 }
             })
             .collect();
@@ -201,6 +250,37 @@ impl Perceiver {
             labels: clustering.labels,
             clusters,
         })
+    }
+}
+
+/// Where the points given to [`Perceiver::perceive`] come from, when they are a scan's.
+struct SeenFrom<'a> {
+    /// Where the sensor stood: the hulls of clusters, which are fans around it, skip their sort.
+    viewpoint: Point2<f64>,
+    /// The beam of each point, and the scan's number of beams.
+    beams: &'a [u32],
+    beam_count: usize,
+}
+
+impl SeenFrom<'_> {
+    /// Where, among a cluster's members (`ids`, in beam order), its outline starts: after the
+    /// widest hole between the beams of consecutive members, counting the hole across the
+    /// scan's first beam. For most clusters that hole is the widest and the outline starts at
+    /// the first member; a cluster that straddles the first beam comes as two runs, its last
+    /// beams first, and starts at its second run, so that the split reads it in one piece.
+    fn split_start(&self, ids: &[u32]) -> usize {
+        let beam = |i: usize| self.beams[ids[i] as usize] as usize;
+        let Some(last) = ids.len().checked_sub(1) else {
+            return 0;
+        };
+        let mut widest = (0, (beam(0) + self.beam_count).saturating_sub(beam(last)));
+        for i in 1..ids.len() {
+            let hole = beam(i) - beam(i - 1);
+            if hole > widest.1 {
+                widest = (i, hole);
+            }
+        }
+        widest.0
     }
 }
 
@@ -246,25 +326,94 @@ mod tests {
     }
 
     /// One perceiver over a stream of different inputs gives what a fresh one gives each time:
-    /// nothing a scan leaves in the buffers reaches the next.
+    /// nothing a scan leaves in the buffers reaches the next, pieces included.
     #[test]
     fn a_kept_perceiver_matches_fresh_ones() {
         let scans = [shipped("room_2048.json"), shipped("paper_360.json")];
+        // An L in file order, which splits into pieces on the points path.
+        let corner: Vec<_> = (0..=100)
+            .map(|i| Point2::new(1.0 - i as f64 * 0.01, 0.0))
+            .chain((1..=100).map(|i| Point2::new(0.0, i as f64 * 0.01)))
+            .collect();
         let mut perceiver = Perceiver::default();
         for kind in ModelKind::ALL {
-            let settings = PerceptionSettings {
+            let split = PerceptionSettings {
                 model: kind,
                 ..PerceptionSettings::default()
             };
-            for (scan, pose, mount) in scans.iter().chain(scans.iter().rev()) {
-                let kept = perceiver.perceive_scan(scan, pose, mount, &settings);
-                assert_eq!(kept, perceive_scan(scan, pose, mount, &settings), "{kind}");
+            let whole = PerceptionSettings {
+                pieces: PieceSettings {
+                    enabled: false,
+                    ..PieceSettings::default()
+                },
+                ..split
+            };
+            let finer = PerceptionSettings {
+                pieces: PieceSettings {
+                    tolerance_m: 0.01,
+                    max_length_m: 0.2,
+                    ..PieceSettings::default()
+                },
+                ..split
+            };
+            for settings in [split, whole, finer] {
+                for (scan, pose, mount) in scans.iter().chain(scans.iter().rev()) {
+                    let kept = perceiver.perceive_scan(scan, pose, mount, &settings);
+                    assert_eq!(kept, perceive_scan(scan, pose, mount, &settings), "{kind}");
+                    let pieces: usize = kept
+                        .expect("valid")
+                        .clusters
+                        .iter()
+                        .map(|c| c.pieces.len())
+                        .sum();
+                    if scan.ranges_m.len() == 2048 {
+                        assert_eq!(
+                            pieces > 0,
+                            settings.pieces.enabled,
+                            "{kind}: the room splits"
+                        );
+                    }
+                }
+                // A cluster-free input, and the points path.
+                let few = vec![Point2::new(0.0, 0.0), Point2::new(5.0, 5.0)];
+                let kept = perceiver.perceive_points(few.clone(), &settings);
+                assert_eq!(kept, perceive_points(few, &settings));
+                let kept = perceiver.perceive_points(corner.clone(), &settings);
+                assert_eq!(kept, perceive_points(corner.clone(), &settings));
+                assert_eq!(
+                    kept.expect("valid").clusters[0].pieces.is_empty(),
+                    !settings.pieces.enabled
+                );
             }
-            // A cluster-free input, and the points path.
-            let few = vec![Point2::new(0.0, 0.0), Point2::new(5.0, 5.0)];
-            let kept = perceiver.perceive_points(few.clone(), &settings);
-            assert_eq!(kept, perceive_points(few, &settings));
         }
+    }
+
+    #[test]
+    fn piece_settings_are_read_and_checked_with_the_others() {
+        let settings: PerceptionSettings =
+            toml::from_str("[pieces]\nenabled = false\ntolerance_m = 0.05\n").expect("valid TOML");
+        assert!(!settings.pieces.enabled);
+        assert_eq!(settings.pieces.tolerance_m, 0.05);
+        assert_eq!(
+            settings.pieces.max_length_m,
+            PieceSettings::default().max_length_m
+        );
+        assert!(toml::from_str::<PerceptionSettings>("[pieces]\nmax_length = 1.0\n").is_err());
+        let bad = PerceptionSettings {
+            pieces: PieceSettings {
+                max_gap_m: 0.0,
+                ..PieceSettings::default()
+            },
+            ..PerceptionSettings::default()
+        };
+        assert_eq!(
+            bad.validate(),
+            Err(PerceptionError::InvalidSetting {
+                field: "max_gap_m",
+                reason: "must be a positive finite distance, got 0".into()
+            })
+        );
+        assert!(perceive_points(Vec::new(), &bad).is_err());
     }
 
     /// Every cluster of the shipped scans, the one across the first beam included, takes the

@@ -23,10 +23,17 @@
 //!   place away from the nearest obstacle. A disc turning in place sweeps no new area.
 
 mod barrier;
+pub mod clearance;
+pub mod distance;
+pub mod guidance;
 mod qp;
+pub mod qp_vw;
 
 pub use barrier::{cbf_circle, cbf_ellipse, clf, Barrier, Lyapunov};
+pub use clearance::{clearance_command, ClearanceWorkspace, Neighbour, Scene};
+pub use guidance::GuidanceSettings;
 pub use qp::{solve_exact, solve_qp, QpProblem, QpSolution, QpWorkspace};
+pub use qp_vw::{solve_vw_exact, VwProblem, VwSolution, VwWorkspace};
 
 use crate::perception::{ModelKind, ObstacleModel};
 use proto::{wrap_angle, Pose2};
@@ -68,8 +75,65 @@ pub struct SafetySettings {
     pub goal_tolerance_m: f64,
     /// Tolerance when checking a solved command against the barrier rows. Default 1e-6.
     pub row_tolerance: f64,
-    /// How eq. (11) is solved. Default `exact`.
+    /// How the QP is solved. Default `exact`.
     pub qp_solver: QpSolver,
+    /// Which controller runs. Default `clearance`; `paper` is eqs. (9)-(12) at fixed speed.
+    pub controller: Controller,
+    /// Where the footprint disc's centre sits ahead of the wheel axis, m (negative: behind).
+    /// Default -0.0233, with `footprint_radius_m` the smallest disc over the Burger's outline.
+    pub footprint_offset_m: f64,
+    /// Radius of the footprint disc, m. Default 0.1054 (the Burger, wheels and rear corners
+    /// included).
+    pub footprint_radius_m: f64,
+    /// Clearance the clearance controller keeps between the footprint and any obstacle
+    /// model, m. Default 0.03: LiDAR noise (1 cm) and the 0.2 s a command is held.
+    pub clearance_margin_m: f64,
+    /// `alpha` of the clearance barrier `h_dot >= -alpha h`, 1/s. Default 2: at full speed the
+    /// robot starts braking 0.1 m before the margin.
+    pub clearance_gain: f64,
+    /// Weight of `(v - v_ref)^2` in the clearance controller's QP, (s/m)^2. Default 25
+    /// (1 / 0.2^2: a full-speed error costs as much as a full-rate turn error).
+    pub v_weight: f64,
+    /// Weight of `(omega - omega_ref)^2` there, (s/rad)^2. Default 0.125 (about 1 / 2.84^2).
+    pub omega_weight: f64,
+    /// Other robots closer than this (footprint to footprint) get barrier rows, m.
+    /// Default 2.0.
+    pub fleet_range_m: f64,
+    /// Share of a robot-robot barrier's decay each robot takes, in (0, 1]. Default 0.5: both
+    /// robots of a pair run this planner.
+    pub fleet_share: f64,
+    /// Noise points (DBSCAN's label -1) closer than this to the robot are obstacles, m.
+    /// Default 1.0.
+    pub noise_horizon_m: f64,
+    /// A scan with fewer valid returns than this is a sensor fault and stops the robot.
+    /// Default 3: an LDS-01 indoors returns most of its 360 beams (walls within its 3.5 m), a
+    /// dead, unplugged or covered one none, and one whose motor stalled a handful from one
+    /// bearing. Open ground with a few small objects in range gives as few as 3 to 10.
+    pub min_valid_returns: usize,
+    /// The reference heading of the clearance controller.
+    pub guidance: GuidanceSettings,
+}
+
+/// Which safety filter plans the command.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Controller {
+    /// The default: the footprint's exact clearance from every model, `v` and `omega` decided
+    /// together, rows for the fleet's other robots ([`clearance`]).
+    #[default]
+    Clearance,
+    /// The paper's: fixed speed, `omega` alone, eq. (12)'s inflation by `d_safe`, obstacles
+    /// only from the LiDAR. Kept for the paper's tables.
+    Paper,
+}
+
+impl Controller {
+    pub fn name(self) -> &'static str {
+        match self {
+            Controller::Clearance => "clearance",
+            Controller::Paper => "paper",
+        }
+    }
 }
 
 /// The solver of eq. (11).
@@ -101,6 +165,18 @@ impl Default for SafetySettings {
             goal_tolerance_m: 0.05,
             row_tolerance: 1e-6,
             qp_solver: QpSolver::Exact,
+            controller: Controller::Clearance,
+            footprint_offset_m: -0.0233,
+            footprint_radius_m: 0.1054,
+            clearance_margin_m: 0.03,
+            clearance_gain: 2.0,
+            v_weight: 25.0,
+            omega_weight: 0.125,
+            fleet_range_m: 2.0,
+            fleet_share: 0.5,
+            noise_horizon_m: 1.0,
+            min_valid_returns: 3,
+            guidance: GuidanceSettings::default(),
         }
     }
 }
@@ -111,8 +187,22 @@ impl SafetySettings {
         self.robot_radius_m + self.margin_m
     }
 
+    /// How far the clearance controller keeps the footprint centre from any model, m.
+    pub fn keep_out_m(&self) -> f64 {
+        self.footprint_radius_m + self.clearance_margin_m
+    }
+
+    /// The settings of the paper's method: its controller and its 1.5 cm margin.
+    pub fn paper() -> Self {
+        Self {
+            controller: Controller::Paper,
+            ..Self::default()
+        }
+    }
+
     pub fn validate(&self) -> Result<(), SafetyError> {
-        let positive: [(&'static str, f64); 8] = [
+        let g = &self.guidance;
+        let positive: [(&'static str, f64); 16] = [
             ("cruise_speed_mps", self.cruise_speed_mps),
             ("omega_max_radps", self.omega_max_radps),
             ("robot_radius_m", self.robot_radius_m),
@@ -121,6 +211,14 @@ impl SafetySettings {
             ("c1", self.c1),
             ("c2", self.c2),
             ("heading_gain", self.heading_gain),
+            ("footprint_radius_m", self.footprint_radius_m),
+            ("clearance_gain", self.clearance_gain),
+            ("v_weight", self.v_weight),
+            ("omega_weight", self.omega_weight),
+            ("fleet_share", self.fleet_share),
+            ("guidance.look_m", g.look_m),
+            ("guidance.pass_range_m", g.pass_range_m),
+            ("guidance.headings", g.headings as f64),
         ];
         for (field, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -130,11 +228,16 @@ impl SafetySettings {
                 });
             }
         }
-        let non_negative: [(&'static str, f64); 4] = [
+        let non_negative: [(&'static str, f64); 9] = [
             ("margin_m", self.margin_m),
             ("slow_radius_m", self.slow_radius_m),
             ("goal_tolerance_m", self.goal_tolerance_m),
             ("row_tolerance", self.row_tolerance),
+            ("clearance_margin_m", self.clearance_margin_m),
+            ("fleet_range_m", self.fleet_range_m),
+            ("noise_horizon_m", self.noise_horizon_m),
+            ("guidance.extra_m", g.extra_m),
+            ("guidance.pass_bias_rad", g.pass_bias_rad),
         ];
         for (field, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -143,6 +246,29 @@ impl SafetySettings {
                     reason: format!("must be non-negative and finite, got {v}"),
                 });
             }
+        }
+        if !(self.footprint_offset_m.is_finite()
+            && self.footprint_offset_m.abs() < self.footprint_radius_m)
+        {
+            return Err(SafetyError::InvalidSetting {
+                field: "footprint_offset_m",
+                reason: format!(
+                    "must be finite and within the footprint radius, got {}",
+                    self.footprint_offset_m
+                ),
+            });
+        }
+        if self.fleet_share > 1.0 {
+            return Err(SafetyError::InvalidSetting {
+                field: "fleet_share",
+                reason: format!("must be in (0, 1], got {}", self.fleet_share),
+            });
+        }
+        if !(g.hysteresis.is_finite() && g.hysteresis >= 0.0) {
+            return Err(SafetyError::InvalidSetting {
+                field: "guidance.hysteresis",
+                reason: format!("must be non-negative and finite, got {}", g.hysteresis),
+            });
         }
         if !(0.0..=1.0).contains(&self.min_speed_fraction) {
             return Err(SafetyError::InvalidSetting {
@@ -165,6 +291,23 @@ pub enum QpStatus {
     SolverError(String),
     /// Inside the goal tolerance: no QP was needed.
     AtGoal,
+    /// The scan could not be trusted (too few valid returns, inconsistent geometry, a
+    /// perception error): the robot stops.
+    SensorFault(String),
+}
+
+/// A stop for a reason other than the QP: the scan could not be trusted.
+pub fn sensor_fault_stop(reason: String) -> SafetyCommand {
+    SafetyCommand {
+        v_mps: 0.0,
+        omega_radps: 0.0,
+        status: QpStatus::SensorFault(reason),
+        fallback: true,
+        omega_ref_radps: 0.0,
+        min_h: f64::NAN,
+        clf_v: f64::NAN,
+        delta: 0.0,
+    }
 }
 
 /// The command of one step and what led to it.
@@ -214,7 +357,42 @@ pub fn barrier_for(
     }
 }
 
-/// One step of the safety filter: the command for a robot at `state` going to `goal`
+/// The barrier value of `model` for a robot at `state` under the selected controller: eq.
+/// (9)/(12)'s `h` with `v_mps` held fixed for the paper's, the footprint's clearance beyond
+/// the margin (m) for the clearance controller.
+pub fn barrier_value(model: &ObstacleModel, state: &Pose2, v_mps: f64, s: &SafetySettings) -> f64 {
+    match s.controller {
+        Controller::Paper => barrier_for(model, state, v_mps, s).h,
+        Controller::Clearance => clearance::clearance_h(model, state, s),
+    }
+}
+
+/// What the safety filter keeps from step to step, for either controller.
+#[derive(Debug, Default)]
+pub struct SafetyWorkspace {
+    pub paper: QpWorkspace,
+    pub clearance: ClearanceWorkspace,
+}
+
+/// One step of the selected controller. The paper's sees only `scene.models`.
+pub fn plan_command(
+    state: &Pose2,
+    goal: [f64; 2],
+    scene: &Scene<'_>,
+    settings: &SafetySettings,
+    workspace: &mut SafetyWorkspace,
+) -> SafetyCommand {
+    match settings.controller {
+        Controller::Paper => {
+            safe_command(state, goal, scene.models, settings, &mut workspace.paper)
+        }
+        Controller::Clearance => {
+            clearance_command(state, goal, scene, settings, &mut workspace.clearance)
+        }
+    }
+}
+
+/// One step of the paper's safety filter: the command for a robot at `state` going to `goal`
 /// among `obstacles`. `settings` must be valid ([`SafetySettings::validate`]). `workspace`
 /// keeps the Clarabel solver between steps of one robot (measured 6-22% faster than a fresh
 /// solver per step; `cargo bench -p planner-server --bench qp`).
@@ -447,7 +625,7 @@ mod tests {
                     let slack = problem.rows.iter().map(|&(g, c)| g * w + c).fold(f64::INFINITY, f64::min);
                     prop_assert!(slack > -1e-6, "solved but rows break: {slack}");
                 }
-                (QpStatus::AtGoal, _) => unreachable!(),
+                (QpStatus::AtGoal | QpStatus::SensorFault(_), _) => unreachable!(),
             }
           }
         }

@@ -1,0 +1,426 @@
+//! The clearance controller, the default: a true clearance for every obstacle model, speed and
+//! turn rate decided together, and barrier rows for the fleet's other robots.
+//!
+//! # Decisions
+//!
+//! - **Footprint.** The robot is a disc of `footprint_radius_m` about its body centre, which
+//!   sits `footprint_offset_m` ahead of the wheel axis (negative: behind). The defaults are the
+//!   smallest disc that covers the Burger's outline (`proto::BURGER_OUTLINE_IN_ROBOT`; tested).
+//! - **Barrier.** For an obstacle model, `h = d(c) - (footprint_radius_m + clearance_margin_m)`
+//!   with `d` the exact signed distance from the body centre `c` to the model (circle or
+//!   ellipse, [`super::distance`]). So `h >= 0` means the footprint is at least the margin off
+//!   the model, whatever the model's axis ratio: eq. (12)'s inflation, which is not a
+//!   clearance near the tips of an elongated ellipse, is not used here.
+//! - **Both inputs.** The body centre moves as `c_dot = v e + o omega e_perp` (`e` the heading,
+//!   `o` the offset), so `h_dot = grad d . c_dot` holds `v` and `omega` and the CBF row
+//!   `h_dot + alpha h >= 0` is linear in both. The QP ([`super::qp_vw`]) picks `v` in
+//!   `[0, v_max]` and `omega` together: braking is part of the optimum, and stopping
+//!   satisfies every row at every safe state (`h >= 0`), so a safe answer always exists.
+//! - **Other robots.** For each robot of the fleet within `fleet_range_m`, from its known
+//!   pose moved on by its last command over the pose's age: `h = |c - c_j| - (2 r + margin)`,
+//!   and the robot takes `fleet_share` of the decay (`h_dot_own >= -share alpha h`): when both
+//!   robots take half, the pair's barrier holds whatever each does within its half. The
+//!   LiDAR's view of the other robot stays in as well, as any obstacle.
+//! - **Noise points.** LiDAR returns that DBSCAN calls noise, within `noise_horizon_m`,
+//!   are obstacles of their own (a thin pole is one or two beams).
+//! - **Reference.** [`super::guidance`] picks the heading; `omega_ref` turns towards it and
+//!   `v_ref` is the goal-distance speed scaled by how well the robot faces it.
+//! - **Failure.** Only a state already inside the margin can make the QP infeasible. Then the
+//!   robot stops and turns (or not) whichever way raises the worst barrier most.
+
+use super::distance::{circle_clearance, ellipse_clearance, Clearance};
+use super::guidance::{guide, Disc, GuidanceWorkspace};
+use super::qp_vw::{solve_vw_exact_in, PolygonScratch, VwProblem, VwWorkspace};
+use super::{clf, speed_for_distance, QpSolver, QpStatus, SafetyCommand, SafetySettings};
+use crate::perception::{ModelKind, ObstacleModel};
+use nalgebra::{Point2, Vector2};
+use proto::{wrap_angle, Pose2};
+
+/// Another robot of the fleet, as the planner last heard of it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Neighbour {
+    /// Its wheel-axis pose, world frame.
+    pub pose: Pose2,
+    pub v_mps: f64,
+    pub omega_radps: f64,
+    /// How old `pose` is at the instant being planned, s.
+    pub age_s: f64,
+}
+
+impl Neighbour {
+    /// Its pose moved on by its command over `age_s` (at most one second).
+    pub fn predicted_pose(&self) -> Pose2 {
+        let t = self.age_s.clamp(0.0, 1.0);
+        let th = self.pose.theta_rad + 0.5 * self.omega_radps * t;
+        Pose2::new(
+            self.pose.x_m + self.v_mps * t * th.cos(),
+            self.pose.y_m + self.v_mps * t * th.sin(),
+            self.pose.theta_rad + self.omega_radps * t,
+        )
+    }
+}
+
+/// What the clearance controller looks at in one step.
+#[derive(Clone, Copy, Debug)]
+pub struct Scene<'a> {
+    /// The obstacle models (pieces where clusters were split).
+    pub models: &'a [ObstacleModel],
+    /// Noise points near the robot, world frame; each is an obstacle of radius
+    /// `point_radius_m`.
+    pub points: &'a [Point2<f64>],
+    pub point_radius_m: f64,
+    /// Every valid LiDAR point, for the guidance.
+    pub all_points: &'a [Point2<f64>],
+    pub neighbours: &'a [Neighbour],
+}
+
+/// What the controller keeps from step to step.
+#[derive(Debug, Default)]
+pub struct ClearanceWorkspace {
+    pub(crate) problem: VwProblem,
+    scratch: PolygonScratch,
+    clarabel: VwWorkspace,
+    guidance: GuidanceWorkspace,
+    robots: Vec<Disc>,
+    /// The heading the guidance chose last step, rad.
+    pub previous_heading_rad: Option<f64>,
+}
+
+/// The body centre of a robot at `pose`.
+pub fn body_center(pose: &Pose2, s: &SafetySettings) -> Point2<f64> {
+    let (sin, cos) = pose.theta_rad.sin_cos();
+    Point2::new(
+        pose.x_m + s.footprint_offset_m * cos,
+        pose.y_m + s.footprint_offset_m * sin,
+    )
+}
+
+/// The clearance of the footprint centred at `c` from `model`, before subtracting the
+/// footprint: the exact signed distance to the model's boundary.
+pub fn model_clearance(model: &ObstacleModel, c: &Point2<f64>) -> Clearance {
+    let e = &model.ellipse;
+    match model.kind {
+        ModelKind::CircleCentroid | ModelKind::CircleMin => circle_clearance(&e.center, e.a_m, c),
+        _ => ellipse_clearance(e, c),
+    }
+}
+
+/// `h` of the clearance barrier for `model` with the robot at `state`, m.
+pub fn clearance_h(model: &ObstacleModel, state: &Pose2, s: &SafetySettings) -> f64 {
+    model_clearance(model, &body_center(state, s)).distance_m - s.keep_out_m()
+}
+
+/// One step of the clearance controller.
+pub fn clearance_command(
+    state: &Pose2,
+    goal: [f64; 2],
+    scene: &Scene<'_>,
+    s: &SafetySettings,
+    ws: &mut ClearanceWorkspace,
+) -> SafetyCommand {
+    let (dx, dy) = (goal[0] - state.x_m, goal[1] - state.y_m);
+    let distance_m = dx.hypot(dy);
+    let speed_mps = speed_for_distance(distance_m, s);
+    let lyapunov = clf(state, speed_mps, goal);
+    let c = body_center(state, s);
+    let (sin, cos) = state.theta_rad.sin_cos();
+    let e = Vector2::new(cos, sin);
+    let e_perp = Vector2::new(-sin, cos);
+    let o = s.footprint_offset_m;
+    let alpha = s.clearance_gain;
+    let keep_out_m = s.keep_out_m();
+
+    ws.robots.clear();
+    let problem = &mut ws.problem;
+    problem.rows.clear();
+    let mut min_h = f64::INFINITY;
+    // A row whose barrier term alone outweighs anything the inputs can do never binds.
+    let reach = |a: f64, b: f64| a.abs() * s.cruise_speed_mps + b.abs() * s.omega_max_radps;
+    let push = |normal: Vector2<f64>, h: f64, share: f64, rows: &mut Vec<[f64; 3]>| {
+        let (a, b) = (normal.dot(&e), o * normal.dot(&e_perp));
+        let c0 = share * alpha * h;
+        if c0 <= reach(a, b) {
+            rows.push([a, b, c0]);
+        }
+    };
+    for model in scene.models {
+        let cl = model_clearance(model, &c);
+        let h = cl.distance_m - keep_out_m;
+        min_h = min_h.min(h);
+        push(cl.normal, h, 1.0, &mut problem.rows);
+    }
+    for p in scene.points {
+        let cl = circle_clearance(p, scene.point_radius_m, &c);
+        let h = cl.distance_m - keep_out_m;
+        min_h = min_h.min(h);
+        push(cl.normal, h, 1.0, &mut problem.rows);
+    }
+    for n in scene.neighbours {
+        let other = body_center(&n.predicted_pose(), s);
+        let d = c - other;
+        let dist_m = d.norm();
+        if !(dist_m.is_finite()) || dist_m - 2.0 * keep_out_m > s.fleet_range_m {
+            continue;
+        }
+        let normal = if dist_m > 0.0 { d / dist_m } else { -e };
+        let h = dist_m - (2.0 * s.footprint_radius_m + s.clearance_margin_m);
+        min_h = min_h.min(h);
+        push(normal, h, s.fleet_share, &mut problem.rows);
+        ws.robots.push(Disc {
+            center: other,
+            radius_m: s.footprint_radius_m,
+        });
+    }
+
+    if speed_mps == 0.0 {
+        return SafetyCommand {
+            v_mps: 0.0,
+            omega_radps: 0.0,
+            status: QpStatus::AtGoal,
+            fallback: false,
+            omega_ref_radps: 0.0,
+            min_h,
+            clf_v: lyapunov.v,
+            delta: 0.0,
+        };
+    }
+
+    let guidance = guide(
+        &c,
+        &Point2::new(goal[0], goal[1]),
+        scene.all_points,
+        &ws.robots,
+        keep_out_m,
+        ws.previous_heading_rad,
+        &s.guidance,
+        &mut ws.guidance,
+    );
+    ws.previous_heading_rad = Some(guidance.heading_rad);
+    let heading_error = wrap_angle(guidance.heading_rad - state.theta_rad);
+    let omega_ref = s.heading_gain * heading_error;
+    let facing = heading_error.cos().max(0.0);
+    problem.v_ref = speed_mps * facing * facing;
+    problem.omega_ref = omega_ref;
+    problem.v_max = s.cruise_speed_mps;
+    problem.omega_max = s.omega_max_radps;
+    problem.v_weight = s.v_weight;
+    problem.omega_weight = s.omega_weight;
+
+    let solution = match s.qp_solver {
+        QpSolver::Exact => solve_vw_exact_in(problem, &mut ws.scratch),
+        QpSolver::Clarabel => ws.clarabel.solve(problem),
+    };
+    let status = match &solution {
+        Ok(u) => {
+            let worst = problem.min_row(u.v_mps, u.omega_radps);
+            if worst < -s.row_tolerance {
+                QpStatus::SolverError("the solver's command breaks a barrier row".into())
+            } else {
+                QpStatus::Solved
+            }
+        }
+        Err(status) => status.clone(),
+    };
+    match (status, solution) {
+        (QpStatus::Solved, Ok(u)) => SafetyCommand {
+            v_mps: u.v_mps,
+            omega_radps: u.omega_radps,
+            status: QpStatus::Solved,
+            fallback: false,
+            omega_ref_radps: omega_ref,
+            min_h,
+            clf_v: lyapunov.v,
+            delta: 0.0,
+        },
+        (status, _) => {
+            // Stopped, the turn rate that leaves the worst row best off.
+            let w = s.omega_max_radps;
+            let mut omega = 0.0;
+            for candidate in [w, -w] {
+                if problem.min_row(0.0, candidate) > problem.min_row(0.0, omega) {
+                    omega = candidate;
+                }
+            }
+            SafetyCommand {
+                v_mps: 0.0,
+                omega_radps: omega,
+                status,
+                fallback: true,
+                omega_ref_radps: omega_ref,
+                min_h,
+                clf_v: lyapunov.v,
+                delta: 0.0,
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::perception::Ellipse;
+    use proptest::prelude::*;
+    use proto::BURGER_OUTLINE_IN_ROBOT;
+
+    /// The Burger's outline at `pose`, sampled every centimetre along its edges.
+    fn outline_in_world(pose: &Pose2) -> Vec<Point2<f64>> {
+        let n = BURGER_OUTLINE_IN_ROBOT.len();
+        let mut out = Vec::new();
+        for i in 0..n {
+            let (p, q) = (
+                BURGER_OUTLINE_IN_ROBOT[i],
+                BURGER_OUTLINE_IN_ROBOT[(i + 1) % n],
+            );
+            let steps = (((q[0] - p[0]).hypot(q[1] - p[1])) / 0.01).ceil().max(1.0) as usize;
+            for k in 0..steps {
+                let t = k as f64 / steps as f64;
+                let (x, y) =
+                    pose.transform_point(p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1]));
+                out.push(Point2::new(x, y));
+            }
+        }
+        out
+    }
+
+    fn model(kind: ModelKind, e: Ellipse) -> ObstacleModel {
+        ObstacleModel {
+            kind,
+            ellipse: e,
+            coverage: 1.0,
+        }
+    }
+
+    #[test]
+    fn the_default_footprint_covers_the_burger() {
+        let s = SafetySettings::default();
+        let c = body_center(&Pose2::new(0.0, 0.0, 0.0), &s);
+        for p in BURGER_OUTLINE_IN_ROBOT {
+            let d = (p[0] - c.x).hypot(p[1] - c.y);
+            assert!(d <= s.footprint_radius_m, "{p:?} is {d} m from the centre");
+        }
+        // And not by much: the rear corners and the wheels' outer corners touch it.
+        let farthest = BURGER_OUTLINE_IN_ROBOT
+            .iter()
+            .map(|p| (p[0] - c.x).hypot(p[1] - c.y))
+            .fold(0.0, f64::max);
+        assert!(s.footprint_radius_m - farthest < 5e-4);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(crate::testing::proptest_cases(500)))]
+
+        /// `h >= 0` keeps the whole Burger (its true outline, not the disc) off the model by
+        /// the margin, for ellipses of axis ratios up to 1000 and circles: checked on the
+        /// outline's points with the model's own level function, independently of the
+        /// distance code.
+        #[test]
+        fn nonnegative_h_keeps_the_burger_off_the_model(
+            x in -2.0f64..2.0, y in -2.0f64..2.0, theta in -3.2f64..3.2,
+            a in 0.01f64..3.0, log_ratio in 0.0f64..3.0, phi in -1.57f64..1.57,
+            circle in any::<bool>(),
+        ) {
+            let s = SafetySettings::default();
+            let b = (a / 10f64.powf(log_ratio)).max(1e-3);
+            let kind = if circle { ModelKind::CircleMin } else { ModelKind::EllipseMvee };
+            let e = if circle {
+                Ellipse::circle(Point2::new(0.0, 0.0), a)
+            } else {
+                Ellipse { center: Point2::new(0.0, 0.0), a_m: a, b_m: b.min(a), phi_rad: phi }
+            };
+            let m = model(kind, e);
+            let pose = Pose2::new(x, y, theta);
+            let h = clearance_h(&m, &pose, &s);
+            if h >= 0.0 {
+                for p in outline_in_world(&pose) {
+                    prop_assert!(e.level(&p) > 1.0, "outline point {p:?} inside the model, h = {h}");
+                }
+            }
+        }
+    }
+
+    fn scene<'a>(models: &'a [ObstacleModel], neighbours: &'a [Neighbour]) -> Scene<'a> {
+        Scene {
+            models,
+            points: &[],
+            point_radius_m: 0.01,
+            all_points: &[],
+            neighbours,
+        }
+    }
+
+    #[test]
+    fn a_wall_dead_ahead_is_a_brake_not_a_swerve_into_it() {
+        let s = SafetySettings::default();
+        // A 2 m wall across the way, 0.2 m beyond the margin from the body centre.
+        let wall = model(
+            ModelKind::EllipseMvee,
+            Ellipse {
+                center: Point2::new(0.5, 0.0),
+                a_m: 1.0,
+                b_m: 0.02,
+                phi_rad: std::f64::consts::FRAC_PI_2,
+            },
+        );
+        let state = Pose2::new(
+            0.5 - 0.02 - s.keep_out_m() - 0.03 - s.footprint_offset_m,
+            0.0,
+            0.0,
+        );
+        let cmd = clearance_command(
+            &state,
+            [3.0, 0.0],
+            &scene(&[wall], &[]),
+            &s,
+            &mut ClearanceWorkspace::default(),
+        );
+        assert_eq!(cmd.status, QpStatus::Solved);
+        // h = 0.03 m: the row allows v <= alpha h = 0.06 m/s (plus the small turn term).
+        assert!(cmd.v_mps <= 0.07, "{cmd:?}");
+        assert!((cmd.min_h - 0.03).abs() < 1e-9, "{cmd:?}");
+    }
+
+    #[test]
+    fn two_robots_head_on_each_brake_within_their_share() {
+        let s = SafetySettings::default();
+        let me = Pose2::new(0.0, 0.0, 0.0);
+        let other = Neighbour {
+            pose: Pose2::new(0.45, 0.0, std::f64::consts::PI),
+            v_mps: 0.2,
+            omega_radps: 0.0,
+            age_s: 0.0,
+        };
+        let cmd = clearance_command(
+            &me,
+            [2.0, 0.0],
+            &scene(&[], &[other]),
+            &s,
+            &mut ClearanceWorkspace::default(),
+        );
+        assert_eq!(cmd.status, QpStatus::Solved);
+        // Both body centres sit behind their wheel axes: 0.45 m plus both offsets apart.
+        let centres_m = 0.45 - 2.0 * s.footprint_offset_m;
+        let gap = centres_m - 2.0 * s.footprint_radius_m - s.clearance_margin_m;
+        assert!((cmd.min_h - gap).abs() < 1e-9, "{cmd:?}");
+        // Closing speed along the line at most half of alpha h.
+        assert!(cmd.v_mps <= 0.5 * s.clearance_gain * gap + 1e-3, "{cmd:?}");
+    }
+
+    #[test]
+    fn inside_the_margin_the_fallback_stops() {
+        let s = SafetySettings::default();
+        let post = model(
+            ModelKind::CircleMin,
+            Ellipse::circle(Point2::new(0.12, 0.0), 0.02),
+        );
+        let cmd = clearance_command(
+            &Pose2::new(0.0, 0.0, 0.0),
+            [2.0, 0.0],
+            &scene(&[post], &[]),
+            &s,
+            &mut ClearanceWorkspace::default(),
+        );
+        assert!(cmd.min_h < 0.0);
+        assert_eq!(cmd.v_mps, 0.0);
+        assert!(cmd.fallback, "{cmd:?}");
+    }
+}
