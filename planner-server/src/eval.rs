@@ -158,8 +158,7 @@ pub struct ModelEval {
     pub success_rate: f64,
     /// Runs that touched an obstacle or another robot.
     pub contacts: usize,
-    /// Over the runs every configuration succeeded in, or when there are none, over this
-    /// configuration's successes.
+    /// Over this configuration's successful runs.
     pub mean_path_length_m: f64,
     pub mean_time_s: f64,
     pub min_clearance_m: f64,
@@ -188,7 +187,7 @@ pub struct EvalReport {
     pub suite: String,
     pub scenes: usize,
     pub seed: u64,
-    /// Runs every configuration succeeded in (the path and time means are over these).
+    /// Runs every configuration succeeded in.
     pub common_successes: usize,
     pub models: Vec<ModelEval>,
     pub per_world: Vec<WorldOutcome>,
@@ -254,10 +253,9 @@ pub fn evaluate(
             let fallbacks: usize = rs.iter().map(|r| r.summary.fallbacks).sum();
             let faults: usize = rs.iter().map(|r| r.summary.sensor_faults).sum();
             let plan_ns: Vec<u64> = rs.iter().flat_map(|r| r.plan_ns.iter().copied()).collect();
-            // Over the runs every configuration solved when there are any (a like-for-like
-            // comparison), else over this configuration's own successes.
-            let own: Vec<usize> = (0..rs.len()).filter(|&k| ok(&rs[k])).collect();
-            let over = if common.is_empty() { &own } else { &common };
+            // Over this configuration's own successes: on hard worlds few runs are solved by
+            // every configuration, and a mean over those few says little.
+            let over: Vec<usize> = (0..rs.len()).filter(|&k| ok(&rs[k])).collect();
             let mean = |f: &dyn Fn(&RobotRun) -> f64| {
                 if over.is_empty() {
                     f64::NAN
@@ -310,7 +308,7 @@ pub fn evaluate(
 pub fn eval_table(r: &EvalReport) -> String {
     let runs = r.models.first().map_or(0, |m| m.worlds);
     let mut out = format!(
-        "Suite `{}`: {} worlds, {} robot runs, seed {}; mean path and time over the {} runs every configuration solved (when none, over each configuration's own successes).\n\n\
+        "Suite `{}`: {} worlds, {} robot runs, seed {}; {} runs solved by every configuration; mean path and time over each configuration's own successes.\n\n\
          | model / controller | success | contacts | mean path (m) | mean time (s) | min clearance (m) | QP infeasible (% of steps) | fallbacks (% of steps) | sensor faults (% of steps) | plan median (us) |\n\
          |---|---|---|---|---|---|---|---|---|---|\n",
         r.suite, r.scenes, runs, r.seed, r.common_successes

@@ -15,8 +15,8 @@ pub use dbscan::{dbscan, Clustering, DbscanSettings, DbscanWorkspace, NOISE};
 pub use ellipse::Ellipse;
 pub use hull::{convex_hull, HullWorkspace};
 pub use models::{fit_model, ModelKind, ModelSettings, ObstacleModel};
+use pieces::PieceWorkspace;
 pub use pieces::{piece_ranges, Piece, PieceSettings};
-use pieces::{PieceFit, PieceWorkspace};
 pub use scan::{scan_to_points, ScanPoints, SensorMount};
 
 use nalgebra::Point2;
@@ -218,20 +218,8 @@ impl Perceiver {
                 let ids = &self.grouped_ids[range];
                 let pieces = if settings.pieces.enabled {
                     let start = seen_from.as_ref().map_or(0, |s| s.split_start(ids));
-                    let fit = PieceFit {
-                        kind: settings.model,
-                        fit: &settings.fit,
-                        viewpoint,
-                    };
-                    self.pieces.pieces(
-                        gathered,
-                        ids,
-                        start,
-                        &settings.pieces,
-                        &fit,
-                        &mut self.fan,
-                        &mut self.hulls,
-                    )
+                    self.pieces
+                        .pieces(gathered, ids, start, settings, viewpoint)
                 } else {
                     Vec::new()
                 };
@@ -266,8 +254,9 @@ impl SeenFrom<'_> {
     /// Where, among a cluster's members (`ids`, in beam order), its outline starts: after the
     /// widest hole between the beams of consecutive members, counting the hole across the
     /// scan's first beam. For most clusters that hole is the widest and the outline starts at
-    /// the first member; a cluster that straddles the first beam comes as two runs, its last
-    /// beams first, and starts at its second run, so that the split reads it in one piece.
+    /// the first member. A cluster that straddles the first beam comes as two runs, the end of
+    /// its outline (from beam 0 on) before its start (the scan's last beams): it starts at its
+    /// second run, so that the split reads its outline in one go.
     fn split_start(&self, ids: &[u32]) -> usize {
         let beam = |i: usize| self.beams[ids[i] as usize] as usize;
         let Some(last) = ids.len().checked_sub(1) else {

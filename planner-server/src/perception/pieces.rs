@@ -22,7 +22,11 @@
 //! 3. a run that passed step 2 but whose chord is longer than `max_length_m` is cut into
 //!    `ceil(length / max_length_m)` parts of equal extent along the chord, by the points'
 //!    projections on it. A part's chord is the stretch of the run's chord that its points
-//!    project onto.
+//!    project onto;
+//! 4. merge: a piece joins the one before it when the two together still make a piece (no
+//!    gap between them, chord no longer than `max_length_m`, every point within `tolerance_m`
+//!    of it). Where step 2 cuts hangs on the noise of the chords' end points, and on a noisy
+//!    wall it leaves runs of short pieces that one chord fits.
 //!
 //! Every piece therefore holds consecutive points, every point lies within `tolerance_m` of its
 //! piece's chord, and, for input in outline order, no chord is longer than `max_length_m`
@@ -32,11 +36,16 @@
 //!
 //! The cost is that of Ramer-Douglas-Peucker: one pass over a run per level of splitting, so
 //! O(n log n) for outlines whose splits are balanced (corners, arcs), O(n^2) only for
-//! adversarial inputs; the length cut is one more pass. Nothing here allocates once the
-//! buffers of a [`PieceWorkspace`] have grown to the largest cluster.
+//! adversarial inputs; the length cut is one more pass, and a merge looks at no more points
+//! than fit in one piece. The split allocates nothing once the [`super::Perceiver`]'s buffers
+//! have grown to the largest cluster; each piece then allocates its members and hull, and its
+//! model costs what the cluster's does (for `ellipse-mvee` that fit, not the split, is most of
+//! the cost of pieces).
 
-use super::models::{fit_model, ModelKind, ModelSettings, ObstacleModel};
-use super::{convex_hull, hull_of_scan_cluster, HullWorkspace, PerceptionError};
+use super::models::{fit_model, ObstacleModel};
+use super::{
+    convex_hull, hull_of_scan_cluster, HullWorkspace, PerceptionError, PerceptionSettings,
+};
 use nalgebra::Point2;
 use std::ops::Range;
 
@@ -127,29 +136,22 @@ pub(super) struct PieceWorkspace {
     /// Runs still to examine, the next one last.
     pending: Vec<(usize, usize)>,
     found: Vec<Span>,
-}
-
-/// What fitting a piece needs besides its points.
-pub(super) struct PieceFit<'a> {
-    pub kind: ModelKind,
-    pub fit: &'a ModelSettings,
-    /// Where the sensor stood, when the points are a scan's: their hulls then skip the sort.
-    pub viewpoint: Option<Point2<f64>>,
+    fan: Vec<Point2<f64>>,
+    hulls: HullWorkspace,
 }
 
 impl PieceWorkspace {
     /// The pieces of one cluster, `points` and `ids` in input order, split from position
-    /// `start` on (positions before it come last). Empty when the cluster is one piece: its own
-    /// model then stands for it.
+    /// `start` on (the positions before it come last), each with a model of `settings.model`.
+    /// `viewpoint`: where the sensor stood, when the points are a scan's (the hulls then skip
+    /// their sort). Empty when the cluster is one piece: its own model then stands for it.
     pub(super) fn pieces(
         &mut self,
         points: &[Point2<f64>],
         ids: &[u32],
         start: usize,
-        settings: &PieceSettings,
-        fit: &PieceFit<'_>,
-        fan: &mut Vec<Point2<f64>>,
-        hulls: &mut HullWorkspace,
+        settings: &PerceptionSettings,
+        viewpoint: Option<Point2<f64>>,
     ) -> Vec<Piece> {
         self.points.clear();
         self.points.extend_from_slice(&points[start..]);
@@ -157,7 +159,12 @@ impl PieceWorkspace {
         self.ids.clear();
         self.ids.extend_from_slice(&ids[start..]);
         self.ids.extend_from_slice(&ids[..start]);
-        split(&self.points, settings, &mut self.pending, &mut self.found);
+        split(
+            &self.points,
+            &settings.pieces,
+            &mut self.pending,
+            &mut self.found,
+        );
         if self.found.len() <= 1 {
             return Vec::new();
         }
@@ -165,13 +172,12 @@ impl PieceWorkspace {
             .iter()
             .map(|span| {
                 let points = &self.points[span.start..span.end];
-                let hull = fit
-                    .viewpoint
-                    .and_then(|o| hull_of_scan_cluster(points, &o, fan, hulls))
+                let hull = viewpoint
+                    .and_then(|o| hull_of_scan_cluster(points, &o, &mut self.fan, &mut self.hulls))
                     .unwrap_or_else(|| convex_hull(points));
                 Piece {
                     members: self.ids[span.start..span.end].to_vec(),
-                    model: fit_model(fit.kind, points, &hull, fit.fit),
+                    model: fit_model(settings.model, points, &hull, &settings.fit),
                     hull,
                 }
             })
@@ -219,10 +225,7 @@ fn split(
     merge_neighbours(points, settings, found);
 }
 
-/// The merge of split-and-merge: a piece joins the one before it when together they still
-/// make a piece (no gap, chord within the length, every point within the tolerance). The
-/// split's choice of where to cut hangs on the noise of the chords' end points, and on a noisy
-/// wall it leaves runs of short pieces that one chord fits.
+/// Step 4 of the module's documentation, over the pieces `found` of `points`.
 fn merge_neighbours(points: &[Point2<f64>], settings: &PieceSettings, found: &mut Vec<Span>) {
     let max_gap2 = settings.max_gap_m * settings.max_gap_m;
     let max_length2 = settings.max_length_m * settings.max_length_m;
@@ -559,7 +562,7 @@ mod tests {
 /// took, and that pieces leave free.
 #[cfg(test)]
 mod scenes {
-    use super::super::{perceive_points, perceive_scan, Percept, PerceptionSettings, SensorMount};
+    use super::super::{perceive_points, perceive_scan, ModelKind, Percept, SensorMount};
     use super::*;
     use proto::{LaserScan, Pose2};
 
@@ -856,10 +859,23 @@ mod scenes {
     fn a_doorway_stays_open() {
         let (pose, mount) = at_origin();
         let walls = [[(-1.8, 1.0), (-0.3, 1.0)], [(0.3, 1.0), (1.8, 1.0)]];
-        let scan = scan_of(&walls, 720, -std::f64::consts::PI, 0.005);
+        let scan = scan_of(&walls, 720, -std::f64::consts::PI, 0.01);
         for kind in ModelKind::ALL {
-            let percept = perceive_scan(&scan, &pose, &mount, &settings(kind)).expect("valid");
+            let s = PerceptionSettings {
+                model: kind,
+                ..PerceptionSettings::default()
+            };
+            let percept = perceive_scan(&scan, &pose, &mount, &s).expect("valid");
             assert_eq!(percept.clusters.len(), 2, "{kind}");
+            // The whole left wall's MVEE reaches well into the doorway.
+            if kind == ModelKind::EllipseMvee {
+                let left = percept
+                    .clusters
+                    .iter()
+                    .find(|c| c.model.ellipse.center.x < 0.0);
+                let (_, hi) = x_extent(&left.expect("left wall").model.ellipse);
+                assert!(hi > -0.2, "{kind}: the whole wall reaches {hi}");
+            }
             for m in percept.obstacle_models() {
                 let (lo, hi) = x_extent(&m.ellipse);
                 let intrusion = if m.ellipse.center.x < 0.0 {

@@ -36,6 +36,18 @@ pub struct GuidanceSettings {
     /// The push at contact distance, scaled down linearly to 0 at `pass_range_m`, rad.
     /// Default 0.8.
     pub pass_bias_rad: f64,
+    /// Cell of the grid the way to the goal is searched on, m. Default 0.1.
+    pub grid_cell_m: f64,
+    /// The grid covers the robot and the goal and this much around them, m. Default 1.0.
+    pub grid_margin_m: f64,
+    /// Largest grid, cells; a goal farther away is searched for on a coarser grid. Default
+    /// 6400.
+    pub grid_max_cells: usize,
+    /// How far along the way to the goal the heading aims, m. Default 0.8.
+    pub carrot_m: f64,
+    /// Cells this much beyond the reach of an obstacle cost three times as much to cross, m.
+    /// Default 0.15.
+    pub grid_caution_m: f64,
 }
 
 impl Default for GuidanceSettings {
@@ -47,6 +59,11 @@ impl Default for GuidanceSettings {
             hysteresis: 0.25,
             pass_range_m: 1.5,
             pass_bias_rad: 0.8,
+            grid_cell_m: 0.1,
+            grid_margin_m: 1.0,
+            grid_max_cells: 6400,
+            carrot_m: 0.8,
+            grid_caution_m: 0.15,
         }
     }
 }
@@ -73,6 +90,17 @@ pub struct GuidanceWorkspace {
     /// Unit vector of each candidate heading.
     directions: Vec<Vector2<f64>>,
     free_m: Vec<f64>,
+    /// The grid's cells: blocked, and each cell's path cost to the goal (`u32::MAX`: not
+    /// reached).
+    blocked: Vec<bool>,
+    occupied: Vec<bool>,
+    near: Vec<bool>,
+    offsets: Vec<(i64, i64)>,
+    near_offsets: Vec<(i64, i64)>,
+    cost: Vec<u32>,
+    parent: Vec<u32>,
+    path: Vec<u32>,
+    heap: std::collections::BinaryHeap<std::cmp::Reverse<(u32, u32)>>,
 }
 
 impl GuidanceWorkspace {
@@ -132,6 +160,205 @@ impl GuidanceWorkspace {
     }
 }
 
+/// A point `carrot_m` along the shortest way from `origin` to `goal` that keeps a footprint
+/// of `reach_m` off every point and robot, searched on a grid of the current view (what the
+/// LiDAR does not see counts as free). `None` when the goal cannot be reached on the grid
+/// (the grid is then no help, and the heading aims at the goal itself).
+///
+/// Cells within `reach_m` of a point are blocked; the way is found by A* on the cells, and
+/// the carrot is the cell of it `carrot_m` from the robot.
+fn carrot(
+    origin: &Point2<f64>,
+    goal: &Point2<f64>,
+    points: &[Point2<f64>],
+    robots: &[Disc],
+    reach_m: f64,
+    s: &GuidanceSettings,
+    ws: &mut GuidanceWorkspace,
+) -> Option<Point2<f64>> {
+    let margin = s.grid_margin_m;
+    let (x0, y0) = (origin.x.min(goal.x) - margin, origin.y.min(goal.y) - margin);
+    let (x1, y1) = (origin.x.max(goal.x) + margin, origin.y.max(goal.y) + margin);
+    // Coarser cells for far goals, so that the grid stays within its budget.
+    let area_cells = (x1 - x0) * (y1 - y0) / (s.grid_cell_m * s.grid_cell_m);
+    let cell = s.grid_cell_m
+        * (area_cells / s.grid_max_cells.max(16) as f64)
+            .sqrt()
+            .max(1.0);
+    let nx = ((x1 - x0) / cell).ceil() as usize + 1;
+    let ny = ((y1 - y0) / cell).ceil() as usize + 1;
+    if nx.saturating_mul(ny) > 4 * s.grid_max_cells.max(16) {
+        return None;
+    }
+    let index = |p: &Point2<f64>| -> Option<(usize, usize)> {
+        let (i, j) = ((p.x - x0) / cell, (p.y - y0) / cell);
+        (i >= 0.0 && j >= 0.0 && (i as usize) < nx && (j as usize) < ny)
+            .then_some((i as usize, j as usize))
+    };
+    // Blocked cells: first the cells that hold a point (many points share one), then each
+    // of those grown by the reach, as a disc of cell offsets.
+    let blocked = &mut ws.blocked;
+    blocked.clear();
+    blocked.resize(nx * ny, false);
+    let occupied = &mut ws.occupied;
+    occupied.clear();
+    occupied.resize(nx * ny, false);
+    let grow = |radius_m: f64, offsets: &mut Vec<(i64, i64)>| {
+        offsets.clear();
+        // A cell is blocked when its centre is within the radius of a point in the cell the
+        // offset leads from; half a cell's diagonal covers where in its cell the point lies.
+        let rc = radius_m / cell + std::f64::consts::FRAC_1_SQRT_2;
+        let span = rc.ceil() as i64;
+        for dj in -span..=span {
+            for di in -span..=span {
+                if ((di * di + dj * dj) as f64) <= rc * rc {
+                    offsets.push((di, dj));
+                }
+            }
+        }
+    };
+    let mark = |blocked: &mut Vec<bool>, (ci, cj): (usize, usize), offsets: &[(i64, i64)]| {
+        for &(di, dj) in offsets {
+            let (i, j) = (ci as i64 + di, cj as i64 + dj);
+            if i >= 0 && j >= 0 && i < nx as i64 && j < ny as i64 {
+                blocked[j as usize * nx + i as usize] = true;
+            }
+        }
+    };
+    // Cells within `caution_m` beyond the reach cost three times as much to cross: the way
+    // keeps to open space where it can, and does not swap between two near-equal ways
+    // through gaps barely wide enough as the view changes.
+    let near = &mut ws.near;
+    near.clear();
+    near.resize(nx * ny, false);
+    grow(reach_m, &mut ws.offsets);
+    grow(reach_m + s.grid_caution_m, &mut ws.near_offsets);
+    for p in points {
+        if let Some((i, j)) = index(p) {
+            let c = j * nx + i;
+            if !occupied[c] {
+                occupied[c] = true;
+                mark(blocked, (i, j), &ws.offsets);
+                mark(near, (i, j), &ws.near_offsets);
+            }
+        }
+    }
+    for r in robots {
+        if let Some(ij) = index(&r.center) {
+            grow(r.radius_m + reach_m, &mut ws.offsets);
+            mark(blocked, ij, &ws.offsets);
+            grow(
+                r.radius_m + reach_m + s.grid_caution_m,
+                &mut ws.near_offsets,
+            );
+            mark(near, ij, &ws.near_offsets);
+        }
+    }
+    let (gi, gj) = index(goal)?;
+    let (si, sj) = index(origin)?;
+    // A goal in plain view (no blocked cell on the segment to it) is the target itself: no
+    // search, and no half-cell wobble from aiming at cell centres.
+    let to_goal = goal - origin;
+    let samples = (2.0 * to_goal.norm() / cell).ceil() as usize + 1;
+    let in_view = (1..=samples).all(|k| {
+        let p = origin + to_goal * (k as f64 / samples as f64);
+        index(&p).is_none_or(|(i, j)| !blocked[j * nx + i] || j * nx + i == gj * nx + gi)
+    });
+    if in_view {
+        return Some(*goal);
+    }
+    // The robot's own cell is blocked when it is near an obstacle: the search starts there
+    // anyway and only steps into free cells.
+    let (start, goal_cell) = (sj * nx + si, gj * nx + gi);
+    let cost = &mut ws.cost;
+    cost.clear();
+    cost.resize(nx * ny, u32::MAX);
+    let parent = &mut ws.parent;
+    parent.clear();
+    parent.resize(nx * ny, u32::MAX);
+    let heap = &mut ws.heap;
+    heap.clear();
+    // A* with steps of 2 (side) and 3 (diagonal) and the matching octile distance as the
+    // heuristic (admissible and consistent), so that open ground costs a line of cells.
+    let octile = |c: usize| -> u32 {
+        let (di, dj) = ((c % nx).abs_diff(gi) as u32, (c / nx).abs_diff(gj) as u32);
+        2 * di.max(dj) + di.min(dj)
+    };
+    cost[start] = 0;
+    heap.push(std::cmp::Reverse((octile(start), start as u32)));
+    let steps: [(i64, i64, u32); 8] = [
+        (1, 0, 2),
+        (-1, 0, 2),
+        (0, 1, 2),
+        (0, -1, 2),
+        (1, 1, 3),
+        (1, -1, 3),
+        (-1, 1, 3),
+        (-1, -1, 3),
+    ];
+    let mut found = false;
+    while let Some(std::cmp::Reverse((f, c))) = heap.pop() {
+        let c = c as usize;
+        if f != cost[c] + octile(c) {
+            continue;
+        }
+        if c == goal_cell {
+            found = true;
+            break;
+        }
+        let (ci, cj) = ((c % nx) as i64, (c / nx) as i64);
+        for &(di, dj, w) in &steps {
+            let (i, j) = (ci + di, cj + dj);
+            if i < 0 || j < 0 || i >= nx as i64 || j >= ny as i64 {
+                continue;
+            }
+            let n = j as usize * nx + i as usize;
+            // The goal's own cell is entered even when it is blocked (a goal by a wall).
+            let w = if near[n] { 3 * w } else { w };
+            if (blocked[n] && n != goal_cell) || cost[n] <= cost[c] + w {
+                continue;
+            }
+            cost[n] = cost[c] + w;
+            parent[n] = c as u32;
+            heap.push(std::cmp::Reverse((cost[n] + octile(n), n as u32)));
+        }
+    }
+    if !found {
+        return None;
+    }
+    // The way from the robot, then the cell of it `carrot_m` along.
+    let path = &mut ws.path;
+    path.clear();
+    let mut at = goal_cell;
+    while at != start && parent[at] != u32::MAX {
+        path.push(at as u32);
+        at = parent[at] as usize;
+    }
+    path.reverse();
+    let mut along_cells = 0.0;
+    let mut here = start;
+    for &c in path.iter() {
+        let c = c as usize;
+        let diagonal = c % nx != here % nx && c / nx != here / nx;
+        along_cells += if diagonal {
+            std::f64::consts::SQRT_2
+        } else {
+            1.0
+        };
+        here = c;
+        if along_cells * cell >= s.carrot_m {
+            break;
+        }
+    }
+    if here == goal_cell {
+        return Some(*goal);
+    }
+    Some(Point2::new(
+        x0 + ((here % nx) as f64 + 0.5) * cell,
+        y0 + ((here / nx) as f64 + 0.5) * cell,
+    ))
+}
+
 /// Picks the heading for a footprint of radius `reach_m` at `origin` (its centre, world
 /// frame) towards `goal`. `points` are LiDAR points (world frame), `robots` the other
 /// robots' bodies, `previous` the heading chosen last step. Pure.
@@ -173,10 +400,13 @@ pub fn guide(
             bias_rad = bias_rad.max(s.pass_bias_rad * share);
         }
     }
-    let goal_m = to_goal.norm();
-    let goal_bearing = to_goal.y.atan2(to_goal.x) - bias_rad;
+    // Aim along the way to the goal rather than straight at it: round wall ends, through
+    // doorways and corners.
+    let target = carrot(origin, goal, points, robots, reach_m, s, ws).unwrap_or(*goal);
+    let to_target = target - origin;
+    let goal_bearing = to_target.y.atan2(to_target.x) - bias_rad;
     let goal_dir = Vector2::new(goal_bearing.cos(), goal_bearing.sin());
-    let need_m = s.look_m.min(goal_m);
+    let need_m = s.look_m.min(to_target.norm()).min(to_goal.norm());
     let alignment = |k: usize| ws.directions[k].dot(&goal_dir);
     let open = |k: usize| ws.free_m[k] >= need_m - 1e-9;
     // Which side of the goal's bearing a heading lies on: +1 left, -1 right, 0 within half a
@@ -215,9 +445,14 @@ pub fn guide(
                 best
             } else {
                 // While the way to the goal is closed, go round on the side taken before
-                // (as a wall follower does): turning back at every change of view is how a
-                // robot ends up pacing in front of a wide obstacle.
-                best_where(&|k| side(TAU * k as f64 / n as f64) == prev_side).unwrap_or(best)
+                // (as a wall follower does) unless the other side is clearly better: turning
+                // back at every change of view between two equal ways round is how a robot
+                // ends up pacing in front of a wide obstacle, and keeping a side that leads
+                // away is how it misses the turn at a corridor's corner.
+                match best_where(&|k| side(TAU * k as f64 / n as f64) == prev_side) {
+                    Some(k) if alignment(k) >= alignment(best) - s.hysteresis => k,
+                    _ => best,
+                }
             }
         }
     };
@@ -288,6 +523,19 @@ mod tests {
             "turns right, got {}",
             g.heading_rad
         );
+    }
+
+    /// A U whose pocket faces the robot, the goal behind its base: the way round an arm, not
+    /// into the pocket, where a heading that only looks a metre ahead would go.
+    #[test]
+    fn a_pocket_between_robot_and_goal_is_gone_round() {
+        let mut u = wall(1.0, -0.6, 0.6);
+        for y in [-0.6, 0.6] {
+            u.extend((0..=70).map(|i| Point2::new(0.3 + 0.01 * i as f64, y)));
+        }
+        let g = run(&u, &[], None);
+        let h = proto::wrap_angle(g.heading_rad);
+        assert!(h.abs() > 0.6, "heads into the pocket: {h}");
     }
 
     #[test]
