@@ -4,6 +4,7 @@
 //! Everything here is pure: settings and inputs in, data out; no clock, no I/O.
 
 pub mod dbscan;
+pub mod distance;
 pub mod ellipse;
 pub mod hull;
 pub mod models;
@@ -216,7 +217,13 @@ impl Perceiver {
                     .unwrap_or_else(|| convex_hull(gathered));
                 let model = fit_model(settings.model, gathered, &hull, &settings.fit);
                 let ids = &self.grouped_ids[range];
-                let pieces = if settings.pieces.enabled {
+                // A cluster whose model stays far from the sensor keeps its one model: no
+                // barrier row can bind that far off, and it is split once the robot nears.
+                let near = viewpoint.is_none_or(|o| {
+                    distance::ellipse_clearance(&model.ellipse, &o).distance_m
+                        < settings.pieces.split_range_m
+                });
+                let pieces = if settings.pieces.enabled && near {
                     let start = seen_from.as_ref().map_or(0, |s| s.split_start(ids));
                     self.pieces
                         .pieces(gathered, ids, start, settings, viewpoint)

@@ -28,9 +28,13 @@
 //!    of it). Where step 2 cuts hangs on the noise of the chords' end points, and on a noisy
 //!    wall it leaves runs of short pieces that one chord fits.
 //!
+//! For a scan, the tolerance and the longest chord of a run grow with its distance from the
+//! sensor beyond `detail_range_m` (both times distance / `detail_range_m`): detail where the
+//! robot is, few model fits for walls far off.
+//!
 //! Every piece therefore holds consecutive points, every point lies within `tolerance_m` of its
 //! piece's chord, and, for input in outline order, no chord is longer than `max_length_m`
-//! (pieces of one or two points are fine: a pole seen by one beam). Input out of order gives
+//! (both scaled so for far pieces of a scan; pieces of one or two points are fine: a pole seen by one beam). Input out of order gives
 //! more and longer pieces, never an unsafe one: every point belongs to exactly one piece, and
 //! each piece's model is fitted to its own points.
 //!
@@ -68,6 +72,17 @@ pub struct PieceSettings {
     /// 0.15 m: a gap that narrow is no passage for a TurtleBot3 Burger (0.178 m across its
     /// wheels), so a model may bridge it; a wider one stays open.
     pub max_gap_m: f64,
+    /// Within this distance of the sensor, in metres, pieces keep `tolerance_m` and
+    /// `max_length_m`; farther away both grow in proportion to the distance. Default 1.0 m:
+    /// a barrier row binds only for a model a few tenths of a metre from the robot, and the
+    /// robot, at 4 cm per scan, is seen again from nearer long before a far piece matters,
+    /// while fine pieces cost a model fit each.
+    pub detail_range_m: f64,
+    /// A scan's cluster whose model lies farther than this from the sensor, in metres, is not
+    /// split: its one model stands for it until the robot comes nearer. Default 1.0 m: the
+    /// clearance controller's rows bind only within about 0.3 m of the body, 17 scans of
+    /// travel at full speed nearer than this.
+    pub split_range_m: f64,
 }
 
 impl Default for PieceSettings {
@@ -77,8 +92,29 @@ impl Default for PieceSettings {
             tolerance_m: 0.03,
             max_length_m: 0.4,
             max_gap_m: 0.15,
+            detail_range_m: 1.0,
+            split_range_m: 1.0,
         }
     }
+}
+
+/// The tolerance and longest chord of a run whose chord is `chord`, seen from `viewpoint`.
+fn limits(
+    settings: &PieceSettings,
+    viewpoint: Option<&Point2<f64>>,
+    chord: [Point2<f64>; 2],
+) -> (f64, f64) {
+    let scale = viewpoint.map_or(1.0, |o| {
+        let (a, b) = (chord[0], chord[1]);
+        let ab = b - a;
+        let t = if ab.norm_squared() > 0.0 {
+            ((o - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        ((a + ab * t - o).norm() / settings.detail_range_m).max(1.0)
+    });
+    (settings.tolerance_m * scale, settings.max_length_m * scale)
 }
 
 impl PieceSettings {
@@ -87,6 +123,8 @@ impl PieceSettings {
             ("tolerance_m", self.tolerance_m),
             ("max_length_m", self.max_length_m),
             ("max_gap_m", self.max_gap_m),
+            ("detail_range_m", self.detail_range_m),
+            ("split_range_m", self.split_range_m),
         ] {
             if !(value.is_finite() && value > 0.0) {
                 return Err(PerceptionError::InvalidSetting {
@@ -123,7 +161,7 @@ struct Span {
 /// exactly. The pure form of what [`super::Perceiver`] does per cluster.
 pub fn piece_ranges(points: &[Point2<f64>], settings: &PieceSettings) -> Vec<Range<usize>> {
     let (mut pending, mut found) = (Vec::new(), Vec::new());
-    split(points, settings, &mut pending, &mut found);
+    split(points, settings, None, &mut pending, &mut found);
     found.iter().map(|s| s.start..s.end).collect()
 }
 
@@ -162,6 +200,7 @@ impl PieceWorkspace {
         split(
             &self.points,
             &settings.pieces,
+            viewpoint.as_ref(),
             &mut self.pending,
             &mut self.found,
         );
@@ -189,6 +228,7 @@ impl PieceWorkspace {
 fn split(
     points: &[Point2<f64>],
     settings: &PieceSettings,
+    viewpoint: Option<&Point2<f64>>,
     pending: &mut Vec<(usize, usize)>,
     found: &mut Vec<Span>,
 ) {
@@ -209,33 +249,39 @@ fn split(
     pending.push((0, end));
     while let Some((start, end)) = pending.pop() {
         let run = &points[start..end];
-        if let Some(k) = farthest_beyond(run, settings.tolerance_m) {
+        let chord = [run[0], run[run.len() - 1]];
+        let (tolerance_m, max_length_m) = limits(settings, viewpoint, chord);
+        if let Some(k) = farthest_beyond(run, tolerance_m) {
             // The farthest point ends the first half; the second half starts after it.
             pending.push((start + k + 1, end));
             pending.push((start, start + k + 1));
             continue;
         }
-        let chord = [run[0], run[run.len() - 1]];
-        if (chord[1] - chord[0]).norm() > settings.max_length_m {
-            cut_evenly(run, start, settings.max_length_m, found);
+        if (chord[1] - chord[0]).norm() > max_length_m {
+            cut_evenly(run, start, max_length_m, found);
         } else {
             found.push(Span { start, end, chord });
         }
     }
-    merge_neighbours(points, settings, found);
+    merge_neighbours(points, settings, viewpoint, found);
 }
 
 /// Step 4 of the module's documentation, over the pieces `found` of `points`.
-fn merge_neighbours(points: &[Point2<f64>], settings: &PieceSettings, found: &mut Vec<Span>) {
+fn merge_neighbours(
+    points: &[Point2<f64>],
+    settings: &PieceSettings,
+    viewpoint: Option<&Point2<f64>>,
+    found: &mut Vec<Span>,
+) {
     let max_gap2 = settings.max_gap_m * settings.max_gap_m;
-    let max_length2 = settings.max_length_m * settings.max_length_m;
     let mut kept = 0;
     for next in 1..found.len() {
         let (last, span) = (found[kept], found[next]);
         let chord = [points[last.start], points[span.end - 1]];
+        let (tolerance_m, max_length_m) = limits(settings, viewpoint, chord);
         let joins = (points[span.start] - points[last.end - 1]).norm_squared() <= max_gap2
-            && (chord[1] - chord[0]).norm_squared() <= max_length2
-            && farthest_beyond(&points[last.start..span.end], settings.tolerance_m).is_none();
+            && (chord[1] - chord[0]).norm() <= max_length_m
+            && farthest_beyond(&points[last.start..span.end], tolerance_m).is_none();
         if joins {
             found[kept] = Span {
                 start: last.start,
@@ -364,7 +410,7 @@ mod tests {
 
     fn spans(points: &[Point2<f64>], settings: &PieceSettings) -> Vec<Span> {
         let (mut pending, mut found) = (Vec::new(), Vec::new());
-        split(points, settings, &mut pending, &mut found);
+        split(points, settings, None, &mut pending, &mut found);
         found
     }
 
@@ -527,7 +573,7 @@ mod tests {
             max_gap_m in 0.01f64..2.0,
         ) {
             let pts: Vec<_> = raw.into_iter().map(|(x, y)| Point2::new(x, y)).collect();
-            let s = PieceSettings { enabled: true, tolerance_m, max_length_m, max_gap_m };
+            let s = PieceSettings { enabled: true, tolerance_m, max_length_m, max_gap_m, ..PieceSettings::default() };
             check_invariants(&pts, &s, false);
         }
 
@@ -594,11 +640,16 @@ mod scenes {
     /// The settings each kind is held to. A circle of a straight piece reaches half the
     /// piece's length from it, so the circle kinds meet a 0.1 m bound on free space only with
     /// pieces shorter than 0.2 m; the ellipses meet it with the default pieces.
+    ///
+    /// The scenes judge the split at full detail wherever they look, so the distances beyond
+    /// which it coarsens are set out of their way (`far_walls_get_coarser_pieces` tests those).
     fn settings(kind: ModelKind) -> PerceptionSettings {
         let mut s = PerceptionSettings {
             model: kind,
             ..PerceptionSettings::default()
         };
+        s.pieces.detail_range_m = 100.0;
+        s.pieces.split_range_m = 100.0;
         if matches!(kind, ModelKind::CircleCentroid | ModelKind::CircleMin) {
             s.pieces.max_length_m = 0.18;
         }
@@ -854,11 +905,12 @@ mod scenes {
         }
     }
 
-    /// Two collinear 1.5 m walls with a 0.6 m doorway between them, seen from 1 m in front.
+    /// Two collinear 1.5 m walls with a 0.6 m doorway between them, seen from 0.7 m in
+    /// front (within `split_range_m`, as a robot about to pass it sees it).
     #[test]
     fn a_doorway_stays_open() {
         let (pose, mount) = at_origin();
-        let walls = [[(-1.8, 1.0), (-0.3, 1.0)], [(0.3, 1.0), (1.8, 1.0)]];
+        let walls = [[(-1.8, 0.7), (-0.3, 0.7)], [(0.3, 0.7), (1.8, 0.7)]];
         let scan = scan_of(&walls, 720, -std::f64::consts::PI, 0.01);
         for kind in ModelKind::ALL {
             let s = PerceptionSettings {
@@ -890,5 +942,22 @@ mod scenes {
             }
             check_pieces_hold_their_points(&percept);
         }
+    }
+
+    /// With the default distances, a wall far off is one model or a few coarse pieces, a wall
+    /// near the sensor fine pieces; every point is held either way.
+    #[test]
+    fn far_walls_get_coarser_pieces() {
+        let (pose, mount) = at_origin();
+        let pieces_of_wall_at = |y: f64| {
+            let scan = scan_of(&[[(-1.5, y), (1.5, y)]], 1440, -std::f64::consts::PI, 0.0);
+            let percept =
+                perceive_scan(&scan, &pose, &mount, &PerceptionSettings::default()).expect("valid");
+            check_pieces_hold_their_points(&percept);
+            percept.obstacle_models().count()
+        };
+        let (near, far) = (pieces_of_wall_at(0.5), pieces_of_wall_at(2.5));
+        assert!(near >= 7, "near wall: {near} models");
+        assert_eq!(far, 1, "a wall 2.5 m off keeps its one model");
     }
 }

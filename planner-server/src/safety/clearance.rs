@@ -8,7 +8,7 @@
 //!   smallest disc that covers the Burger's outline (`proto::BURGER_OUTLINE_IN_ROBOT`; tested).
 //! - **Barrier.** For an obstacle model, `h = d(c) - (footprint_radius_m + clearance_margin_m)`
 //!   with `d` the exact signed distance from the body centre `c` to the model (circle or
-//!   ellipse, [`super::distance`]). So `h >= 0` means the footprint is at least the margin off
+//!   ellipse, [`crate::perception::distance`]). So `h >= 0` means the footprint is at least the margin off
 //!   the model, whatever the model's axis ratio: eq. (12)'s inflation, which is not a
 //!   clearance near the tips of an elongated ellipse, is not used here.
 //! - **Both inputs.** The body centre moves as `c_dot = v e + o omega e_perp` (`e` the heading,
@@ -28,10 +28,10 @@
 //! - **Failure.** Only a state already inside the margin can make the QP infeasible. Then the
 //!   robot stops and turns (or not) whichever way raises the worst barrier most.
 
-use super::distance::{circle_clearance, ellipse_clearance, Clearance};
 use super::guidance::{guide, Disc, GuidanceWorkspace};
 use super::qp_vw::{solve_vw_exact_in, PolygonScratch, VwProblem, VwWorkspace};
 use super::{clf, speed_for_distance, QpSolver, QpStatus, SafetyCommand, SafetySettings};
+use crate::perception::distance::{circle_clearance, ellipse_clearance, Clearance};
 use crate::perception::{ModelKind, ObstacleModel};
 use nalgebra::{Point2, Vector2};
 use proto::{wrap_angle, Pose2};

@@ -203,26 +203,27 @@ fn carrot(
     let occupied = &mut ws.occupied;
     occupied.clear();
     occupied.resize(nx * ny, false);
-    let grow = |radius_m: f64, offsets: &mut Vec<(i64, i64)>| {
-        offsets.clear();
+    // A disc of cells as rows: `(dj, w)` covers cells `di` in `-w..=w` of row `dj`.
+    let grow = |radius_m: f64, rows: &mut Vec<(i64, i64)>| {
+        rows.clear();
         // A cell is blocked when its centre is within the radius of a point in the cell the
         // offset leads from; half a cell's diagonal covers where in its cell the point lies.
         let rc = radius_m / cell + std::f64::consts::FRAC_1_SQRT_2;
-        let span = rc.ceil() as i64;
+        let span = rc.floor() as i64;
         for dj in -span..=span {
-            for di in -span..=span {
-                if ((di * di + dj * dj) as f64) <= rc * rc {
-                    offsets.push((di, dj));
-                }
-            }
+            let w = (rc * rc - (dj * dj) as f64).sqrt().floor() as i64;
+            rows.push((dj, w));
         }
     };
-    let mark = |blocked: &mut Vec<bool>, (ci, cj): (usize, usize), offsets: &[(i64, i64)]| {
-        for &(di, dj) in offsets {
-            let (i, j) = (ci as i64 + di, cj as i64 + dj);
-            if i >= 0 && j >= 0 && i < nx as i64 && j < ny as i64 {
-                blocked[j as usize * nx + i as usize] = true;
+    let mark = |cells: &mut Vec<bool>, (ci, cj): (usize, usize), rows: &[(i64, i64)]| {
+        for &(dj, w) in rows {
+            let j = cj as i64 + dj;
+            if j < 0 || j >= ny as i64 {
+                continue;
             }
+            let (i0, i1) = ((ci as i64 - w).max(0), (ci as i64 + w).min(nx as i64 - 1));
+            let row = j as usize * nx;
+            cells[row + i0 as usize..=row + i1 as usize].fill(true);
         }
     };
     // Cells within `caution_m` beyond the reach cost three times as much to cross: the way

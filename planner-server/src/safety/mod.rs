@@ -24,7 +24,6 @@
 
 mod barrier;
 pub mod clearance;
-pub mod distance;
 pub mod guidance;
 mod qp;
 pub mod qp_vw;

@@ -65,7 +65,7 @@
 //! `(-sin phi, cos phi)` for points exactly on the major axis (the side of the point
 //! otherwise), and the world `+x` direction at a circle's centre.
 
-use crate::perception::Ellipse;
+use super::Ellipse;
 use nalgebra::{Point2, Vector2};
 
 /// Where a point stands relative to a model's boundary.
