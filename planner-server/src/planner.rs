@@ -258,3 +258,137 @@ impl RobotPlanner {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::safety::SafetySettings;
+
+    struct NoClock;
+    impl Stopwatch for NoClock {
+        fn now_ns(&mut self) -> u64 {
+            0
+        }
+    }
+
+    fn planner() -> RobotPlanner {
+        RobotPlanner::new(PerceptionSettings::default(), SafetySettings::default())
+            .expect("default settings are valid")
+    }
+
+    /// A scan of `ranges_m` over one revolution, LDS-01 limits.
+    fn scan_with(ranges_m: Vec<f32>) -> LaserScan {
+        LaserScan {
+            angle_min_rad: 0.0,
+            angle_increment_rad: std::f64::consts::TAU / ranges_m.len() as f64,
+            range_min_m: 0.12,
+            range_max_m: 3.5,
+            ranges_m,
+        }
+    }
+
+    /// A wall 1 m ahead across 90 degrees of a 360-beam scan, nothing elsewhere.
+    fn wall_ahead() -> Vec<f32> {
+        (0..360)
+            .map(|b| {
+                let a = (b as f64).to_radians();
+                if a.cos() > 0.7 {
+                    (1.0 / a.cos()) as f32
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
+    fn fault_of(scan: &LaserScan, pose: &Pose2) -> Option<String> {
+        let step = planner().plan(scan, pose, [3.0, 0.0], &[], &mut NoClock);
+        match step.command.status {
+            QpStatus::SensorFault(reason) => {
+                assert_eq!((step.command.v_mps, step.command.omega_radps), (0.0, 0.0));
+                assert!(step.command.fallback);
+                Some(reason)
+            }
+            _ => None,
+        }
+    }
+
+    #[test]
+    fn a_scan_it_cannot_trust_stops_the_robot_and_says_why() {
+        let here = Pose2::new(0.0, 0.0, 0.0);
+        // A good scan plans.
+        assert_eq!(fault_of(&scan_with(wall_ahead()), &here), None);
+        // A dead sensor (no echo anywhere, LDS-01's 0.0 and LDS-02's NaN): not free space.
+        let reason = fault_of(&scan_with(vec![0.0; 360]), &here).expect("fault");
+        assert!(reason.contains("valid returns"), "{reason}");
+        assert!(fault_of(&scan_with(vec![f32::NAN; 360]), &here).is_some());
+        // Two returns are fewer than min_valid_returns (3).
+        let mut two = vec![0.0; 360];
+        two[0] = 1.0;
+        two[1] = 1.0;
+        assert!(fault_of(&scan_with(two), &here).is_some());
+        // Inconsistent geometry.
+        let mut bad = scan_with(wall_ahead());
+        bad.angle_increment_rad = 0.0;
+        assert!(fault_of(&bad, &here)
+            .expect("fault")
+            .contains("angle_increment"));
+        let mut bad = scan_with(wall_ahead());
+        bad.angle_increment_rad = 0.1; // 36 rad over 360 beams
+        assert!(fault_of(&bad, &here).is_some());
+        let mut bad = scan_with(wall_ahead());
+        bad.range_max_m = 0.1;
+        assert!(fault_of(&bad, &here)
+            .expect("fault")
+            .contains("range window"));
+        assert!(fault_of(&scan_with(Vec::new()), &here).is_some());
+        let mut bad = scan_with(wall_ahead());
+        bad.angle_min_rad = f64::NAN;
+        assert!(fault_of(&bad, &here).is_some());
+        assert!(fault_of(&scan_with(wall_ahead()), &Pose2::new(f64::NAN, 0.0, 0.0)).is_some());
+    }
+
+    #[test]
+    fn settings_are_refused_when_the_planner_is_made() {
+        let bad = SafetySettings {
+            clearance_gain: -1.0,
+            ..SafetySettings::default()
+        };
+        let e = RobotPlanner::new(PerceptionSettings::default(), bad).expect_err("refused");
+        assert!(e.to_string().contains("clearance_gain"), "{e}");
+        let mut p = PerceptionSettings::default();
+        p.pieces.tolerance_m = 0.0;
+        let e = RobotPlanner::new(p, SafetySettings::default()).expect_err("refused");
+        assert!(e.to_string().contains("tolerance_m"), "{e}");
+    }
+
+    /// A pole seen by a single beam is DBSCAN noise, and still an obstacle.
+    #[test]
+    fn a_single_beam_return_near_the_robot_is_an_obstacle() {
+        let mut ranges = wall_ahead();
+        // Far wall at 3 m instead, and one return 0.3 m ahead of the sensor.
+        for r in ranges.iter_mut() {
+            if *r > 0.0 {
+                *r *= 3.0;
+            }
+        }
+        ranges[0] = 0.3;
+        let step = planner().plan(
+            &scan_with(ranges),
+            &Pose2::new(0.0, 0.0, 0.0),
+            [3.0, 0.0],
+            &[],
+            &mut NoClock,
+        );
+        let percept = step.percept.as_ref().expect("perceived");
+        assert_eq!(percept.labels[0], NOISE);
+        // The pole is 0.3 - 0.032 m ahead of the axis: its barrier is the nearest one.
+        let keep_out = SafetySettings::default().keep_out_m();
+        let d_m = 0.3 - 0.032 - (-0.0233) - 0.01;
+        assert!(
+            (step.command.min_h - (d_m - keep_out)).abs() < 1e-6,
+            "{:?}",
+            step.command
+        );
+    }
+}

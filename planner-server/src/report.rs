@@ -402,7 +402,7 @@ pub fn status_json(statuses: &[proto::msg::Status]) -> String {
 /// Planner status replies as a Markdown table, one row per robot.
 pub fn status_table(statuses: &[proto::msg::Status]) -> String {
     let mut out = String::from(
-        "| planner | robot | scan age (ms) | scans | commands | skipped | solve median (us) | solve p99 (us) | deadline misses | fallbacks | infeasible | rejected | goal | at goal | pose (x, y, theta) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| planner | robot | scan age (ms) | scans | commands | skipped | solve median (us) | solve p99 (us) | deadline misses | fallbacks | infeasible | sensor faults | rejected | goal | at goal | pose (x, y, theta) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for s in statuses {
         for r in &s.robots {
@@ -419,7 +419,7 @@ pub fn status_table(statuses: &[proto::msg::Status]) -> String {
             });
             let _ = writeln!(
                 out,
-                "| {} | {} | {age} | {} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {goal} | {} | {pose} |",
+                "| {} | {} | {age} | {} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {} | {goal} | {} | {pose} |",
                 s.planner,
                 r.robot,
                 r.scans_received,
@@ -430,6 +430,7 @@ pub fn status_table(statuses: &[proto::msg::Status]) -> String {
                 r.deadline_misses,
                 r.fallbacks,
                 r.qp_infeasible,
+                r.sensor_faults,
                 r.rejected,
                 r.at_goal,
             );

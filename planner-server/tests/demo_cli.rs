@@ -58,6 +58,7 @@ fn demo_reaches_the_goal_with_every_model_and_is_reproducible() {
             "circle-centroid",
             "ellipse-paper",
             "ellipse-mvee",
+            "ellipse-mvee / clearance (default)",
         ] {
             assert!(text.contains(needle), "demo output lacks {needle}:\n{text}");
         }
@@ -80,11 +81,17 @@ fn demo_reaches_the_goal_with_every_model_and_is_reproducible() {
             f.display()
         );
     }
-    for model in ["circle-centroid", "ellipse-paper", "ellipse-mvee"] {
+    for (model, controller) in [
+        ("circle-centroid", "paper"),
+        ("ellipse-paper", "paper"),
+        ("ellipse-mvee", "paper"),
+        ("default", "clearance"),
+    ] {
         let summary: Value = serde_json::from_slice(
             &std::fs::read(a.join(model).join("summary.json")).expect("summary"),
         )
         .expect("JSON");
+        assert_eq!(summary["controller"], controller, "{model}");
         let robot = &summary["robots"][0];
         assert_eq!(robot["reached"], true, "{model}: {robot}");
         assert_eq!(robot["collided"], false, "{model}: {robot}");
@@ -103,4 +110,25 @@ fn sim_refuses_a_bad_world_naming_the_file() {
         .expect("run sim");
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/w.toml"));
+}
+
+/// `serve` refuses a model that does not hold its points unless told to, and says why and
+/// what to do, before it opens any connection.
+#[test]
+fn serve_refuses_the_uncovering_model_unless_asked() {
+    let out = bin()
+        .args([
+            "serve",
+            "--model",
+            "ellipse-paper",
+            "--no-multicast-scouting",
+        ])
+        .output()
+        .expect("run serve");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("ellipse-paper") && err.contains("--allow-uncovering-model"),
+        "{err}"
+    );
 }
