@@ -102,7 +102,7 @@ pub struct RobotPlanner {
 }
 
 /// Why a scan cannot be trusted, if it cannot: its geometry, then its valid returns.
-pub fn scan_fault(scan: &LaserScan, pose: &Pose2) -> Option<String> {
+pub fn scan_fault(scan: &LaserScan, pose: &Pose2, min_field_of_view_rad: f64) -> Option<String> {
     if !(pose.x_m.is_finite() && pose.y_m.is_finite() && pose.theta_rad.is_finite()) {
         return Some("the pose is not finite".into());
     }
@@ -118,6 +118,13 @@ pub fn scan_fault(scan: &LaserScan, pose: &Pose2) -> Option<String> {
         return Some(format!(
             "angle_increment {increment} rad over {} beams is not one revolution or less",
             scan.ranges_m.len()
+        ));
+    }
+    // The beams' coverage: one increment per beam.
+    let field_of_view_rad = increment.abs() * scan.ranges_m.len() as f64;
+    if field_of_view_rad < min_field_of_view_rad * (1.0 - 1e-9) {
+        return Some(format!(
+            "the scan covers {field_of_view_rad:.3} rad, less than min_field_of_view_rad = {min_field_of_view_rad:.3}"
         ));
     }
     let (lo, hi) = (scan.range_min_m, scan.range_max_m);
@@ -165,7 +172,8 @@ impl RobotPlanner {
         clock: &mut dyn Stopwatch,
     ) -> PlanStep {
         let start_ns = clock.now_ns();
-        if let Some(reason) = scan_fault(scan, world_from_robot) {
+        if let Some(reason) = scan_fault(scan, world_from_robot, self.safety.min_field_of_view_rad)
+        {
             return self.fault(reason, start_ns, clock);
         }
         let percept =
@@ -184,6 +192,10 @@ impl RobotPlanner {
         clock: &mut dyn Stopwatch,
     ) -> PlanStep {
         let start_ns = clock.now_ns();
+        let p = world_from_robot;
+        if !(p.x_m.is_finite() && p.y_m.is_finite() && p.theta_rad.is_finite()) {
+            return self.fault("the pose is not finite".into(), start_ns, clock);
+        }
         let percept = self
             .perceiver
             .perceive_points(points_in_world, &self.perception);
@@ -214,6 +226,9 @@ impl RobotPlanner {
             Ok(p) => p,
             Err(e) => return self.fault(format!("perception: {e}"), start_ns, clock),
         };
+        if !(goal[0].is_finite() && goal[1].is_finite()) {
+            return self.fault(format!("the goal {goal:?} is not finite"), start_ns, clock);
+        }
         if percept.points.len() < self.safety.min_valid_returns {
             let reason = format!(
                 "{} valid returns, fewer than min_valid_returns = {}",
@@ -336,6 +351,10 @@ mod tests {
         let mut bad = scan_with(wall_ahead());
         bad.angle_increment_rad = 0.1; // 36 rad over 360 beams
         assert!(fault_of(&bad, &here).is_some());
+        // Three good returns over 3 mrad: everything else would be "free".
+        let mut sliver = scan_with(vec![1.0; 3]);
+        sliver.angle_increment_rad = 0.001;
+        assert!(fault_of(&sliver, &here).expect("fault").contains("covers"));
         let mut bad = scan_with(wall_ahead());
         bad.range_max_m = 0.1;
         assert!(fault_of(&bad, &here)

@@ -219,9 +219,11 @@ impl Perceiver {
                 let ids = &self.grouped_ids[range];
                 // A cluster whose model stays far from the sensor keeps its one model: no
                 // barrier row can bind that far off, and it is split once the robot nears.
+                // Both the model and the points count (`ellipse-paper` does not hold them all).
                 let near = viewpoint.is_none_or(|o| {
-                    distance::ellipse_clearance(&model.ellipse, &o).distance_m
-                        < settings.pieces.split_range_m
+                    let range = settings.pieces.split_range_m;
+                    distance::ellipse_clearance(&model.ellipse, &o).distance_m < range
+                        || hull.iter().any(|p| (p - o).norm() < range)
                 });
                 let pieces = if settings.pieces.enabled && near {
                     let start = seen_from.as_ref().map_or(0, |s| s.split_start(ids));

@@ -25,8 +25,10 @@
 //!   are obstacles of their own (a thin pole is one or two beams).
 //! - **Reference.** [`super::guidance`] picks the heading; `omega_ref` turns towards it and
 //!   `v_ref` is the goal-distance speed scaled by how well the robot faces it.
-//! - **Failure.** Only a state already inside the margin can make the QP infeasible. Then the
-//!   robot stops and turns (or not) whichever way raises the worst barrier most.
+//! - **Failure.** For the exact solver only a state already inside the margin makes the QP
+//!   infeasible (Clarabel may also call a sliver of a set so, and any non-finite row is a
+//!   solver error). Then the robot stops and turns (or not) whichever way raises the worst
+//!   barrier most.
 
 use super::guidance::{guide, Disc, GuidanceWorkspace};
 use super::qp_vw::{solve_vw_exact_in, PolygonScratch, VwProblem, VwWorkspace};
@@ -136,36 +138,50 @@ pub fn clearance_command(
     let mut min_h = f64::INFINITY;
     // A row whose barrier term alone outweighs anything the inputs can do never binds.
     let reach = |a: f64, b: f64| a.abs() * s.cruise_speed_mps + b.abs() * s.omega_max_radps;
+    // A row with anything non-finite in it is kept, so that the solver refuses the problem
+    // and the robot stops, rather than dropped as "far".
     let push = |normal: Vector2<f64>, h: f64, share: f64, rows: &mut Vec<[f64; 3]>| {
         let (a, b) = (normal.dot(&e), o * normal.dot(&e_perp));
         let c0 = share * alpha * h;
-        if c0 <= reach(a, b) {
+        let finite = c0.is_finite() && a.is_finite() && b.is_finite();
+        if !finite || c0 <= reach(a, b) {
             rows.push([a, b, c0]);
         }
     };
+    // `f64::min` would hide a NaN barrier value.
+    let lower = |min_h: f64, h: f64| if h.is_nan() { f64::NAN } else { min_h.min(h) };
     for model in scene.models {
         let cl = model_clearance(model, &c);
         let h = cl.distance_m - keep_out_m;
-        min_h = min_h.min(h);
+        min_h = lower(min_h, h);
         push(cl.normal, h, 1.0, &mut problem.rows);
     }
     for p in scene.points {
         let cl = circle_clearance(p, scene.point_radius_m, &c);
         let h = cl.distance_m - keep_out_m;
-        min_h = min_h.min(h);
+        min_h = lower(min_h, h);
         push(cl.normal, h, 1.0, &mut problem.rows);
     }
     for n in scene.neighbours {
         let other = body_center(&n.predicted_pose(), s);
         let d = c - other;
         let dist_m = d.norm();
-        if !(dist_m.is_finite()) || dist_m - 2.0 * keep_out_m > s.fleet_range_m {
+        // Decoding refuses non-finite poses, so a non-finite one is not a robot we heard of.
+        if !dist_m.is_finite() || dist_m - 2.0 * s.footprint_radius_m > s.fleet_range_m {
             continue;
         }
         let normal = if dist_m > 0.0 { d / dist_m } else { -e };
-        let h = dist_m - (2.0 * s.footprint_radius_m + s.clearance_margin_m);
-        min_h = min_h.min(h);
-        push(normal, h, s.fleet_share, &mut problem.rows);
+        // Since its pose was taken the other robot may have changed its command: lower the
+        // barrier by what it could have driven at cruise speed instead. A robot not heard of
+        // for over a second may no longer be running this planner: this robot takes the whole
+        // of the pair's barrier.
+        let age_s = n.age_s.max(0.0);
+        let h = dist_m
+            - (2.0 * s.footprint_radius_m + s.clearance_margin_m)
+            - s.cruise_speed_mps * age_s.min(1.0);
+        let share = if age_s > 1.0 { 1.0 } else { s.fleet_share };
+        min_h = lower(min_h, h);
+        push(normal, h, share, &mut problem.rows);
         ws.robots.push(Disc {
             center: other,
             radius_m: s.footprint_radius_m,
@@ -309,10 +325,9 @@ mod tests {
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(crate::testing::proptest_cases(500)))]
 
-        /// `h >= 0` keeps the whole Burger (its true outline, not the disc) off the model by
-        /// the margin, for ellipses of axis ratios up to 1000 and circles: checked on the
-        /// outline's points with the model's own level function, independently of the
-        /// distance code.
+        /// `h >= 0` keeps the whole Burger (its true outline, not the disc) off the model, for
+        /// ellipses of axis ratios up to 1000 and circles: checked on the outline's points with
+        /// the model's own level function, independently of the distance code.
         #[test]
         fn nonnegative_h_keeps_the_burger_off_the_model(
             x in -2.0f64..2.0, y in -2.0f64..2.0, theta in -3.2f64..3.2,
@@ -422,5 +437,63 @@ mod tests {
         assert!(cmd.min_h < 0.0);
         assert_eq!(cmd.v_mps, 0.0);
         assert!(cmd.fallback, "{cmd:?}");
+    }
+
+    /// A model whose distance is not finite (corrupt data from anywhere upstream) must stop
+    /// the robot, not vanish from the QP as "far".
+    #[test]
+    fn a_non_finite_model_stops_the_robot() {
+        let s = SafetySettings::default();
+        let bad = model(
+            ModelKind::CircleMin,
+            Ellipse::circle(Point2::new(f64::NAN, 0.0), 0.1),
+        );
+        let cmd = clearance_command(
+            &Pose2::new(0.0, 0.0, 0.0),
+            [2.0, 0.0],
+            &scene(&[bad], &[]),
+            &s,
+            &mut ClearanceWorkspace::default(),
+        );
+        assert!(cmd.fallback, "{cmd:?}");
+        assert_eq!((cmd.v_mps, cmd.omega_radps), (0.0, 0.0));
+        assert!(cmd.min_h.is_nan());
+    }
+
+    /// An old pose of another robot counts for what it could have driven since.
+    #[test]
+    fn an_old_neighbour_pose_is_a_nearer_one() {
+        let s = SafetySettings::default();
+        let at = |age_s: f64| {
+            let other = Neighbour {
+                pose: Pose2::new(1.0, 0.0, std::f64::consts::PI),
+                v_mps: 0.0,
+                omega_radps: 0.0,
+                age_s,
+            };
+            clearance_command(
+                &Pose2::new(0.0, 0.0, 0.0),
+                [2.0, 0.0],
+                &scene(&[], &[other]),
+                &s,
+                &mut ClearanceWorkspace::default(),
+            )
+            .min_h
+        };
+        assert!((at(0.0) - at(0.5) - 0.5 * s.cruise_speed_mps).abs() < 1e-9);
+    }
+
+    /// No grid is built for an absurd goal: the guidance falls back to its bearing.
+    #[test]
+    fn an_absurdly_far_goal_plans_without_panicking() {
+        let s = SafetySettings::default();
+        let cmd = clearance_command(
+            &Pose2::new(0.0, 0.0, 0.0),
+            [1e36, 0.0],
+            &scene(&[], &[]),
+            &s,
+            &mut ClearanceWorkspace::default(),
+        );
+        assert_eq!(cmd.status, QpStatus::Solved);
     }
 }

@@ -185,11 +185,13 @@ fn carrot(
         * (area_cells / s.grid_max_cells.max(16) as f64)
             .sqrt()
             .max(1.0);
-    let nx = ((x1 - x0) / cell).ceil() as usize + 1;
-    let ny = ((y1 - y0) / cell).ceil() as usize + 1;
-    if nx.saturating_mul(ny) > 4 * s.grid_max_cells.max(16) {
+    // Checked before any cast: a goal absurdly far (or a non-finite one) gives no grid.
+    let (fx, fy) = ((x1 - x0) / cell + 1.0, (y1 - y0) / cell + 1.0);
+    let cells = fx * fy;
+    if cells.is_nan() || cells > 4.0 * s.grid_max_cells.max(16) as f64 {
         return None;
     }
+    let (nx, ny) = (fx.ceil() as usize, fy.ceil() as usize);
     let index = |p: &Point2<f64>| -> Option<(usize, usize)> {
         let (i, j) = ((p.x - x0) / cell, (p.y - y0) / cell);
         (i >= 0.0 && j >= 0.0 && (i as usize) < nx && (j as usize) < ny)

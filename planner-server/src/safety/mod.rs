@@ -1,7 +1,13 @@
-//! The CBF-CLF safety filter (seed paper, eqs. 8-12), pure: state, goal, obstacles and
-//! settings in, a command and its diagnostics out.
+//! The safety filters, pure: state, goal, obstacles and settings in, a command and its
+//! diagnostics out. Two controllers ([`Controller`]):
 //!
-//! # Decisions (DESIGN section 5)
+//! - **`clearance`, the default** ([`clearance`]): the footprint's exact clearance from every
+//!   model, `v` and `omega` decided together, rows for the fleet's other robots, and a
+//!   reference that follows the way to the goal ([`guidance`]). Its decisions are written in
+//!   [`clearance`].
+//! - **`paper`**, the seed paper's eqs. (8)-(12), kept for its tables ([`safe_command`]).
+//!
+//! # The paper's controller (DESIGN section 5)
 //!
 //! - **Control.** As in the paper, the forward speed `v` is not a decision variable: it is
 //!   the cruise speed, scaled down near the goal. The QP decides `omega` and the CLF slack
@@ -17,10 +23,11 @@
 //!   `d_safe = robot_radius_m + margin_m` on both semi-axes, as eq. (12) does. Circles use
 //!   eq. (9) with `(r + d_safe)^2` in place of `d_safe^2`, ellipses eq. (12); both are
 //!   `h = h0 + hdot0` with `v` held fixed. Scaling `h` does not change its constraint
-//!   `L_f h + L_g h omega + c2 h >= 0`, so the two forms agree (tested).
+//!   `L_f h + L_g h omega + c2 h >= 0`, so the two forms agree (tested). This inflation is
+//!   not a clearance near the tips of an elongated ellipse: the reason the default differs.
 //! - **Failure.** An infeasible QP or a solver failure is a [`QpStatus`], never a panic and
 //!   never the unfiltered `u_ref`: the command is the fallback, brake (`v = 0`) and turn in
-//!   place away from the nearest obstacle. A disc turning in place sweeps no new area.
+//!   place away from the nearest obstacle (the paper's robot is a disc about its axis).
 
 mod barrier;
 pub mod clearance;
@@ -96,7 +103,8 @@ pub struct SafetySettings {
     /// Weight of `(omega - omega_ref)^2` there, (s/rad)^2. Default 0.125 (about 1 / 2.84^2).
     pub omega_weight: f64,
     /// Other robots closer than this (footprint to footprint) get barrier rows, m.
-    /// Default 2.0.
+    /// Default 2.0. A pose older than the plan is moved on by the robot's last velocity, and
+    /// the pair's barrier is lowered by what cruise speed could have changed since.
     pub fleet_range_m: f64,
     /// Share of a robot-robot barrier's decay each robot takes, in (0, 1]. Default 0.5: both
     /// robots of a pair run this planner.
@@ -104,11 +112,15 @@ pub struct SafetySettings {
     /// Noise points (DBSCAN's label -1) closer than this to the robot are obstacles, m.
     /// Default 1.0.
     pub noise_horizon_m: f64,
-    /// A scan with fewer valid returns than this is a sensor fault and stops the robot.
-    /// Default 3: an LDS-01 indoors returns most of its 360 beams (walls within its 3.5 m), a
-    /// dead, unplugged or covered one none, and one whose motor stalled a handful from one
-    /// bearing. Open ground with a few small objects in range gives as few as 3 to 10.
+    /// A scan with fewer valid returns than this is a sensor fault and stops the robot; at
+    /// least 1. Default 3: an LDS-01 indoors returns most of its 360 beams (walls within its
+    /// 3.5 m), a dead, unplugged or covered one none; open ground with a few small objects in
+    /// range gives as few as 3 to 10, which must not stop the robot.
     pub min_valid_returns: usize,
+    /// A scan whose beams cover less than this is a sensor fault, rad. Default pi: the LDS-01
+    /// and LDS-02 sweep a whole turn, and a scan of a few beams over a sliver would otherwise
+    /// call everything outside it free.
+    pub min_field_of_view_rad: f64,
     /// The reference heading of the clearance controller.
     pub guidance: GuidanceSettings,
 }
@@ -175,6 +187,7 @@ impl Default for SafetySettings {
             fleet_share: 0.5,
             noise_horizon_m: 1.0,
             min_valid_returns: 3,
+            min_field_of_view_rad: std::f64::consts::PI,
             guidance: GuidanceSettings::default(),
         }
     }
@@ -201,7 +214,7 @@ impl SafetySettings {
 
     pub fn validate(&self) -> Result<(), SafetyError> {
         let g = &self.guidance;
-        let positive: [(&'static str, f64); 16] = [
+        let positive: [(&'static str, f64); 18] = [
             ("cruise_speed_mps", self.cruise_speed_mps),
             ("omega_max_radps", self.omega_max_radps),
             ("robot_radius_m", self.robot_radius_m),
@@ -218,6 +231,8 @@ impl SafetySettings {
             ("guidance.look_m", g.look_m),
             ("guidance.pass_range_m", g.pass_range_m),
             ("guidance.headings", g.headings as f64),
+            ("guidance.grid_cell_m", g.grid_cell_m),
+            ("guidance.carrot_m", g.carrot_m),
         ];
         for (field, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -227,7 +242,7 @@ impl SafetySettings {
                 });
             }
         }
-        let non_negative: [(&'static str, f64); 9] = [
+        let non_negative: [(&'static str, f64); 11] = [
             ("margin_m", self.margin_m),
             ("slow_radius_m", self.slow_radius_m),
             ("goal_tolerance_m", self.goal_tolerance_m),
@@ -237,6 +252,8 @@ impl SafetySettings {
             ("noise_horizon_m", self.noise_horizon_m),
             ("guidance.extra_m", g.extra_m),
             ("guidance.pass_bias_rad", g.pass_bias_rad),
+            ("guidance.grid_margin_m", g.grid_margin_m),
+            ("guidance.grid_caution_m", g.grid_caution_m),
         ];
         for (field, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -255,6 +272,20 @@ impl SafetySettings {
                     "must be finite and within the footprint radius, got {}",
                     self.footprint_offset_m
                 ),
+            });
+        }
+        if self.min_valid_returns == 0 {
+            return Err(SafetyError::InvalidSetting {
+                field: "min_valid_returns",
+                reason: "must be at least 1: 0 would make an empty scan free space".into(),
+            });
+        }
+        if !(self.min_field_of_view_rad.is_finite()
+            && (0.0..=std::f64::consts::TAU).contains(&self.min_field_of_view_rad))
+        {
+            return Err(SafetyError::InvalidSetting {
+                field: "min_field_of_view_rad",
+                reason: format!("must be in [0, 2 pi], got {}", self.min_field_of_view_rad),
             });
         }
         if self.fleet_share > 1.0 {
@@ -290,8 +321,8 @@ pub enum QpStatus {
     SolverError(String),
     /// Inside the goal tolerance: no QP was needed.
     AtGoal,
-    /// The scan could not be trusted (too few valid returns, inconsistent geometry, a
-    /// perception error): the robot stops.
+    /// The input could not be trusted (a scan with too few valid returns or inconsistent
+    /// geometry, a non-finite pose or goal, a perception error): the robot stops.
     SensorFault(String),
 }
 
