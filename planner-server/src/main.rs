@@ -629,6 +629,10 @@ struct InspectArgs {
     /// Pieces longer than this are cut into equal parts, m.
     #[arg(long, default_value_t = PieceSettings::default().max_length_m, value_parser = positive_m)]
     piece_max_length: f64,
+    /// Clusters whose model lies farther than this from the sensor keep one model, m (raise it
+    /// to see every cluster's pieces).
+    #[arg(long, default_value_t = PieceSettings::default().split_range_m, value_parser = positive_m)]
+    piece_split_range: f64,
     /// Print the JSON on one line instead of indented.
     #[arg(long)]
     compact: bool,
@@ -802,6 +806,7 @@ fn run_inspect(args: InspectArgs) -> Result<()> {
             enabled: !args.no_pieces,
             tolerance_m: args.piece_tolerance,
             max_length_m: args.piece_max_length,
+            split_range_m: args.piece_split_range,
             ..PieceSettings::default()
         },
     };
