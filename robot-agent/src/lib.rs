@@ -8,6 +8,7 @@ pub mod agent;
 pub mod gate;
 pub mod geometry;
 pub mod lidar;
+pub mod ros2;
 pub mod sim;
 pub mod swarm;
 pub mod transport;

@@ -1,0 +1,5 @@
+//! Speaking ROS 2 to a robot without ROS installed: the CDR codec and the messages a
+//! TurtleBot3 publishes and subscribes.
+
+pub mod cdr;
+pub mod msgs;

@@ -1,0 +1,315 @@
+//! The CDR codec against golden vectors from an independent serializer (rosbags; see
+//! `tests/data/cdr/generate.py`). Each case decodes the committed bytes, compares every field
+//! with the committed JSON, then encodes the JSON's values and expects the same bytes.
+
+use std::path::PathBuf;
+
+use robot_agent::ros2::cdr::CdrMessage;
+use robot_agent::ros2::msgs::{
+    Header, LaserScan, Odometry, Point, Pose, PoseWithCovariance, Quaternion, Time, Twist,
+    TwistStamped, TwistWithCovariance, Vector3,
+};
+use serde_json::Value;
+
+fn data_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/cdr")
+}
+
+/// The case's bytes and its JSON `value`, after checking the JSON's type name and length.
+fn load(case: &str, type_name: &str) -> (Vec<u8>, Value) {
+    let dir = data_dir();
+    let hex = std::fs::read_to_string(dir.join(format!("{case}.hex"))).expect("hex file");
+    let digits: Vec<u8> = hex.bytes().filter(|b| !b.is_ascii_whitespace()).collect();
+    assert_eq!(digits.len() % 2, 0, "{case}.hex has an odd digit count");
+    let bytes: Vec<u8> = digits
+        .chunks(2)
+        .map(|pair| {
+            let text = std::str::from_utf8(pair).expect("hex digits are ASCII");
+            u8::from_str_radix(text, 16).expect("hex digit pair")
+        })
+        .collect();
+    let json = std::fs::read_to_string(dir.join(format!("{case}.json"))).expect("json file");
+    let doc: Value = serde_json::from_str(&json).expect("json parses");
+    assert_eq!(doc["type"], type_name, "{case}: type");
+    assert_eq!(
+        doc["len"].as_u64(),
+        Some(bytes.len() as u64),
+        "{case}: length"
+    );
+    (bytes, doc["value"].clone())
+}
+
+/// Floats are stored as decimal strings (shortest round trip in their own width), parsed here
+/// with Rust's correctly rounded parsers; "NaN", "inf", "-inf" included.
+fn f32_of(v: &Value) -> f32 {
+    v.as_str()
+        .expect("float as string")
+        .parse()
+        .expect("f32 text")
+}
+
+fn f64_of(v: &Value) -> f64 {
+    v.as_str()
+        .expect("float as string")
+        .parse()
+        .expect("f64 text")
+}
+
+fn f32s_of(v: &Value) -> Vec<f32> {
+    v.as_array().expect("array").iter().map(f32_of).collect()
+}
+
+fn f64_36_of(v: &Value) -> [f64; 36] {
+    let values: Vec<f64> = v.as_array().expect("array").iter().map(f64_of).collect();
+    values.try_into().expect("36 values")
+}
+
+fn header_of(v: &Value) -> Header {
+    Header {
+        stamp: Time {
+            sec: i32::try_from(v["stamp"]["sec"].as_i64().expect("sec")).expect("sec fits"),
+            nanosec: u32::try_from(v["stamp"]["nanosec"].as_u64().expect("nanosec"))
+                .expect("nanosec fits"),
+        },
+        frame_id: v["frame_id"].as_str().expect("frame_id").to_owned(),
+    }
+}
+
+fn vector3_of(v: &Value) -> Vector3 {
+    Vector3 {
+        x: f64_of(&v["x"]),
+        y: f64_of(&v["y"]),
+        z: f64_of(&v["z"]),
+    }
+}
+
+fn twist_of(v: &Value) -> Twist {
+    Twist {
+        linear: vector3_of(&v["linear"]),
+        angular: vector3_of(&v["angular"]),
+    }
+}
+
+fn laser_scan_of(v: &Value) -> LaserScan {
+    LaserScan {
+        header: header_of(&v["header"]),
+        angle_min: f32_of(&v["angle_min"]),
+        angle_max: f32_of(&v["angle_max"]),
+        angle_increment: f32_of(&v["angle_increment"]),
+        time_increment: f32_of(&v["time_increment"]),
+        scan_time: f32_of(&v["scan_time"]),
+        range_min: f32_of(&v["range_min"]),
+        range_max: f32_of(&v["range_max"]),
+        ranges: f32s_of(&v["ranges"]),
+        intensities: f32s_of(&v["intensities"]),
+    }
+}
+
+fn odometry_of(v: &Value) -> Odometry {
+    let pose = &v["pose"]["pose"];
+    Odometry {
+        header: header_of(&v["header"]),
+        child_frame_id: v["child_frame_id"].as_str().expect("child").to_owned(),
+        pose: PoseWithCovariance {
+            pose: Pose {
+                position: Point {
+                    x: f64_of(&pose["position"]["x"]),
+                    y: f64_of(&pose["position"]["y"]),
+                    z: f64_of(&pose["position"]["z"]),
+                },
+                orientation: Quaternion {
+                    x: f64_of(&pose["orientation"]["x"]),
+                    y: f64_of(&pose["orientation"]["y"]),
+                    z: f64_of(&pose["orientation"]["z"]),
+                    w: f64_of(&pose["orientation"]["w"]),
+                },
+            },
+            covariance: f64_36_of(&v["pose"]["covariance"]),
+        },
+        twist: TwistWithCovariance {
+            twist: twist_of(&v["twist"]["twist"]),
+            covariance: f64_36_of(&v["twist"]["covariance"]),
+        },
+    }
+}
+
+fn twist_stamped_of(v: &Value) -> TwistStamped {
+    TwistStamped {
+        header: header_of(&v["header"]),
+        twist: twist_of(&v["twist"]),
+    }
+}
+
+// Field-by-field comparison, floats by bit pattern so NaN, -0.0 and the last ulp all count.
+
+fn same_f32(a: f32, b: f32, field: &str) {
+    assert_eq!(a.to_bits(), b.to_bits(), "{field}: {a} vs {b}");
+}
+
+fn same_f64(a: f64, b: f64, field: &str) {
+    assert_eq!(a.to_bits(), b.to_bits(), "{field}: {a} vs {b}");
+}
+
+fn same_f32s(a: &[f32], b: &[f32], field: &str) {
+    assert_eq!(a.len(), b.len(), "{field}: length");
+    for (i, (&x, &y)) in a.iter().zip(b).enumerate() {
+        same_f32(x, y, &format!("{field}[{i}]"));
+    }
+}
+
+fn same_f64s(a: &[f64], b: &[f64], field: &str) {
+    assert_eq!(a.len(), b.len(), "{field}: length");
+    for (i, (&x, &y)) in a.iter().zip(b).enumerate() {
+        same_f64(x, y, &format!("{field}[{i}]"));
+    }
+}
+
+fn same_header(a: &Header, b: &Header) {
+    assert_eq!(a.stamp.sec, b.stamp.sec, "header.stamp.sec");
+    assert_eq!(a.stamp.nanosec, b.stamp.nanosec, "header.stamp.nanosec");
+    assert_eq!(a.frame_id, b.frame_id, "header.frame_id");
+}
+
+fn same_vector3(a: &Vector3, b: &Vector3, field: &str) {
+    same_f64(a.x, b.x, &format!("{field}.x"));
+    same_f64(a.y, b.y, &format!("{field}.y"));
+    same_f64(a.z, b.z, &format!("{field}.z"));
+}
+
+fn same_twist(a: &Twist, b: &Twist, field: &str) {
+    same_vector3(&a.linear, &b.linear, &format!("{field}linear"));
+    same_vector3(&a.angular, &b.angular, &format!("{field}angular"));
+}
+
+fn check_laser_scan(case: &str) {
+    let (bytes, value) = load(case, "sensor_msgs/msg/LaserScan");
+    let expected = laser_scan_of(&value);
+    let got = LaserScan::decode(&bytes).expect("golden scan decodes");
+    same_header(&got.header, &expected.header);
+    same_f32(got.angle_min, expected.angle_min, "angle_min");
+    same_f32(got.angle_max, expected.angle_max, "angle_max");
+    same_f32(
+        got.angle_increment,
+        expected.angle_increment,
+        "angle_increment",
+    );
+    same_f32(
+        got.time_increment,
+        expected.time_increment,
+        "time_increment",
+    );
+    same_f32(got.scan_time, expected.scan_time, "scan_time");
+    same_f32(got.range_min, expected.range_min, "range_min");
+    same_f32(got.range_max, expected.range_max, "range_max");
+    same_f32s(&got.ranges, &expected.ranges, "ranges");
+    same_f32s(&got.intensities, &expected.intensities, "intensities");
+    assert_eq!(expected.encode(), bytes, "{case}: encoded bytes");
+}
+
+fn check_twist_stamped(case: &str) {
+    let (bytes, value) = load(case, "geometry_msgs/msg/TwistStamped");
+    let expected = twist_stamped_of(&value);
+    let got = TwistStamped::decode(&bytes).expect("golden TwistStamped decodes");
+    same_header(&got.header, &expected.header);
+    same_twist(&got.twist, &expected.twist, "twist.");
+    assert_eq!(expected.encode(), bytes, "{case}: encoded bytes");
+}
+
+#[test]
+fn lds01_scan_with_zero_gaps() {
+    check_laser_scan("laser_scan_lds01");
+    let (bytes, _) = load("laser_scan_lds01", "sensor_msgs/msg/LaserScan");
+    let scan = LaserScan::decode(&bytes).expect("decodes");
+    assert_eq!(scan.ranges.len(), 360);
+    assert_eq!(scan.intensities.len(), 360);
+    assert!(scan.ranges.contains(&0.0), "the vector has no-echo beams");
+}
+
+#[test]
+fn five_beam_scan_with_nan_and_no_intensities() {
+    check_laser_scan("laser_scan_nan5");
+    let (bytes, _) = load("laser_scan_nan5", "sensor_msgs/msg/LaserScan");
+    let scan = LaserScan::decode(&bytes).expect("decodes");
+    assert_eq!(scan.ranges.iter().filter(|r| r.is_nan()).count(), 2);
+    assert!(scan.intensities.is_empty());
+}
+
+#[test]
+fn odometry_with_rotation_and_covariance() {
+    let (bytes, value) = load("odometry", "nav_msgs/msg/Odometry");
+    let expected = odometry_of(&value);
+    let got = Odometry::decode(&bytes).expect("golden Odometry decodes");
+    same_header(&got.header, &expected.header);
+    assert_eq!(
+        got.child_frame_id, expected.child_frame_id,
+        "child_frame_id"
+    );
+    let (p, e) = (&got.pose.pose, &expected.pose.pose);
+    same_f64(p.position.x, e.position.x, "pose.pose.position.x");
+    same_f64(p.position.y, e.position.y, "pose.pose.position.y");
+    same_f64(p.position.z, e.position.z, "pose.pose.position.z");
+    same_f64(p.orientation.x, e.orientation.x, "pose.pose.orientation.x");
+    same_f64(p.orientation.y, e.orientation.y, "pose.pose.orientation.y");
+    same_f64(p.orientation.z, e.orientation.z, "pose.pose.orientation.z");
+    same_f64(p.orientation.w, e.orientation.w, "pose.pose.orientation.w");
+    same_f64s(
+        &got.pose.covariance,
+        &expected.pose.covariance,
+        "pose.covariance",
+    );
+    same_twist(&got.twist.twist, &expected.twist.twist, "twist.twist.");
+    same_f64s(
+        &got.twist.covariance,
+        &expected.twist.covariance,
+        "twist.covariance",
+    );
+    assert_eq!(expected.encode(), bytes, "odometry: encoded bytes");
+}
+
+#[test]
+fn twist() {
+    let (bytes, value) = load("twist", "geometry_msgs/msg/Twist");
+    let expected = twist_of(&value);
+    let got = Twist::decode(&bytes).expect("golden Twist decodes");
+    same_twist(&got, &expected, "");
+    assert_eq!(expected.encode(), bytes, "twist: encoded bytes");
+}
+
+#[test]
+fn twist_stamped_with_empty_frame() {
+    check_twist_stamped("twist_stamped_empty_frame");
+}
+
+#[test]
+fn twist_stamped_with_frame() {
+    check_twist_stamped("twist_stamped_base_link");
+}
+
+/// Each golden payload with its first byte pair changed to big-endian CDR is refused by name,
+/// and every truncation of it is refused without a panic.
+#[test]
+fn golden_payloads_mangled() {
+    for (case, ty) in [
+        ("laser_scan_lds01", LaserScan::TYPE_NAME),
+        ("odometry", Odometry::TYPE_NAME),
+        ("twist", Twist::TYPE_NAME),
+        ("twist_stamped_base_link", TwistStamped::TYPE_NAME),
+    ] {
+        let (mut bytes, _) = load(case, ty);
+        for cut in 0..bytes.len() {
+            let prefix = bytes.get(..cut).expect("in range");
+            let refused = match ty {
+                "sensor_msgs/msg/LaserScan" => LaserScan::decode(prefix).is_err(),
+                "nav_msgs/msg/Odometry" => Odometry::decode(prefix).is_err(),
+                "geometry_msgs/msg/Twist" => Twist::decode(prefix).is_err(),
+                _ => TwistStamped::decode(prefix).is_err(),
+            };
+            assert!(refused, "{case}: {cut}-byte prefix accepted");
+        }
+        if let Some(id) = bytes.get_mut(1) {
+            *id = 0;
+        }
+        let err = Twist::decode(&bytes).expect_err("big-endian refused");
+        assert!(err.to_string().contains("big-endian"), "{err}");
+    }
+}
