@@ -2,4 +2,5 @@
 //! TurtleBot3 publishes and subscribes.
 
 pub mod cdr;
+pub mod graph;
 pub mod msgs;

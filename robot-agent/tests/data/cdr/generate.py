@@ -14,6 +14,10 @@ Regenerate (from this folder; the Rust tests read only the committed files, CI h
     /tmp/rosbags-venv/bin/python generate.py
 
 The script also deserializes every vector back with rosbags and checks the round trip.
+
+It also writes `type_hashes.json`: the RIHS01 type hash rosbags computes (`hash_rihs01`) for
+each message type the agent speaks, on Jazzy. rmw_zenoh puts this hash in every data key, so
+the Rust table in `src/ros2/graph.rs` is checked against this file.
 """
 
 import json
@@ -177,7 +181,27 @@ def to_json(value):
     raise TypeError(f"unexpected field value {value!r}")
 
 
+# The types whose RIHS01 hash goes into rmw_zenoh keys on Jazzy (Humble has no hashes).
+HASHED_TYPES = [
+    "sensor_msgs/msg/LaserScan",
+    "nav_msgs/msg/Odometry",
+    "geometry_msgs/msg/Twist",
+    "geometry_msgs/msg/TwistStamped",
+]
+
+
+def write_type_hashes():
+    """RIHS01 hashes for Stores.ROS2_JAZZY, one per type, into type_hashes.json."""
+    hashes = {name: TS.hash_rihs01(name) for name in HASHED_TYPES}
+    for name, digest in hashes.items():
+        assert digest.startswith("RIHS01_") and len(digest) == 7 + 64, (name, digest)
+        print(f"{name}: {digest}")
+    doc = {"store": "ROS2_JAZZY", "rosbags": "0.11.9", "hashes": hashes}
+    (HERE / "type_hashes.json").write_text(json.dumps(doc, indent=1) + "\n")
+
+
 def main():
+    write_type_hashes()
     for case, (msgtype, build) in CASES.items():
         msg = build()
         raw = bytes(TS.serialize_cdr(msg, msgtype))
