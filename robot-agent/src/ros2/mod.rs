@@ -3,4 +3,5 @@
 
 pub mod cdr;
 pub mod graph;
+pub mod liveliness;
 pub mod msgs;
