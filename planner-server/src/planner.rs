@@ -3,7 +3,7 @@
 //! handed, which only measures.
 
 use crate::perception::{
-    Perceiver, Percept, PerceptionError, PerceptionSettings, SensorMount, NOISE,
+    ObstacleModel, Perceiver, Percept, PerceptionError, PerceptionSettings, SensorMount, NOISE,
 };
 use crate::safety::{
     barrier_value, plan_command, sensor_fault_stop, Neighbour, QpStatus, SafetyCommand,
@@ -98,6 +98,8 @@ pub struct RobotPlanner {
     pub mount: SensorMount,
     perceiver: Perceiver,
     workspace: SafetyWorkspace,
+    /// The step's obstacle models and near noise points, kept to reuse their allocations.
+    models: Vec<ObstacleModel>,
     near_noise: Vec<Point2<f64>>,
 }
 
@@ -148,6 +150,7 @@ impl RobotPlanner {
             },
             perceiver: Perceiver::default(),
             workspace: SafetyWorkspace::default(),
+            models: Vec::new(),
             near_noise: Vec::new(),
         })
     }
@@ -248,9 +251,10 @@ impl RobotPlanner {
                 .filter(|(p, &l)| l == NOISE && (*p - robot).norm_squared() <= horizon2)
                 .map(|(p, _)| *p),
         );
-        let models: Vec<_> = percept.obstacle_models().copied().collect();
+        self.models.clear();
+        self.models.extend(percept.obstacle_models().copied());
         let scene = Scene {
-            models: &models,
+            models: &self.models,
             points: &self.near_noise,
             point_radius_m: self.perception.fit.min_semi_axis_m,
             all_points: &percept.points,

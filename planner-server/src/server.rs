@@ -6,7 +6,7 @@
 //! The plan step itself is [`RobotPlanner`], shared with the in-process simulator.
 
 use crate::perception::PerceptionSettings;
-use crate::planner::{status_name, MonotonicStopwatch, PlanStep, RobotPlanner};
+use crate::planner::{status_name, MonotonicStopwatch, PlanError, PlanStep, RobotPlanner};
 use crate::safety::{Neighbour, QpStatus, SafetySettings};
 use proto::keys::Keys;
 use proto::msg::{self, Command, Message, Odom, RobotStatus, Scan, Status, Telemetry};
@@ -86,12 +86,12 @@ impl ServerSettings {
         if self.solve_window == 0 {
             return Err(bad("solve_window", "must be positive".into()));
         }
-        self.perception
-            .validate()
-            .map_err(|e| bad("perception", e.to_string()))?;
-        self.safety
-            .validate()
-            .map_err(|e| bad("safety", e.to_string()))
+        // The planner's own check, the one every plan loop's planner passes.
+        match RobotPlanner::new(self.perception, self.safety) {
+            Ok(_) => Ok(()),
+            Err(PlanError::Perception(e)) => Err(bad("perception", e.to_string())),
+            Err(PlanError::Safety(e)) => Err(bad("safety", e.to_string())),
+        }
     }
 }
 

@@ -220,12 +220,14 @@ impl Perceiver {
                 // A cluster whose model stays far from the sensor keeps its one model: no
                 // barrier row can bind that far off, and it is split once the robot nears.
                 // Both the model and the points count (`ellipse-paper` does not hold them all).
-                let near = viewpoint.is_none_or(|o| {
-                    let range = settings.pieces.split_range_m;
-                    distance::ellipse_clearance(&model.ellipse, &o).distance_m < range
-                        || hull.iter().any(|p| (p - o).norm() < range)
-                });
-                let pieces = if settings.pieces.enabled && near {
+                let near = || {
+                    viewpoint.is_none_or(|o| {
+                        let range = settings.pieces.split_range_m;
+                        distance::ellipse_clearance(&model.ellipse, &o).distance_m < range
+                            || hull.iter().any(|p| (p - o).norm() < range)
+                    })
+                };
+                let pieces = if settings.pieces.enabled && near() {
                     let start = seen_from.as_ref().map_or(0, |s| s.split_start(ids));
                     self.pieces
                         .pieces(gathered, ids, start, settings, viewpoint)

@@ -189,16 +189,7 @@ pub fn clearance_command(
     }
 
     if speed_mps == 0.0 {
-        return SafetyCommand {
-            v_mps: 0.0,
-            omega_radps: 0.0,
-            status: QpStatus::AtGoal,
-            fallback: false,
-            omega_ref_radps: 0.0,
-            min_h,
-            clf_v: lyapunov.v,
-            delta: 0.0,
-        };
+        return SafetyCommand::stopped(QpStatus::AtGoal, 0.0, 0.0, min_h, lyapunov.v);
     }
 
     let guidance = guide(
@@ -257,16 +248,7 @@ pub fn clearance_command(
                     omega = candidate;
                 }
             }
-            SafetyCommand {
-                v_mps: 0.0,
-                omega_radps: omega,
-                status,
-                fallback: true,
-                omega_ref_radps: omega_ref,
-                min_h,
-                clf_v: lyapunov.v,
-                delta: 0.0,
-            }
+            SafetyCommand::stopped(status, omega, omega_ref, min_h, lyapunov.v)
         }
     }
 }

@@ -328,15 +328,29 @@ pub enum QpStatus {
 
 /// A stop for a reason other than the QP: the scan could not be trusted.
 pub fn sensor_fault_stop(reason: String) -> SafetyCommand {
-    SafetyCommand {
-        v_mps: 0.0,
-        omega_radps: 0.0,
-        status: QpStatus::SensorFault(reason),
-        fallback: true,
-        omega_ref_radps: 0.0,
-        min_h: f64::NAN,
-        clf_v: f64::NAN,
-        delta: 0.0,
+    SafetyCommand::stopped(QpStatus::SensorFault(reason), 0.0, 0.0, f64::NAN, f64::NAN)
+}
+
+impl SafetyCommand {
+    /// `v = 0`, turning at `omega_radps` (0 to stand still): at the goal, or the fallback for
+    /// any other `status`.
+    pub(crate) fn stopped(
+        status: QpStatus,
+        omega_radps: f64,
+        omega_ref_radps: f64,
+        min_h: f64,
+        clf_v: f64,
+    ) -> Self {
+        Self {
+            v_mps: 0.0,
+            omega_radps,
+            fallback: status != QpStatus::AtGoal,
+            status,
+            omega_ref_radps,
+            min_h,
+            clf_v,
+            delta: 0.0,
+        }
     }
 }
 
@@ -443,16 +457,7 @@ pub fn safe_command(
     let v_mps = speed_for_distance(distance_m, settings);
     let lyapunov = clf(state, v_mps, goal);
     if v_mps == 0.0 {
-        return SafetyCommand {
-            v_mps: 0.0,
-            omega_radps: 0.0,
-            status: QpStatus::AtGoal,
-            fallback: false,
-            omega_ref_radps: omega_ref,
-            min_h: f64::INFINITY,
-            clf_v: lyapunov.v,
-            delta: 0.0,
-        };
+        return SafetyCommand::stopped(QpStatus::AtGoal, 0.0, omega_ref, f64::INFINITY, lyapunov.v);
     }
     let barriers: Vec<Barrier> = obstacles
         .iter()
@@ -500,16 +505,13 @@ pub fn safe_command(
             clf_v: lyapunov.v,
             delta: sol.delta,
         },
-        (status, _) => SafetyCommand {
-            v_mps: 0.0,
-            omega_radps: turn_away(state, obstacles, settings),
+        (status, _) => SafetyCommand::stopped(
             status,
-            fallback: true,
-            omega_ref_radps: omega_ref,
+            turn_away(state, obstacles, settings),
+            omega_ref,
             min_h,
-            clf_v: lyapunov.v,
-            delta: 0.0,
-        },
+            lyapunov.v,
+        ),
     }
 }
 
