@@ -136,6 +136,16 @@ impl Pose2 {
             theta_rad: self.theta_rad + a_from_b.theta_rad,
         }
     }
+
+    /// The inverse transform: for `self` = parent_from_a, a_from_parent.
+    pub fn inverse(&self) -> Pose2 {
+        let (sin, cos) = self.theta_rad.sin_cos();
+        Pose2 {
+            x_m: -(cos * self.x_m + sin * self.y_m),
+            y_m: sin * self.x_m - cos * self.y_m,
+            theta_rad: -self.theta_rad,
+        }
+    }
 }
 
 /// Where the TurtleBot3 Burger's LiDAR (`base_scan`) sits in its base frame: 3.2 cm behind
@@ -220,5 +230,15 @@ mod tests {
         assert!((world_from_sensor.x_m - x).abs() < 1e-12);
         assert!((world_from_sensor.y_m - y).abs() < 1e-12);
         assert!((x - 1.0).abs() < 1e-12 && (y - (2.0 - 0.032)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_pose_composed_with_its_inverse_is_the_identity() {
+        for p in [Pose2::new(1.0, -2.0, 0.7), Pose2::new(-0.032, 0.0, 0.0)] {
+            for q in [p.compose(&p.inverse()), p.inverse().compose(&p)] {
+                assert!(q.x_m.abs() < 1e-12 && q.y_m.abs() < 1e-12, "{q:?}");
+                assert!(q.theta_rad.abs() < 1e-12, "{q:?}");
+            }
+        }
     }
 }

@@ -68,8 +68,24 @@ pub trait Driver: Send {
     /// reads its sensors). Returns a scan when a LiDAR revolution has completed.
     fn advance(&mut self, now_ns: u64) -> Result<Option<LaserScan>, DriverError>;
     fn odometry(&self) -> OdomReading;
-    /// The velocity to drive at from now on.
-    fn set_velocity(&mut self, v_mps: f64, omega_radps: f64) -> Result<(), DriverError>;
+    /// The velocity to drive at from `now_ns` on. Called on every loop turn and every
+    /// command, changed or not: the driver decides what reaches the hardware.
+    fn set_velocity(
+        &mut self,
+        v_mps: f64,
+        omega_radps: f64,
+        now_ns: u64,
+    ) -> Result<(), DriverError>;
+    /// Stops the robot for good: the agent is leaving. A driver that sends commands over a
+    /// link sends the stop whatever it sent before.
+    fn stop(&mut self, now_ns: u64) -> Result<(), DriverError> {
+        self.set_velocity(0.0, 0.0, now_ns)
+    }
+    /// Notified when the driver has a scan ready, so that the agent passes it on at once
+    /// rather than at its next loop turn. `None`: scans come only at loop turns.
+    fn scan_ready(&self) -> Option<Arc<tokio::sync::Notify>> {
+        None
+    }
 }
 
 /// Locks a mutex, recovering it if a panicking thread poisoned it: every value behind our
@@ -145,7 +161,12 @@ impl Driver for SimDriver {
         }
     }
 
-    fn set_velocity(&mut self, v_mps: f64, omega_radps: f64) -> Result<(), DriverError> {
+    fn set_velocity(
+        &mut self,
+        v_mps: f64,
+        omega_radps: f64,
+        _now_ns: u64,
+    ) -> Result<(), DriverError> {
         lock(&self.world).set_command(self.index, v_mps, omega_radps);
         Ok(())
     }
@@ -388,9 +409,16 @@ pub async fn run_agent(
         reason: e.to_string(),
     };
     tokio::pin!(shutdown);
+    let scan_ready = driver.scan_ready();
+    let scan_ready = || async {
+        match &scan_ready {
+            Some(notify) => notify.notified().await,
+            None => std::future::pending().await,
+        }
+    };
 
     loop {
-        tokio::select! {
+        let turn = tokio::select! {
             _ = &mut shutdown => break,
             sample = cmd_sub.recv_async() => {
                 let Ok(sample) = sample else { break };
@@ -415,7 +443,7 @@ pub async fn run_agent(
                     }
                 }
                 let (v, omega) = gate.velocity(now_ns);
-                driver.set_velocity(v, omega).map_err(fail)?;
+                driver.set_velocity(v, omega, now_ns).map_err(fail)?;
                 let mut st = lock(&stats);
                 st.gate = gate.stats();
                 st.velocity = (v, omega);
@@ -425,6 +453,7 @@ pub async fn run_agent(
                     }
                     st.latencies_ns.push_back(l);
                 }
+                false
             }
             sample = goal_sub.recv_async() => {
                 let Ok(sample) = sample else { break };
@@ -439,46 +468,59 @@ pub async fn run_agent(
                     Ok(Message::Goal(_)) => {}
                     _ => lock(&stats).goals_undecodable += 1,
                 }
+                false
             }
-            _ = tick.tick() => {
-                let now_ns = clock.now_ns();
-                let scan = driver.advance(now_ns).map_err(fail)?;
-                let odom = driver.odometry();
-                if let Some(scan) = scan {
-                    // Odometry of the scan's instant goes first, so that a planner reading
-                    // the newest odometry plans from the pose the scan was taken at.
-                    publish(odom_pub, &odom_message(&robot, odom_seq, now_ns, &odom)).await;
-                    odom_seq += 1;
-                    next_odom_ns = now_ns + odom_period_ns;
-                    let frame = Message::Scan(Scan { robot: robot.clone(), seq: scan_seq, stamp_ns: now_ns, scan });
-                    publish(scan_pub, &frame).await;
-                    scan_seq += 1;
-                } else if now_ns >= next_odom_ns {
-                    publish(odom_pub, &odom_message(&robot, odom_seq, now_ns, &odom)).await;
-                    odom_seq += 1;
-                    next_odom_ns = now_ns + odom_period_ns;
-                }
-                if let (Some(g), true) = (held_goal, now_ns >= next_goal_ns) {
-                    let frame = Message::Goal(Goal { robot: robot.clone(), seq: g.seq, x_m: g.xy[0], y_m: g.xy[1] });
-                    publish(goal_pub, &frame).await;
-                    next_goal_ns = now_ns + goal_period_ns;
-                }
-                let (v, omega) = gate.velocity(now_ns);
-                driver.set_velocity(v, omega).map_err(fail)?;
-                let mut st = lock(&stats);
-                if st.gate.watchdog_stops != gate.stats().watchdog_stops {
-                    tracing::warn!(%robot, "no fresh command within the hold time: robot stopped");
-                }
-                st.gate = gate.stats();
-                st.last_stop_ns = gate.last_stop_ns();
-                st.scans_published = scan_seq;
-                st.odom_published = odom_seq;
-                st.velocity = (v, omega);
-                st.goal = held_goal.map(|g| g.xy);
+            _ = tick.tick() => true,
+            _ = scan_ready() => true,
+        };
+        if turn {
+            let now_ns = clock.now_ns();
+            let scan = driver.advance(now_ns).map_err(fail)?;
+            let odom = driver.odometry();
+            if let Some(scan) = scan {
+                // Odometry of the scan's instant goes first, so that a planner reading
+                // the newest odometry plans from the pose the scan was taken at.
+                publish(odom_pub, &odom_message(&robot, odom_seq, now_ns, &odom)).await;
+                odom_seq += 1;
+                next_odom_ns = now_ns + odom_period_ns;
+                let frame = Message::Scan(Scan {
+                    robot: robot.clone(),
+                    seq: scan_seq,
+                    stamp_ns: now_ns,
+                    scan,
+                });
+                publish(scan_pub, &frame).await;
+                scan_seq += 1;
+            } else if now_ns >= next_odom_ns {
+                publish(odom_pub, &odom_message(&robot, odom_seq, now_ns, &odom)).await;
+                odom_seq += 1;
+                next_odom_ns = now_ns + odom_period_ns;
             }
+            if let (Some(g), true) = (held_goal, now_ns >= next_goal_ns) {
+                let frame = Message::Goal(Goal {
+                    robot: robot.clone(),
+                    seq: g.seq,
+                    x_m: g.xy[0],
+                    y_m: g.xy[1],
+                });
+                publish(goal_pub, &frame).await;
+                next_goal_ns = now_ns + goal_period_ns;
+            }
+            let (v, omega) = gate.velocity(now_ns);
+            driver.set_velocity(v, omega, now_ns).map_err(fail)?;
+            let mut st = lock(&stats);
+            if st.gate.watchdog_stops != gate.stats().watchdog_stops {
+                tracing::warn!(%robot, "no fresh command within the hold time: robot stopped");
+            }
+            st.gate = gate.stats();
+            st.last_stop_ns = gate.last_stop_ns();
+            st.scans_published = scan_seq;
+            st.odom_published = odom_seq;
+            st.velocity = (v, omega);
+            st.goal = held_goal.map(|g| g.xy);
         }
     }
-    driver.set_velocity(0.0, 0.0).map_err(fail)?;
+    driver.stop(clock.now_ns()).map_err(fail)?;
     let mut st = lock(&stats);
     st.velocity = (0.0, 0.0);
     st.gate = gate.stats();
@@ -547,7 +589,7 @@ mod tests {
         let id = RobotId::new("tb3_0").expect("id");
         let mut d = SimDriver::alone(&world, &id, 0, 0.01).expect("robot in world");
         assert!(d.advance(0).expect("advance").is_some(), "first scan at 0");
-        d.set_velocity(0.2, 0.0).expect("drive");
+        d.set_velocity(0.2, 0.0, 0).expect("drive");
         let period_ns = (1e9 / world.lidar.rate_hz) as u64;
         assert!(d.advance(period_ns / 2).expect("advance").is_none());
         assert!(d.advance(period_ns).expect("advance").is_some());

@@ -5,6 +5,7 @@
 //! loop over a [`agent::Driver`] and the Zenoh flags both binaries share.
 
 pub mod agent;
+pub mod base;
 pub mod gate;
 pub mod geometry;
 pub mod lidar;

@@ -20,7 +20,9 @@ pub const TYPE_HASH_NOT_SUPPORTED: &str = "TypeHashNotSupported";
 pub const ANY_TYPE_HASH: &str = "*";
 
 /// The ROS 2 distribution on the robot: it decides the type-hash field of publisher keys.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+/// Written `humble` or `jazzy` in settings and flags.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Distro {
     /// No type hashes: keys carry [`TYPE_HASH_NOT_SUPPORTED`].
     Humble,
@@ -42,6 +44,20 @@ impl Distro {
                         type_name: type_name.to_owned(),
                     })
             }
+        }
+    }
+}
+
+impl std::str::FromStr for Distro {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "humble" => Ok(Distro::Humble),
+            "jazzy" => Ok(Distro::Jazzy),
+            _ => Err(format!(
+                "`{s}` is not a ROS 2 distro: try `jazzy` or `humble`"
+            )),
         }
     }
 }

@@ -2,6 +2,10 @@
 //! TurtleBot3 publishes and subscribes.
 
 pub mod cdr;
+pub mod convert;
+pub mod driver;
 pub mod graph;
+pub mod link;
 pub mod liveliness;
 pub mod msgs;
+pub mod tb3_sim;

@@ -1,0 +1,263 @@
+//! The robot base as the agent drives it, whatever the driver: where its odometry frame and
+//! its LiDAR sit, its velocity limits, and when a velocity command is (re)sent. Settings are
+//! the `[base]` table of `agent.toml`. Pure.
+
+use proto::{Pose2, BURGER_ROBOT_FROM_SENSOR};
+use serde::Deserialize;
+
+/// Where the LiDAR sits on the robot: the pose of its frame in the robot's (`base_footprint`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LidarMount {
+    pub robot_from_sensor: Pose2,
+}
+
+impl Default for LidarMount {
+    /// The Burger's `base_scan`: 3.2 cm behind the centre, facing forward.
+    fn default() -> Self {
+        Self {
+            robot_from_sensor: BURGER_ROBOT_FROM_SENSOR,
+        }
+    }
+}
+
+/// The robot's velocity limits; commands are clamped to them before they are published.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VelocityLimits {
+    pub max_linear_mps: f64,
+    pub max_angular_radps: f64,
+}
+
+impl VelocityLimits {
+    /// The TurtleBot3 Burger's published limits (ROBOTIS e-manual, and `turtlebot3_teleop`).
+    pub const BURGER: VelocityLimits = VelocityLimits {
+        max_linear_mps: 0.22,
+        max_angular_radps: 2.84,
+    };
+
+    /// `(v, omega)` within the limits; a non-finite input is a stop.
+    pub fn clamp(&self, v_mps: f64, omega_radps: f64) -> (f64, f64) {
+        if !(v_mps.is_finite() && omega_radps.is_finite()) {
+            return (0.0, 0.0);
+        }
+        (
+            v_mps.clamp(-self.max_linear_mps, self.max_linear_mps),
+            omega_radps.clamp(-self.max_angular_radps, self.max_angular_radps),
+        )
+    }
+}
+
+/// When to publish `cmd_vel`: at every change of the commanded velocity, and, once the robot
+/// has been told to stop, the zero command again every `repeat_period_ns` for
+/// `stop_repeat_ns`. turtlebot3_node has no command timeout (the base drives its last command
+/// for as long as turtlebot3_node runs), so a stop is the one command that must not be lost.
+#[derive(Debug, Clone)]
+pub struct CmdVelSchedule {
+    stop_repeat_ns: u64,
+    repeat_period_ns: u64,
+    last: Option<(f64, f64)>,
+    last_sent_ns: u64,
+    stop_since_ns: Option<u64>,
+}
+
+impl CmdVelSchedule {
+    pub fn new(stop_repeat_ns: u64, repeat_period_ns: u64) -> Self {
+        Self {
+            stop_repeat_ns,
+            repeat_period_ns: repeat_period_ns.max(1),
+            last: None,
+            last_sent_ns: 0,
+            stop_since_ns: None,
+        }
+    }
+
+    /// Whether `(v, omega)`, commanded at `now_ns`, is to be published now. Call it for every
+    /// command the agent gives, changed or not; it records what it lets through.
+    pub fn offer(&mut self, v_mps: f64, omega_radps: f64, now_ns: u64) -> bool {
+        let command = (v_mps, omega_radps);
+        let is_stop = command == (0.0, 0.0);
+        let changed = self.last != Some(command);
+        let send = if changed {
+            true
+        } else if is_stop {
+            let since = self.stop_since_ns.unwrap_or(now_ns);
+            now_ns.saturating_sub(since) <= self.stop_repeat_ns
+                && now_ns.saturating_sub(self.last_sent_ns) >= self.repeat_period_ns
+        } else {
+            false
+        };
+        if changed {
+            self.stop_since_ns = is_stop.then_some(now_ns);
+        }
+        if send {
+            self.last = Some(command);
+            self.last_sent_ns = now_ns;
+        }
+        send
+    }
+}
+
+/// The `[base]` table of `agent.toml`: the robot base a hardware driver drives. Every field
+/// has a default, the TurtleBot3 Burger's.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BaseSettings {
+    /// Where the robot's odometry frame sits in the fleet's world frame, `[x_m, y_m,
+    /// theta_rad]`: the robot's pose in the world when its odometry read zero (a TurtleBot3's
+    /// odometry starts at zero wherever it is switched on). Default the origin.
+    pub initial_pose: [f64; 3],
+    /// The LiDAR's pose in the robot frame, `[x_m, y_m, yaw_rad]`. Default the Burger's
+    /// `base_scan`, `[-0.032, 0.0, 0.0]`.
+    pub lidar_mount: [f64; 3],
+    /// Commands are clamped to these before they go to the base. Defaults 0.22 m/s and 2.84
+    /// rad/s, the Burger's.
+    pub max_linear_mps: f64,
+    pub max_angular_radps: f64,
+    /// After a stop, the zero command is sent again every `stop_repeat_period_ms` for
+    /// `stop_repeat_s`. Defaults 1 s and 100 ms.
+    pub stop_repeat_s: f64,
+    pub stop_repeat_period_ms: u64,
+    /// A scan is passed on only if odometry arrived within this time, ms, so that no scan is
+    /// planned from a stale pose. Default 500.
+    pub max_odom_age_ms: u64,
+}
+
+impl Default for BaseSettings {
+    fn default() -> Self {
+        let m = BURGER_ROBOT_FROM_SENSOR;
+        Self {
+            initial_pose: [0.0; 3],
+            lidar_mount: [m.x_m, m.y_m, m.theta_rad],
+            max_linear_mps: VelocityLimits::BURGER.max_linear_mps,
+            max_angular_radps: VelocityLimits::BURGER.max_angular_radps,
+            stop_repeat_s: 1.0,
+            stop_repeat_period_ms: 100,
+            max_odom_age_ms: 500,
+        }
+    }
+}
+
+/// A refused `[base]` setting.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("base setting `{field}`: {reason}")]
+pub struct BaseSettingError {
+    pub field: &'static str,
+    pub reason: String,
+}
+
+impl BaseSettings {
+    pub fn validate(&self) -> Result<(), BaseSettingError> {
+        let bad = |field, reason: String| Err(BaseSettingError { field, reason });
+        for (field, v) in [
+            ("initial_pose", self.initial_pose),
+            ("lidar_mount", self.lidar_mount),
+        ] {
+            if !v.iter().all(|x| x.is_finite()) {
+                return bad(field, format!("{v:?} is not three finite numbers"));
+            }
+        }
+        for (field, v) in [
+            ("max_linear_mps", self.max_linear_mps),
+            ("max_angular_radps", self.max_angular_radps),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(field, format!("must be a positive number, got {v}"));
+            }
+        }
+        if !(self.stop_repeat_s.is_finite() && self.stop_repeat_s >= 0.0) {
+            return bad(
+                "stop_repeat_s",
+                format!("must be 0 or more seconds, got {}", self.stop_repeat_s),
+            );
+        }
+        for (field, v) in [
+            ("stop_repeat_period_ms", self.stop_repeat_period_ms),
+            ("max_odom_age_ms", self.max_odom_age_ms),
+        ] {
+            if v == 0 {
+                return bad(field, "must be at least 1 ms".into());
+            }
+        }
+        Ok(())
+    }
+
+    pub fn world_from_odom(&self) -> Pose2 {
+        let [x, y, t] = self.initial_pose;
+        Pose2::new(x, y, t)
+    }
+
+    pub fn mount(&self) -> LidarMount {
+        let [x, y, t] = self.lidar_mount;
+        LidarMount {
+            robot_from_sensor: Pose2::new(x, y, t),
+        }
+    }
+
+    pub fn limits(&self) -> VelocityLimits {
+        VelocityLimits {
+            max_linear_mps: self.max_linear_mps,
+            max_angular_radps: self.max_angular_radps,
+        }
+    }
+
+    pub fn schedule(&self) -> CmdVelSchedule {
+        CmdVelSchedule::new(
+            (self.stop_repeat_s * 1e9) as u64,
+            self.stop_repeat_period_ms.saturating_mul(1_000_000),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn commands_are_clamped_to_the_burger() {
+        let l = VelocityLimits::BURGER;
+        assert_eq!(l.clamp(0.5, -5.0), (0.22, -2.84));
+        assert_eq!(l.clamp(-0.1, 1.0), (-0.1, 1.0));
+        assert_eq!(l.clamp(f64::NAN, 1.0), (0.0, 0.0));
+    }
+
+    #[test]
+    fn a_stop_is_repeated_for_its_window_and_changes_go_out_at_once() {
+        const MS: u64 = 1_000_000;
+        let mut s = CmdVelSchedule::new(1000 * MS, 100 * MS);
+        assert!(s.offer(0.1, 0.0, 0));
+        assert!(
+            !s.offer(0.1, 0.0, 10 * MS),
+            "an unchanged motion is not repeated"
+        );
+        assert!(s.offer(0.12, 0.0, 20 * MS));
+        assert!(s.offer(0.0, 0.0, 30 * MS), "the stop goes out at once");
+        let sent: Vec<u64> = (4..200)
+            .map(|i| i * 10 * MS)
+            .filter(|&t| s.offer(0.0, 0.0, t))
+            .collect();
+        // Every 100 ms after the first stop, for one second, then silence.
+        assert_eq!(sent.first(), Some(&(130 * MS)));
+        assert_eq!(sent.last(), Some(&(1030 * MS)));
+        assert_eq!(sent.len(), 10);
+        assert!(s.offer(0.05, 0.1, 2000 * MS));
+        assert!(
+            s.offer(0.0, 0.0, 2010 * MS),
+            "a new stop starts a new window"
+        );
+        assert!(s.offer(0.0, 0.0, 2110 * MS));
+    }
+
+    #[test]
+    fn base_settings_name_the_bad_field() {
+        assert!(BaseSettings::default().validate().is_ok());
+        let s = BaseSettings {
+            initial_pose: [0.0, f64::NAN, 0.0],
+            ..Default::default()
+        };
+        assert_eq!(s.validate().expect_err("refused").field, "initial_pose");
+        let s = BaseSettings {
+            max_linear_mps: 0.0,
+            ..Default::default()
+        };
+        assert_eq!(s.validate().expect_err("refused").field, "max_linear_mps");
+    }
+}

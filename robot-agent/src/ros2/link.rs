@@ -1,0 +1,448 @@
+//! The Zenoh side of a robot's ROS 2 graph: one session on the robot's own router, the keys of
+//! each topic for the chosen transport, CDR payloads, rmw_zenoh's attachments and liveliness
+//! tokens. Both ends use it: the agent's `ros2` driver and the simulated TurtleBot3
+//! (`tb3-sim`), so they cannot disagree about a key.
+
+use super::cdr::{CdrError, CdrMessage};
+use super::graph::{self, Attachment, AttachmentError, Distro, GraphError};
+use super::liveliness::{self, LivelinessError, NodeIdentity, Qos, TopicEndpoint, Zid};
+use serde::Deserialize;
+use std::marker::PhantomData;
+use zenoh::Wait;
+
+/// How the robot's ROS 2 graph is reached over Zenoh.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Transport {
+    /// The robot runs ROS 2 on rmw_zenoh (`RMW_IMPLEMENTATION=rmw_zenoh_cpp`, router
+    /// `rmw_zenohd`): rmw_zenoh's keys, attachments and liveliness tokens.
+    RmwZenoh,
+    /// The robot runs ROS 2 on DDS with zenoh-bridge-ros2dds: the topic name as the key, CDR
+    /// payload, nothing else.
+    Bridge,
+}
+
+impl std::str::FromStr for Transport {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "rmw-zenoh" => Ok(Transport::RmwZenoh),
+            "bridge" => Ok(Transport::Bridge),
+            _ => Err(format!(
+                "`{s}` is not a ROS 2 transport: try `rmw-zenoh` or `bridge`"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for Transport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Transport::RmwZenoh => "rmw-zenoh",
+            Transport::Bridge => "bridge",
+        })
+    }
+}
+
+/// Where a robot's ROS 2 topics are: the `[ros2]` table of `agent.toml`, shared by the `ros2`
+/// driver and `tb3-sim`. Every field has a default.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GraphSettings {
+    /// `jazzy` (TwistStamped `cmd_vel`, RIHS01 type hashes) or `humble`. Default jazzy.
+    pub distro: Distro,
+    /// `rmw-zenoh` (default) or `bridge`.
+    pub transport: Transport,
+    /// `ROS_DOMAIN_ID` (rmw-zenoh keys start with it; the bridge maps one domain and leaves it
+    /// out). Default 0.
+    pub domain: u32,
+    /// The robot's ROS namespace, e.g. `/tb3_1`; empty for none (the default).
+    pub namespace: String,
+    /// The robot's Zenoh router, default `tcp/127.0.0.1:7447`, where `rmw_zenohd` and
+    /// zenoh-bridge-ros2dds listen.
+    pub connect: String,
+    /// Topic names, relative to the namespace. Defaults `scan`, `odom`, `cmd_vel`.
+    pub scan_topic: String,
+    pub odom_topic: String,
+    pub cmd_vel_topic: String,
+    /// Whether `cmd_vel` is `TwistStamped`; by default, as turtlebot3_node's parameters on the
+    /// distro set `enable_stamped_cmd_vel` (true on Jazzy, false on Humble).
+    pub stamped_cmd_vel: Option<bool>,
+}
+
+impl Default for GraphSettings {
+    fn default() -> Self {
+        Self {
+            distro: Distro::Jazzy,
+            transport: Transport::RmwZenoh,
+            domain: 0,
+            namespace: String::new(),
+            connect: "tcp/127.0.0.1:7447".into(),
+            scan_topic: "scan".into(),
+            odom_topic: "odom".into(),
+            cmd_vel_topic: "cmd_vel".into(),
+            stamped_cmd_vel: None,
+        }
+    }
+}
+
+impl GraphSettings {
+    /// The namespace, `None` when empty.
+    pub fn namespace(&self) -> Option<&str> {
+        Some(self.namespace.as_str()).filter(|ns| !ns.is_empty() && *ns != "/")
+    }
+
+    pub fn stamped_cmd_vel(&self) -> bool {
+        self.stamped_cmd_vel.unwrap_or(self.distro == Distro::Jazzy)
+    }
+
+    /// Checks every name by building every key: a bad namespace or topic is refused at start.
+    pub fn validate(&self) -> Result<(), Ros2Error> {
+        let cmd_type = if self.stamped_cmd_vel() {
+            super::msgs::TwistStamped::TYPE_NAME
+        } else {
+            super::msgs::Twist::TYPE_NAME
+        };
+        for (topic, type_name) in [
+            (&self.scan_topic, super::msgs::LaserScan::TYPE_NAME),
+            (&self.odom_topic, super::msgs::Odometry::TYPE_NAME),
+            (&self.cmd_vel_topic, cmd_type),
+        ] {
+            self.key(topic, type_name, Direction::Publish)?;
+        }
+        Ok(())
+    }
+
+    fn key(
+        &self,
+        topic: &str,
+        type_name: &str,
+        direction: Direction,
+    ) -> Result<String, GraphError> {
+        let ns = self.namespace();
+        match (self.transport, direction) {
+            (Transport::RmwZenoh, Direction::Publish) => {
+                graph::rmw_zenoh_publisher_key(self.domain, ns, topic, type_name, self.distro)
+            }
+            (Transport::RmwZenoh, Direction::Subscribe) => {
+                graph::rmw_zenoh_subscriber_key(self.domain, ns, topic, type_name)
+            }
+            (Transport::Bridge, _) => graph::bridge_key(None, &graph::resolve_topic(ns, topic)?),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Direction {
+    Publish,
+    Subscribe,
+}
+
+/// Why the ROS 2 link could not be set up or used.
+#[derive(Debug, thiserror::Error)]
+pub enum Ros2Error {
+    #[error("ROS 2 name: {0}")]
+    Graph(#[from] GraphError),
+    #[error("ROS 2 liveliness token: {0}")]
+    Liveliness(#[from] LivelinessError),
+    #[error("zenoh {what} on `{key}` (robot router): {reason}")]
+    Zenoh {
+        what: &'static str,
+        key: String,
+        reason: String,
+    },
+}
+
+/// Why a received sample was dropped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SampleError {
+    #[error("{0}")]
+    Cdr(#[from] CdrError),
+    #[error("rmw_zenoh attachment: {0}")]
+    Attachment(#[from] AttachmentError),
+    /// rmw_zenoh subscribers drop samples without the attachment; so do we.
+    #[error("no rmw_zenoh attachment")]
+    NoAttachment,
+}
+
+/// One node of the robot's graph on a Zenoh session: it hands out publishers and
+/// subscriptions with the right keys, and on rmw-zenoh declares the liveliness tokens that
+/// make them visible to `ros2 node list` and `ros2 topic info -v`.
+pub struct RosNode {
+    session: zenoh::Session,
+    settings: GraphSettings,
+    identity: NodeIdentity,
+    next_entity_id: u64,
+    tokens: Vec<zenoh::liveliness::LivelinessToken>,
+}
+
+impl std::fmt::Debug for RosNode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RosNode")
+            .field("identity", &self.identity)
+            .field("transport", &self.settings.transport)
+            .finish_non_exhaustive()
+    }
+}
+
+impl RosNode {
+    /// The node `name` in the settings' namespace, on `session` (connected to the robot's
+    /// router). Its entities are numbered from 0 as rmw_zenoh numbers those of a context, so
+    /// give each node a session of its own.
+    pub async fn join(
+        session: &zenoh::Session,
+        settings: &GraphSettings,
+        name: &str,
+    ) -> Result<Self, Ros2Error> {
+        settings.validate()?;
+        let zid = Zid::from_le_bytes(session.zid().to_le_bytes())?;
+        let mut identity = NodeIdentity::new(settings.domain, zid, 0, name);
+        identity.namespace = settings.namespace.clone();
+        let mut node = Self {
+            session: session.clone(),
+            settings: settings.clone(),
+            identity,
+            next_entity_id: 0,
+            tokens: Vec::new(),
+        };
+        node.identity.node_id = node.take_entity_id();
+        if settings.transport == Transport::RmwZenoh {
+            let key = liveliness::node_token(&node.identity)?;
+            node.declare_token(key).await?;
+        }
+        Ok(node)
+    }
+
+    pub fn settings(&self) -> &GraphSettings {
+        &self.settings
+    }
+
+    fn take_entity_id(&mut self) -> u64 {
+        let id = self.next_entity_id;
+        self.next_entity_id += 1;
+        id
+    }
+
+    async fn declare_token(&mut self, key: String) -> Result<(), Ros2Error> {
+        let token = self
+            .session
+            .liveliness()
+            .declare_token(key.clone())
+            .await
+            .map_err(|e| Ros2Error::Zenoh {
+                what: "liveliness token",
+                key,
+                reason: e.to_string(),
+            })?;
+        self.tokens.push(token);
+        Ok(())
+    }
+
+    /// The token of an endpoint of `topic` (rmw-zenoh only).
+    async fn announce(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        qos: Qos,
+        publisher: bool,
+    ) -> Result<(), Ros2Error> {
+        let entity_id = self.take_entity_id();
+        if self.settings.transport != Transport::RmwZenoh {
+            return Ok(());
+        }
+        let endpoint = TopicEndpoint {
+            entity_id,
+            topic: topic.to_owned(),
+            type_name: type_name.to_owned(),
+            type_hash: self.settings.distro.type_hash(type_name)?.to_owned(),
+            qos,
+        };
+        let key = if publisher {
+            liveliness::publisher_token(&self.identity, &endpoint)?
+        } else {
+            liveliness::subscription_token(&self.identity, &endpoint)?
+        };
+        self.declare_token(key).await
+    }
+
+    /// A publisher of `M` on `topic`.
+    pub async fn publisher<M: CdrMessage>(
+        &mut self,
+        topic: &str,
+        qos: Qos,
+    ) -> Result<RosPublisher<M>, Ros2Error> {
+        let key = self.settings.key(topic, M::TYPE_NAME, Direction::Publish)?;
+        let publisher = self
+            .session
+            .declare_publisher(key.clone())
+            .express(true)
+            .await
+            .map_err(|e| Ros2Error::Zenoh {
+                what: "publisher",
+                key: key.clone(),
+                reason: e.to_string(),
+            })?;
+        self.announce(topic, M::TYPE_NAME, qos, true).await?;
+        let gid = (self.settings.transport == Transport::RmwZenoh).then(|| {
+            // rmw_zenoh derives its gids by hashing; any 16 bytes unique to the publisher do.
+            let mut gid: [u8; 16] = rand::random();
+            gid[0] |= 1;
+            gid
+        });
+        Ok(RosPublisher {
+            publisher,
+            key,
+            gid,
+            sequence_number: 0,
+            _message: PhantomData,
+        })
+    }
+
+    /// Calls `on_sample` with every sample on `topic`, decoded (or why not), on Zenoh's
+    /// receiving thread: keep it short. Drop the returned subscriber to stop.
+    pub async fn subscribe<M, F>(
+        &mut self,
+        topic: &str,
+        qos: Qos,
+        on_sample: F,
+    ) -> Result<zenoh::pubsub::Subscriber<()>, Ros2Error>
+    where
+        M: CdrMessage + 'static,
+        F: Fn(Result<M, SampleError>) + Send + Sync + 'static,
+    {
+        let key = self
+            .settings
+            .key(topic, M::TYPE_NAME, Direction::Subscribe)?;
+        let needs_attachment = self.settings.transport == Transport::RmwZenoh;
+        let subscriber = self
+            .session
+            .declare_subscriber(key.clone())
+            .callback(move |sample| {
+                let decoded = check_attachment(needs_attachment, &sample)
+                    .and_then(|()| M::decode(&sample.payload().to_bytes()).map_err(Into::into));
+                on_sample(decoded);
+            })
+            .await
+            .map_err(|e| Ros2Error::Zenoh {
+                what: "subscriber",
+                key,
+                reason: e.to_string(),
+            })?;
+        self.announce(topic, M::TYPE_NAME, qos, false).await?;
+        Ok(subscriber)
+    }
+}
+
+fn check_attachment(required: bool, sample: &zenoh::sample::Sample) -> Result<(), SampleError> {
+    if !required {
+        return Ok(());
+    }
+    let bytes = sample.attachment().ok_or(SampleError::NoAttachment)?;
+    Attachment::decode(&bytes.to_bytes())?;
+    Ok(())
+}
+
+/// A publisher of one message type on one topic.
+#[derive(Debug)]
+pub struct RosPublisher<M> {
+    publisher: zenoh::pubsub::Publisher<'static>,
+    key: String,
+    /// On rmw-zenoh, the gid every sample's attachment carries.
+    gid: Option<[u8; 16]>,
+    sequence_number: i64,
+    _message: PhantomData<fn(&M)>,
+}
+
+impl<M: CdrMessage> RosPublisher<M> {
+    /// Puts `message`, with rmw_zenoh's attachment stamped `unix_ns` when the transport wants
+    /// one. Does not wait for the network.
+    pub fn put(&mut self, message: &M, unix_ns: i64) -> Result<(), Ros2Error> {
+        let put = self.publisher.put(message.encode());
+        let put = match self.gid {
+            Some(gid) => {
+                self.sequence_number += 1;
+                let attachment = Attachment {
+                    sequence_number: self.sequence_number,
+                    source_timestamp_ns: unix_ns,
+                    gid,
+                };
+                put.attachment(attachment.encode().to_vec())
+            }
+            None => put,
+        };
+        put.wait().map_err(|e| Ros2Error::Zenoh {
+            what: "put",
+            key: self.key.clone(),
+            reason: e.to_string(),
+        })
+    }
+
+    /// The key samples go out on.
+    pub fn key(&self) -> &str {
+        &self.key
+    }
+}
+
+/// Now, in nanoseconds since the Unix epoch: the source timestamp of rmw_zenoh attachments and
+/// of message headers (the robot's ROS clock, not the agent's).
+pub fn unix_now_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+        .unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_follow_the_transport_and_the_namespace() {
+        let mut s = GraphSettings {
+            namespace: "/tb3_1".into(),
+            ..Default::default()
+        };
+        let scan = super::super::msgs::LaserScan::TYPE_NAME;
+        assert_eq!(
+            s.key("scan", scan, Direction::Subscribe).expect("valid"),
+            "0/tb3_1/scan/sensor_msgs::msg::dds_::LaserScan_/*"
+        );
+        assert!(s
+            .key("scan", scan, Direction::Publish)
+            .expect("valid")
+            .ends_with("/RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828"));
+        s.transport = Transport::Bridge;
+        assert_eq!(
+            s.key("scan", scan, Direction::Publish).expect("valid"),
+            "tb3_1/scan"
+        );
+        assert_eq!(
+            s.key("/scan", scan, Direction::Subscribe).expect("valid"),
+            "scan",
+            "an absolute topic ignores the namespace"
+        );
+    }
+
+    #[test]
+    fn the_cmd_vel_type_follows_the_distro_unless_told() {
+        let mut s = GraphSettings::default();
+        assert!(s.stamped_cmd_vel());
+        s.distro = Distro::Humble;
+        assert!(!s.stamped_cmd_vel());
+        s.stamped_cmd_vel = Some(true);
+        assert!(s.stamped_cmd_vel());
+    }
+
+    #[test]
+    fn a_bad_namespace_is_refused_naming_it() {
+        let s = GraphSettings {
+            namespace: "/tb3 1".into(),
+            ..Default::default()
+        };
+        let err = s.validate().expect_err("refused");
+        assert!(err.to_string().contains("tb3 1"), "{err}");
+        assert_eq!("bridge".parse::<Transport>(), Ok(Transport::Bridge));
+        assert!("dds".parse::<Transport>().is_err());
+    }
+}
