@@ -4,7 +4,9 @@
 //! The hardware sits behind [`Driver`], so a ROS 2 driver can replace the simulator without
 //! touching this loop. The robot's clock is passed in ([`Clock`]).
 
+use crate::base::BaseSettings;
 use crate::gate::{CommandGate, GateStats, Verdict};
+use crate::ros2::link::GraphSettings;
 use crate::sim::Simulator;
 use crate::transport::{declare_error, TransportError};
 use crate::world::World;
@@ -131,6 +133,11 @@ impl SimDriver {
     pub fn world(&self) -> &Arc<Mutex<Simulator>> {
         &self.world
     }
+
+    /// Which robot of the world this driver drives.
+    pub fn index(&self) -> usize {
+        self.index
+    }
 }
 
 impl Driver for SimDriver {
@@ -190,6 +197,10 @@ pub struct AgentSettings {
     pub goal_announce_s: f64,
     /// Shortest time between two log lines about rejected messages, s. Default 1.
     pub reject_log_interval_s: f64,
+    /// The robot base a hardware driver drives (`[base]`).
+    pub base: BaseSettings,
+    /// The robot's ROS 2 graph, for the `ros2` driver (`[ros2]`).
+    pub ros2: GraphSettings,
 }
 
 impl Default for AgentSettings {
@@ -201,6 +212,8 @@ impl Default for AgentSettings {
             control_rate_hz: 100.0,
             goal_announce_s: 1.0,
             reject_log_interval_s: 1.0,
+            base: BaseSettings::default(),
+            ros2: GraphSettings::default(),
         }
     }
 }
@@ -233,7 +246,15 @@ impl AgentSettings {
         positive("odom_rate_hz", self.odom_rate_hz)?;
         positive("control_rate_hz", self.control_rate_hz)?;
         positive("goal_announce_s", self.goal_announce_s)?;
-        positive("reject_log_interval_s", self.reject_log_interval_s)
+        positive("reject_log_interval_s", self.reject_log_interval_s)?;
+        self.base.validate().map_err(|e| SettingError {
+            field: e.field,
+            reason: format!("[base] {}", e.reason),
+        })?;
+        self.ros2.validate().map_err(|e| SettingError {
+            field: "ros2",
+            reason: e.to_string(),
+        })
     }
 
     pub fn hold_ns(&self) -> u64 {

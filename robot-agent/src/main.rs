@@ -4,8 +4,12 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use proto::scan_file::ScanFile;
 use proto::{Pose2, BURGER_ROBOT_FROM_SENSOR};
-use robot_agent::agent::{self, AgentSettings, AgentStats, MonotonicClock, SimDriver};
-use robot_agent::transport::{parse_pose, parse_xy, ZenohArgs};
+use robot_agent::agent::{self, AgentSettings, AgentStats, Driver, MonotonicClock, SimDriver};
+use robot_agent::ros2::driver::{Ros2Driver, Ros2Stats};
+use robot_agent::ros2::graph::Distro;
+use robot_agent::ros2::link::{GraphSettings, Transport};
+use robot_agent::ros2::tb3_sim::{run_tb3_sim, LidarModel, Tb3SimSettings, Tb3SimStats};
+use robot_agent::transport::{parse_pose, parse_xy, Mode, ZenohArgs};
 use robot_agent::world::World;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -50,6 +54,92 @@ enum Command {
     /// planner; reports scans/s, scan-to-command latency, deadline misses and the raw
     /// Zenoh round trip of the same frame size.
     Swarm(SwarmArgs),
+    /// A simulated TurtleBot3 speaking ROS 2 over Zenoh as a real one does: one robot of a
+    /// world file behind turtlebot3_node's `scan`, `odom` and `cmd_vel`, for trying
+    /// `run --driver ros2` without hardware. Runs until Ctrl-C or SIGTERM.
+    Tb3Sim(Tb3SimArgs),
+}
+
+/// Where the robot's ROS 2 graph is; each flag overrides the `[ros2]` table of --settings.
+#[derive(clap::Args, Debug, Default)]
+struct RosArgs {
+    /// ROS 2 distro on the robot: `jazzy` (cmd_vel is TwistStamped) or `humble` (Twist)
+    /// [default: jazzy].
+    #[arg(long, value_name = "DISTRO")]
+    ros_distro: Option<Distro>,
+    /// `rmw-zenoh` (the robot runs rmw_zenoh_cpp and rmw_zenohd) or `bridge` (the robot runs
+    /// zenoh-bridge-ros2dds) [default: rmw-zenoh].
+    #[arg(long, value_name = "TRANSPORT")]
+    ros_transport: Option<Transport>,
+    /// ROS_DOMAIN_ID [default: 0].
+    #[arg(long, value_name = "N")]
+    ros_domain: Option<u32>,
+    /// The robot's ROS namespace, e.g. /tb3_1 [default: none].
+    #[arg(long, value_name = "NS")]
+    ros_namespace: Option<String>,
+    /// The robot's Zenoh router [default: tcp/127.0.0.1:7447].
+    #[arg(long, value_name = "ENDPOINT")]
+    ros_connect: Option<String>,
+    /// Topic names, relative to the namespace [defaults: scan, odom, cmd_vel].
+    #[arg(long, value_name = "TOPIC")]
+    ros_scan_topic: Option<String>,
+    #[arg(long, value_name = "TOPIC")]
+    ros_odom_topic: Option<String>,
+    #[arg(long, value_name = "TOPIC")]
+    ros_cmd_vel_topic: Option<String>,
+}
+
+impl RosArgs {
+    /// `graph` with these flags applied.
+    fn apply(&self, mut graph: GraphSettings) -> GraphSettings {
+        if let Some(d) = self.ros_distro {
+            graph.distro = d;
+        }
+        if let Some(t) = self.ros_transport {
+            graph.transport = t;
+        }
+        if let Some(d) = self.ros_domain {
+            graph.domain = d;
+        }
+        let set = |field: &mut String, flag: &Option<String>| {
+            if let Some(v) = flag {
+                field.clone_from(v);
+            }
+        };
+        set(&mut graph.namespace, &self.ros_namespace);
+        set(&mut graph.connect, &self.ros_connect);
+        set(&mut graph.scan_topic, &self.ros_scan_topic);
+        set(&mut graph.odom_topic, &self.ros_odom_topic);
+        set(&mut graph.cmd_vel_topic, &self.ros_cmd_vel_topic);
+        graph
+    }
+}
+
+#[derive(clap::Args, Debug)]
+struct Tb3SimArgs {
+    /// The world file (TOML).
+    #[arg(long, value_name = "FILE.toml")]
+    world: PathBuf,
+    /// The robot of the world file to simulate; it starts at its start pose, its odometry at
+    /// zero.
+    #[arg(long)]
+    robot: String,
+    /// `lds01` (360 beams, 0.0 for no echo) or `lds02` (a varying beam count, NaN for no
+    /// echo).
+    #[arg(long, default_value = "lds01", value_name = "MODEL")]
+    lidar_model: LidarModel,
+    /// Be the robot's Zenoh router, listening here (standing in for rmw_zenohd or the
+    /// bridge), e.g. tcp/127.0.0.1:7447. Without it, connect to --ros-connect as a client.
+    #[arg(long, value_name = "ENDPOINT")]
+    ros_listen: Option<String>,
+    /// Agent settings (TOML): its `[ros2]` table is read; flags override it.
+    #[arg(long, value_name = "FILE.toml")]
+    settings: Option<PathBuf>,
+    /// Seed of the simulated LiDAR noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[command(flatten)]
+    ros: RosArgs,
 }
 
 #[derive(clap::Args, Debug)]
@@ -181,6 +271,9 @@ fn swarm(args: SwarmArgs) -> Result<()> {
 enum DriverKind {
     /// The built-in simulator: the robot alone in the world file, in real time.
     Sim,
+    /// A robot's own ROS 2 graph over Zenoh (a TurtleBot3 with rmw_zenoh or
+    /// zenoh-bridge-ros2dds): its scan and odom in, cmd_vel out.
+    Ros2,
 }
 
 #[derive(clap::Args, Debug)]
@@ -188,9 +281,10 @@ struct RunArgs {
     /// Where scans and odometry come from and commands go.
     #[arg(long, value_enum, default_value = "sim")]
     driver: DriverKind,
-    /// The world file (TOML) the sim driver simulates.
+    /// The world file (TOML) the sim driver simulates (required with --driver sim; with
+    /// --driver ros2 it only supplies the default goal).
     #[arg(long, value_name = "FILE.toml")]
-    world: PathBuf,
+    world: Option<PathBuf>,
     /// This robot's id: its key segment, and its entry in the world file.
     #[arg(long)]
     robot: String,
@@ -210,53 +304,179 @@ struct RunArgs {
     /// Seed of the simulated LiDAR noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// ros2 driver: where the robot's odometry frame sits in the fleet's world frame, i.e.
+    /// the robot's world pose when its odometry read zero, `X,Y,THETA` (m, m, rad)
+    /// [default: 0,0,0].
+    #[arg(long, value_name = "X,Y,THETA", value_parser = parse_pose, allow_hyphen_values = true)]
+    initial_pose: Option<Pose2>,
+    /// ros2 driver: the LiDAR's pose on the robot, `X,Y,YAW` (m, m, rad) [default: the
+    /// Burger's base_scan, -0.032,0,0].
+    #[arg(long, value_name = "X,Y,YAW", value_parser = parse_pose, allow_hyphen_values = true)]
+    lidar_mount: Option<Pose2>,
+    #[command(flatten)]
+    ros: RosArgs,
     #[command(flatten)]
     zenoh: ZenohArgs,
 }
 
-/// Settings from `path` (or the defaults), then the flags.
-fn agent_settings(path: Option<&Path>, args: &RunArgs) -> Result<AgentSettings> {
-    let mut settings = match path {
+/// The settings file at `path`, or the defaults.
+fn read_settings(path: Option<&Path>) -> Result<AgentSettings> {
+    Ok(match path {
         Some(p) => {
             let text =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
             toml::from_str(&text).with_context(|| format!("{}", p.display()))?
         }
         None => AgentSettings::default(),
-    };
+    })
+}
+
+/// Settings from `path` (or the defaults), then the flags.
+fn agent_settings(path: Option<&Path>, args: &RunArgs) -> Result<AgentSettings> {
+    let mut settings = read_settings(path)?;
     if let Some(prefix) = &args.prefix {
         settings.prefix = prefix.clone();
     }
     if let Some(hold_ms) = args.hold_ms {
         settings.hold_ms = hold_ms;
     }
+    let triple = |p: &Pose2| [p.x_m, p.y_m, p.theta_rad];
+    if let Some(p) = &args.initial_pose {
+        settings.base.initial_pose = triple(p);
+    }
+    if let Some(p) = &args.lidar_mount {
+        settings.base.lidar_mount = triple(p);
+    }
+    settings.ros2 = args.ros.apply(settings.ros2);
     settings.validate()?;
     Ok(settings)
+}
+
+/// A client session on the robot's own Zenoh router: separate from the fleet's.
+async fn robot_router_session(graph: &GraphSettings) -> Result<zenoh::Session> {
+    let args = ZenohArgs {
+        mode: Some(Mode::Client),
+        connect: vec![graph.connect.clone()],
+        no_multicast_scouting: true,
+        ..Default::default()
+    };
+    args.open().await.with_context(|| {
+        format!(
+            "the robot's Zenoh router at {} (--ros-connect)",
+            graph.connect
+        )
+    })
+}
+
+fn tb3_sim(args: Tb3SimArgs) -> Result<()> {
+    let mut graph = args
+        .ros
+        .apply(read_settings(args.settings.as_deref())?.ros2);
+    if let Some(listen) = &args.ros_listen {
+        graph.connect.clone_from(listen);
+    }
+    graph.validate()?;
+    let robot = proto::RobotId::new(args.robot.clone())
+        .with_context(|| format!("--robot `{}`", args.robot))?;
+    let world = World::from_file(&args.world)?;
+    let sim = SimDriver::alone(&world, &robot, args.seed, 0.01)
+        .with_context(|| format!("{}: no robot with id `{robot}`", args.world.display()))?;
+    let settings = Tb3SimSettings {
+        lidar: args.lidar_model,
+        ..Default::default()
+    };
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    runtime.block_on(async {
+        let session = match &args.ros_listen {
+            Some(listen) => ZenohArgs::loopback(Mode::Router, &[], std::slice::from_ref(listen))
+                .open()
+                .await
+                .with_context(|| format!("listening on {listen} (--ros-listen)"))?,
+            None => robot_router_session(&graph).await?,
+        };
+        let stats = Arc::new(Mutex::new(Tb3SimStats::default()));
+        let report = run_tb3_sim(
+            &session,
+            &graph,
+            sim,
+            &settings,
+            Arc::new(MonotonicClock::starting_now()),
+            stats,
+            robot_agent::transport::shutdown_signal(),
+        )
+        .await?;
+        println!(
+            "{robot} (simulated TurtleBot3): {} scans, {} odometry, {} cmd_vel received ({} dropped); {}; closest approach {:.3} m over {:.2} m driven",
+            report.scans_published,
+            report.odom_published,
+            report.cmd_vel_received,
+            report.cmd_vel_undecodable,
+            if report.collided { "CONTACT" } else { "no contact" },
+            report.min_clearance_m,
+            report.path_length_m
+        );
+        let (p50, p99, max) = report.scan_to_cmd_vel_p50_p99_max_ns();
+        println!(
+            "{robot} (simulated TurtleBot3): scan published to the next cmd_vel received, {} scans: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+            report.scan_to_cmd_vel_ns.len(),
+            p50 as f64 * 1e-6,
+            p99 as f64 * 1e-6,
+            max as f64 * 1e-6
+        );
+        let _ = session.close().await;
+        Ok(())
+    })
 }
 
 fn run(args: RunArgs) -> Result<()> {
     let settings = agent_settings(args.settings.as_deref(), &args)?;
     let robot = proto::RobotId::new(args.robot.clone())
         .with_context(|| format!("--robot `{}`", args.robot))?;
-    let w = World::from_file(&args.world)?;
-    let DriverKind::Sim = args.driver;
-    let mut driver = SimDriver::alone(&w, &robot, args.seed, 0.01)
-        .with_context(|| format!("{}: no robot with id `{robot}`", args.world.display()))?;
-    let goal = args
-        .goal
-        .or_else(|| w.robot_index(robot.as_str()).map(|i| w.robots[i].goal));
+    let world = match &args.world {
+        Some(path) => Some(World::from_file(path)?),
+        None => None,
+    };
+    let goal = args.goal.or_else(|| {
+        let w = world.as_ref()?;
+        w.robot_index(robot.as_str()).map(|i| w.robots[i].goal)
+    });
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()?;
     runtime.block_on(async {
+        let ros_stats = Arc::new(Mutex::new(Ros2Stats::default()));
+        let mut ros_session = None;
+        let mut driver: Box<dyn Driver> = match args.driver {
+            DriverKind::Sim => {
+                let (Some(w), Some(path)) = (&world, &args.world) else {
+                    anyhow::bail!("--driver sim needs --world FILE.toml");
+                };
+                Box::new(
+                    SimDriver::alone(w, &robot, args.seed, 0.01).with_context(|| {
+                        format!("{}: no robot with id `{robot}`", path.display())
+                    })?,
+                )
+            }
+            DriverKind::Ros2 => {
+                let session = robot_router_session(&settings.ros2).await?;
+                let driver =
+                    Ros2Driver::open(&session, &settings.ros2, &settings.base, ros_stats.clone())
+                        .await?;
+                ros_session = Some(session);
+                Box::new(driver)
+            }
+        };
         let session = args.zenoh.open().await?;
         let stats = Arc::new(Mutex::new(AgentStats::default()));
         let clock = MonotonicClock::starting_now();
         let report = agent::run_agent(
             &session,
             robot.clone(),
-            &mut driver,
+            driver.as_mut(),
             &settings,
             &clock,
             goal,
@@ -283,6 +503,18 @@ fn run(args: RunArgs) -> Result<()> {
             p99 as f64 * 1e-6,
             max as f64 * 1e-6
         );
+        if let Some(ros) = ros_session {
+            let r = robot_agent::agent::lock(&ros_stats).clone();
+            println!(
+                "{robot}: ROS 2: {} scans in ({} undecodable, {} refused, {} held back without fresh odometry), {} odometry in ({} undecodable, {} refused), {} cmd_vel out ({} failed){}",
+                r.scans_received, r.scans_undecodable, r.scans_refused, r.scans_without_odometry,
+                r.odom_received, r.odom_undecodable, r.odom_refused,
+                r.cmd_vel_published, r.cmd_vel_failed,
+                r.last_problem.map(|p| format!("; last problem: {p}")).unwrap_or_default()
+            );
+            drop(driver);
+            let _ = ros.close().await;
+        }
         if let Err(e) = session.close().await {
             tracing::warn!(error = %e, "closing the zenoh session");
         }
@@ -318,5 +550,6 @@ fn main() -> Result<()> {
         }
         Command::Run(args) => run(args),
         Command::Swarm(args) => swarm(args),
+        Command::Tb3Sim(args) => tb3_sim(args),
     }
 }

@@ -2,8 +2,8 @@
 //! off, a free port each), the planner and every robot in client mode with sessions of
 //! their own, every await under a timeout.
 
-use planner_server::netsim::{free_loopback_port, run_over_zenoh, AgentFleet, NetSimOptions};
-use planner_server::server::{query_status, serve, ServerSettings};
+use planner_server::netsim::{run_over_zenoh, AgentFleet, NetSimOptions};
+use planner_server::server::{query_status, ServerSettings};
 use planner_server::sim::SimConfig;
 use proto::keys::Keys;
 use proto::msg::{self, Message, Scan};
@@ -13,11 +13,11 @@ use robot_agent::sim::Simulator;
 use robot_agent::transport::{Mode, ZenohArgs};
 use robot_agent::world::World;
 use std::collections::BTreeSet;
-use std::future::IntoFuture;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
+use system_tests::{wait_for, within, Planner, Router};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
 const MS: u64 = 1_000_000;
@@ -27,85 +27,6 @@ fn world(name: &str) -> World {
         .join("../deploy/worlds")
         .join(name);
     World::from_file(&path).expect("world file")
-}
-
-/// Fails the test instead of hanging it.
-async fn within<T>(limit: Duration, what: &str, f: impl IntoFuture<Output = T>) -> T {
-    match tokio::time::timeout(limit, f).await {
-        Ok(v) => v,
-        Err(_) => panic!("{what}: not done within {limit:?}"),
-    }
-}
-
-/// Polls `cond` every 50 ms until it holds; panics after `limit`.
-async fn wait_for(limit: Duration, what: &str, mut cond: impl FnMut() -> bool) {
-    within(limit, what, async {
-        while !cond() {
-            tokio::time::sleep(Duration::from_millis(50)).await;
-        }
-    })
-    .await
-}
-
-/// A Zenoh router on a free loopback port.
-struct Router {
-    endpoint: String,
-    port: u16,
-    session: zenoh::Session,
-}
-
-impl Router {
-    async fn start() -> Self {
-        let port = free_loopback_port().expect("free port");
-        let endpoint = format!("tcp/127.0.0.1:{port}");
-        let args = ZenohArgs::loopback(Mode::Router, &[], std::slice::from_ref(&endpoint));
-        let session = within(Duration::from_secs(10), "router", args.open())
-            .await
-            .expect("router opens");
-        Self {
-            endpoint,
-            port,
-            session,
-        }
-    }
-
-    fn client(&self) -> ZenohArgs {
-        ZenohArgs::loopback(Mode::Client, std::slice::from_ref(&self.endpoint), &[])
-    }
-}
-
-/// A planner served on its own client session.
-struct Planner {
-    session: zenoh::Session,
-    task: tokio::task::JoinHandle<Result<(), planner_server::server::ServerError>>,
-}
-
-impl Planner {
-    async fn start(router: &Router, settings: &ServerSettings) -> Self {
-        let session = within(
-            Duration::from_secs(10),
-            "planner session",
-            router.client().open(),
-        )
-        .await
-        .expect("planner session");
-        let task = tokio::spawn(serve(
-            session.clone(),
-            settings.clone(),
-            None,
-            std::future::pending(),
-        ));
-        Self { session, task }
-    }
-
-    /// As a crash looks to the fleet: the planning stops at once and the session goes.
-    async fn kill(&self) {
-        self.task.abort();
-        let _ = within(Duration::from_secs(10), "planner close", async {
-            self.session.close().await
-        })
-        .await;
-    }
 }
 
 /// A router, a planner and the agents of `three.toml`, under a prefix of the test's own.

@@ -10,8 +10,7 @@ use super::link::{unix_now_ns, GraphSettings, Ros2Error, RosNode, SampleError};
 use super::liveliness::Qos;
 use super::msgs::{self, Twist, TwistStamped};
 use crate::agent::{lock, Clock, Driver, SimDriver};
-use crate::world::World;
-use proto::{LaserScan, Pose2, RobotId};
+use proto::{LaserScan, Pose2};
 use std::collections::VecDeque;
 use std::future::Future;
 use std::sync::{Arc, Mutex};
@@ -69,10 +68,6 @@ pub struct Tb3SimSettings {
     pub lidar: LidarModel,
     /// Odometry rate, Hz; turtlebot3_node publishes at about 20.
     pub odom_rate_hz: f64,
-    /// Physics step, s.
-    pub physics_dt_s: f64,
-    /// Seed of the range noise.
-    pub seed: u64,
 }
 
 impl Default for Tb3SimSettings {
@@ -80,8 +75,6 @@ impl Default for Tb3SimSettings {
         Self {
             lidar: LidarModel::Lds01,
             odom_rate_hz: 20.0,
-            physics_dt_s: 0.01,
-            seed: 0,
         }
     }
 }
@@ -115,15 +108,31 @@ pub struct Tb3SimStats {
     /// Smallest clearance of its body so far, m.
     pub min_clearance_m: f64,
     pub path_length_m: f64,
-    /// When the last scan was published, on the simulator's clock.
+    /// When the last scan was published, on the clock the simulator was given.
     pub last_scan_ns: u64,
+    /// For each scan answered, its publication to the first `cmd_vel` after it, ns (the most
+    /// recent): the whole chain's latency as the robot sees it.
+    pub scan_to_cmd_vel_ns: VecDeque<u64>,
+    /// Whether a `cmd_vel` has arrived since the last scan.
+    answered: bool,
+}
+
+impl Tb3SimStats {
+    /// `(p50, p99, max)` of [`Self::scan_to_cmd_vel_ns`], ns; zeros when empty.
+    pub fn scan_to_cmd_vel_p50_p99_max_ns(&self) -> (u64, u64, u64) {
+        let mut v: Vec<u64> = self.scan_to_cmd_vel_ns.iter().copied().collect();
+        if v.is_empty() {
+            return (0, 0, 0);
+        }
+        v.sort_unstable();
+        let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+        (q(0.5), q(0.99), v[v.len() - 1])
+    }
 }
 
 /// Why the simulated robot could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum Tb3SimError {
-    #[error("no robot with id `{robot}` in world `{world}`")]
-    NoSuchRobot { robot: String, world: String },
     #[error(transparent)]
     Ros2(#[from] Ros2Error),
 }
@@ -173,29 +182,29 @@ fn lds02_beams(index: u64) -> usize {
     455 + ((index * 7) % 11) as usize
 }
 
-/// Runs robot `robot` of `world` as a TurtleBot3 on the ROS 2 graph `graph`, over `session`
-/// (connected to, or being, the robot's router), until `shutdown` resolves.
-#[allow(clippy::too_many_arguments)]
+/// Runs the robot `sim` drives as a TurtleBot3 on the ROS 2 graph `graph`, over `session`
+/// (connected to, or being, the robot's router), until `shutdown` resolves. Its odometry
+/// starts at zero at the robot's start pose. Several robots may share one simulated world
+/// (see [`SimDriver::new`]): then they see and touch each other.
 pub async fn run_tb3_sim(
     session: &zenoh::Session,
     graph: &GraphSettings,
-    world: &World,
-    robot: &RobotId,
+    mut sim: SimDriver,
     settings: &Tb3SimSettings,
     clock: Arc<dyn Clock>,
     stats: Arc<Mutex<Tb3SimStats>>,
     shutdown: impl Future<Output = ()>,
 ) -> Result<Tb3SimStats, Tb3SimError> {
-    let mut sim =
-        SimDriver::alone(world, robot, settings.seed, settings.physics_dt_s).ok_or_else(|| {
-            Tb3SimError::NoSuchRobot {
-                robot: robot.to_string(),
-                world: world.name.clone(),
-            }
-        })?;
-    let start = world.robots[world.robot_index(robot.as_str()).unwrap_or(0)].start;
+    let index = sim.index();
+    let (robot, start, rate_hz) = {
+        let w = &lock(sim.world()).world;
+        (
+            w.robots[index].id.clone(),
+            w.robots[index].start,
+            w.lidar.rate_hz,
+        )
+    };
     let odom_from_world = start.inverse();
-    let rate_hz = world.lidar.rate_hz;
 
     let mut node = RosNode::join(session, graph, "turtlebot3_node").await?;
     let mut scan_pub = node
@@ -205,7 +214,6 @@ pub async fn run_tb3_sim(
         .publisher::<msgs::Odometry>(&graph.odom_topic, Qos::DEFAULT)
         .await?;
     let command = Arc::new(Mutex::new((0.0f64, 0.0f64)));
-    let origin_ns = clock.now_ns();
     let _cmd_sub = {
         let (command, stats, clock) = (command.clone(), stats.clone(), clock.clone());
         let on_cmd = move |cmd: Result<(f64, f64), SampleError>| {
@@ -215,6 +223,13 @@ pub async fn run_tb3_sim(
                 Ok((v, omega)) => {
                     *lock(&command) = firmware_velocity(v, omega);
                     st.cmd_vel_received += 1;
+                    if !std::mem::replace(&mut st.answered, true) && st.scans_published > 0 {
+                        let latency_ns = at_ns.saturating_sub(st.last_scan_ns);
+                        if st.scan_to_cmd_vel_ns.len() == CMD_LOG_LEN {
+                            st.scan_to_cmd_vel_ns.pop_front();
+                        }
+                        st.scan_to_cmd_vel_ns.push_back(latency_ns);
+                    }
                     if st.cmd_log.len() == CMD_LOG_LEN {
                         st.cmd_log.pop_front();
                     }
@@ -256,7 +271,8 @@ pub async fn run_tb3_sim(
             _ = &mut shutdown => break,
             _ = tick.tick() => {}
         }
-        let now_ns = clock.now_ns().saturating_sub(origin_ns);
+        // The simulated world runs on the clock itself, so that robots sharing a world agree.
+        let now_ns = clock.now_ns();
         let (v, omega) = *lock(&command);
         let _ = sim.set_velocity(v, omega, now_ns);
         if settings.lidar == LidarModel::Lds02 {
@@ -282,10 +298,11 @@ pub async fn run_tb3_sim(
             scan_index += 1;
             let mut st = lock(&stats);
             st.scans_published += 1;
-            st.last_scan_ns = origin_ns + now_ns;
+            st.last_scan_ns = now_ns;
+            st.answered = false;
         }
         let world_sim = lock(sim.world());
-        let r = &world_sim.robots[0];
+        let r = &world_sim.robots[index];
         let mut st = lock(&stats);
         st.pose = r.pose;
         st.collided = r.collided;
