@@ -362,7 +362,7 @@ async fn robot_router_session(graph: &GraphSettings) -> Result<zenoh::Session> {
     };
     args.open().await.with_context(|| {
         format!(
-            "the robot's Zenoh router at {} (--ros-connect)",
+            "the robot's Zenoh router at {} (--ros-connect): is rmw_zenohd or zenoh-bridge-ros2dds running there?",
             graph.connect
         )
     })

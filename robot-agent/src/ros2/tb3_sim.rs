@@ -110,11 +110,14 @@ pub struct Tb3SimStats {
     pub path_length_m: f64,
     /// When the last scan was published, on the clock the simulator was given.
     pub last_scan_ns: u64,
-    /// For each scan answered, its publication to the first `cmd_vel` after it, ns (the most
-    /// recent): the whole chain's latency as the robot sees it.
+    /// For each scan answered, its publication to the first changed `cmd_vel` after it, ns
+    /// (the most recent): the whole chain's latency as the robot sees it. A scan whose answer
+    /// left the command as it was sends no `cmd_vel` and is not counted, nor is the scan after
+    /// it: a change then may come from elsewhere (a new goal) rather than from that scan.
     pub scan_to_cmd_vel_ns: VecDeque<u64>,
-    /// Whether a `cmd_vel` has arrived since the last scan.
+    /// Whether a changed `cmd_vel` has arrived since the last scan, and since the one before.
     answered: bool,
+    answered_previous: bool,
 }
 
 impl Tb3SimStats {
@@ -223,7 +226,14 @@ pub async fn run_tb3_sim(
                 Ok((v, omega)) => {
                     *lock(&command) = firmware_velocity(v, omega);
                     st.cmd_vel_received += 1;
-                    if !std::mem::replace(&mut st.answered, true) && st.scans_published > 0 {
+                    // A repeat of the last command (the agent's repeated stop) answers no
+                    // scan: only a changed command is the answer to the scan before it.
+                    let changed = st
+                        .cmd_log
+                        .back()
+                        .is_none_or(|e| (e.v_mps, e.omega_radps) != (v, omega));
+                    let first = changed && !std::mem::replace(&mut st.answered, true);
+                    if first && st.answered_previous {
                         let latency_ns = at_ns.saturating_sub(st.last_scan_ns);
                         if st.scan_to_cmd_vel_ns.len() == CMD_LOG_LEN {
                             st.scan_to_cmd_vel_ns.pop_front();
@@ -299,7 +309,7 @@ pub async fn run_tb3_sim(
             let mut st = lock(&stats);
             st.scans_published += 1;
             st.last_scan_ns = now_ns;
-            st.answered = false;
+            st.answered_previous = std::mem::replace(&mut st.answered, false);
         }
         let world_sim = lock(sim.world());
         let r = &world_sim.robots[index];
