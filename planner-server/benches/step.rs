@@ -4,19 +4,13 @@
 //! `cargo bench -p planner-server --bench step`
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use planner_core::perception::PerceptionSettings;
+use planner_core::planner::RobotPlanner;
+use planner_core::safety::{QpSolver, SafetySettings};
 use planner_server::bench::{builtin_scene, BenchInput, SCENES};
-use planner_server::perception::PerceptionSettings;
-use planner_server::planner::{RobotPlanner, Stopwatch};
-use planner_server::safety::{QpSolver, SafetySettings};
 use std::hint::black_box;
 
-/// Criterion measures; the planner's own readings are not needed.
-struct NoClock;
-impl Stopwatch for NoClock {
-    fn now_ns(&mut self) -> u64 {
-        0
-    }
-}
+use proto::clock::NoClock;
 
 fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("step");
@@ -47,7 +41,7 @@ fn step(c: &mut Criterion) {
                         black_box(&world_from_robot),
                         goal,
                         &[],
-                        &mut NoClock,
+                        &NoClock,
                     )
                 })
             });

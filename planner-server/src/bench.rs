@@ -2,12 +2,14 @@
 //! input, repeated. Pure but for the stopwatch it is handed.
 
 use crate::inspect::{parse_points_csv, parse_scan_json, InputError};
-use crate::perception::{PerceptionSettings, SensorMount};
-use crate::planner::{status_name, PlanError, RobotPlanner, Stopwatch};
-use crate::safety::SafetySettings;
+use fleet_sim::world::World;
 use nalgebra::Point2;
+use planner_core::perception::{PerceptionSettings, SensorMount};
+use planner_core::planner::{status_name, PlanError, RobotPlanner};
+use planner_core::safety::SafetySettings;
+use proto::clock::Clock;
+use proto::stats::quantile;
 use proto::{LaserScan, Pose2};
-use robot_agent::world::World;
 use serde::Serialize;
 use std::path::Path;
 
@@ -40,7 +42,7 @@ pub fn builtin_scene(name: &str) -> Option<(BenchInput, [f64; 2])> {
     };
     let world = World::from_toml(Path::new(name), text).ok()?;
     let robot = world.robots.first()?;
-    let scan = robot_agent::snapshot_scan(&world, 0, &robot.start, 0);
+    let scan = fleet_sim::snapshot_scan(&world, 0, &robot.start, 0);
     let input = BenchInput::Scan {
         scan,
         world_from_robot: robot.start,
@@ -108,13 +110,13 @@ pub fn bench_plan(
     perception: PerceptionSettings,
     safety: SafetySettings,
     iters: usize,
-    clock: &mut dyn Stopwatch,
+    clock: &dyn Clock,
 ) -> Result<BenchReport, PlanError> {
     let mut planner = RobotPlanner::new(perception, safety)?;
     if let BenchInput::Scan { mount, .. } = input {
         planner.mount = *mount;
     }
-    let mut step = |clock: &mut dyn Stopwatch| match input {
+    let mut step = |clock: &dyn Clock| match input {
         BenchInput::Scan {
             scan,
             world_from_robot,
@@ -162,27 +164,9 @@ pub fn bench_plan(
     })
 }
 
-/// The `q` quantile (nearest rank) of `v`, 0 when empty.
-pub fn quantile(v: &mut [u64], q: f64) -> u64 {
-    if v.is_empty() {
-        return 0;
-    }
-    v.sort_unstable();
-    v[((v.len() - 1) as f64 * q).round() as usize]
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A clock that advances 1 us per reading: every step then measures the same.
-    struct Ticks(u64);
-    impl Stopwatch for Ticks {
-        fn now_ns(&mut self) -> u64 {
-            self.0 += 1000;
-            self.0
-        }
-    }
 
     #[test]
     fn the_built_in_scenes_plan_and_report() {
@@ -194,7 +178,7 @@ mod tests {
                 PerceptionSettings::default(),
                 SafetySettings::default(),
                 20,
-                &mut Ticks(0),
+                &proto::clock::TickingClock::new(1000),
             )
             .expect("valid settings");
             assert_eq!(r.iters, 20);
@@ -205,13 +189,5 @@ mod tests {
             assert!(r.points >= 50 && r.clusters >= 2, "{name}: {r:?}");
         }
         assert!(builtin_scene("nowhere").is_none());
-    }
-
-    #[test]
-    fn quantiles_are_nearest_rank() {
-        let mut v = vec![5, 1, 4, 2, 3];
-        assert_eq!(quantile(&mut v, 0.5), 3);
-        assert_eq!(quantile(&mut v, 0.99), 5);
-        assert_eq!(quantile(&mut [], 0.5), 0);
     }
 }

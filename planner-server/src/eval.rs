@@ -1,14 +1,15 @@
 //! `planner-server eval`: every model over the same seeded random worlds, in lockstep, and
 //! the figures a user picks a safety layer on. Pure but for the stopwatch handed to the runs.
 
-use crate::perception::{ModelKind, PerceptionSettings};
-use crate::planner::PlanError;
 use crate::report::median_p99_us;
-use crate::safety::{Controller, SafetySettings};
-use crate::sim::{self, RobotRun, SimConfig, Stopwatch};
+use crate::sim::{self, RobotRun, SimConfig};
+use fleet_sim::world::{World, WorldError};
+use planner_core::perception::{ModelKind, PerceptionSettings};
+use planner_core::planner::PlanError;
+use planner_core::safety::{Controller, SafetySettings};
+use proto::clock::Clock;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use robot_agent::world::{World, WorldError};
 use serde::Serialize;
 use std::fmt::Write;
 use std::path::Path;
@@ -45,7 +46,7 @@ impl Default for WorldParams {
     }
 }
 
-const ROBOT_RADIUS_M: f64 = 0.105;
+const ROBOT_RADIUS_M: f64 = proto::burger::RADIUS_M;
 
 /// Random world number `index` of the series `seed` (the same pair, the same world).
 pub fn random_world(seed: u64, index: usize, p: &WorldParams) -> World {
@@ -206,7 +207,7 @@ pub fn evaluate(
     worlds: &[World],
     configs: &[EvalConfig],
     base: &SimConfig,
-    clock: &mut dyn Stopwatch,
+    clock: &dyn Clock,
     progress: &mut dyn FnMut(usize),
 ) -> Result<EvalReport, PlanError> {
     // runs[c]: the runs of configuration c, world after world, robot after robot.
@@ -374,12 +375,7 @@ pub fn suite_worlds(dir: &Path) -> Result<Vec<World>, WorldError> {
 mod tests {
     use super::*;
 
-    struct NoClock;
-    impl Stopwatch for NoClock {
-        fn now_ns(&mut self) -> u64 {
-            0
-        }
-    }
+    use proto::clock::NoClock;
 
     #[test]
     fn random_worlds_are_seeded_and_keep_start_and_goal_clear() {
@@ -417,7 +413,7 @@ mod tests {
                 max_time_s: 30.0,
                 ..SimConfig::default()
             },
-            &mut NoClock,
+            &NoClock,
             &mut |n| seen = n,
         )
         .expect("valid settings");

@@ -3,11 +3,11 @@
 //! Input files are users' hand-made or exported data, so every error names the file and the
 //! line or field, and nothing in them can make perception panic.
 
-use crate::perception::{
+use nalgebra::Point2;
+use planner_core::perception::{
     perceive_points, perceive_scan, ModelKind, ObstacleModel, Percept, PerceptionSettings,
     SensorMount,
 };
-use nalgebra::Point2;
 use proto::scan_file::ScanFile;
 use proto::{LaserScan, Pose2};
 use serde::Serialize;
@@ -147,7 +147,7 @@ pub enum InspectError {
     #[error(transparent)]
     Input(#[from] InputError),
     #[error(transparent)]
-    Perception(#[from] crate::perception::PerceptionError),
+    Perception(#[from] planner_core::perception::PerceptionError),
 }
 
 /// The JSON `inspect` prints (DESIGN section 7), plus each model's coverage, the points and

@@ -2,29 +2,34 @@
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
-use planner_server::inspect::{inspect, InspectInput, InspectReport};
-use planner_server::netsim::{self, NetSimOptions};
-use planner_server::perception::{
+use fleet_glue::flags::{parse_pose, parse_xy};
+use fleet_glue::{shutdown_signal, ZenohArgs};
+use fleet_sim::world::World;
+use planner_core::choice::Choice;
+use planner_core::perception::{
     DbscanSettings, ModelKind, ModelSettings, PerceptionSettings, PieceSettings,
 };
+use planner_core::safety::{Controller, QpSolver, SafetySettings};
+use planner_server::inspect::{inspect, InspectInput, InspectReport};
+use planner_server::netsim::{self, NetSimOptions};
 use planner_server::report;
-use planner_server::safety::{Controller, QpSolver, SafetySettings};
 use planner_server::server::{self, ServerSettings};
-use planner_server::sim::{self, RobotRun, SimConfig, Stopwatch};
+use planner_server::sim::{self, RobotRun, SimConfig};
+use proto::clock::MonotonicClock;
 use proto::keys::Keys;
 use proto::msg::{self, Goal, Message};
-use robot_agent::transport::{parse_pose, parse_xy, shutdown_signal, ZenohArgs};
-use robot_agent::world::World;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-/// The plan-step clock: monotonic time since the run began.
-struct MonotonicClock(Instant);
-
-impl Stopwatch for MonotonicClock {
-    fn now_ns(&mut self) -> u64 {
-        self.0.elapsed().as_nanos() as u64
-    }
+/// The command-line parser of a [`Choice`]: its names, each with its line of help.
+fn choice<T: Choice + Clone>() -> impl clap::builder::TypedValueParser<Value = T> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(
+        T::CHOICES
+            .iter()
+            .map(|(_, name, help)| PossibleValue::new(*name).help(*help)),
+    )
+    .map(|name| T::from_choice_name(&name).unwrap_or(T::CHOICES[0].0))
 }
 
 fn write(path: &Path, text: &str) -> Result<()> {
@@ -77,7 +82,7 @@ fn simulate_into(
     sim::safety_for(world, &config.safety).validate()?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let runs = if transport.in_process {
-        sim::run(world, &config, &mut MonotonicClock(Instant::now()))?
+        sim::run(world, &config, &MonotonicClock::starting_now())?
     } else {
         let opts = NetSimOptions {
             realtime: transport.realtime,
@@ -230,9 +235,13 @@ fn run_demo(args: DemoArgs) -> Result<()> {
 #[command(
     name = "planner-server",
     version,
-    about = "Off-board safety planner for TurtleBot fleets: DBSCAN clustering, enclosing ellipses, CBF-CLF QP."
+    about = "Off-board safety planner for TurtleBot fleets: DBSCAN clustering, enclosing ellipses, CBF-CLF QP. Quiet by default: -v for more."
 )]
 struct Cli {
+    /// More log lines: -v this project's info, -vv its debug, -vvv everything (RUST_LOG, when
+    /// set, decides instead).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
     #[command(subcommand)]
     command: Command,
 }
@@ -294,7 +303,7 @@ struct EvalArgs {
     /// Models to compare, comma-separated.
     #[arg(
         long,
-        value_enum,
+        value_parser = choice::<ModelKind>(),
         value_delimiter = ',',
         default_value = "ellipse-mvee,circle-centroid,circle-min,ellipse-paper,ellipse-cover"
     )]
@@ -302,7 +311,7 @@ struct EvalArgs {
     /// Controllers to compare, comma-separated: `clearance` (the default) and `paper`.
     #[arg(
         long,
-        value_enum,
+        value_parser = choice::<Controller>(),
         value_delimiter = ',',
         default_value = "clearance,paper"
     )]
@@ -375,7 +384,7 @@ fn run_eval(args: EvalArgs) -> Result<()> {
         &worlds,
         &configs,
         &base,
-        &mut MonotonicClock(Instant::now()),
+        &MonotonicClock::starting_now(),
         &mut progress,
     )?;
     let table = eval::eval_table(&report);
@@ -413,14 +422,14 @@ struct BenchArgs {
     #[arg(long, value_name = "X,Y", value_parser = parse_xy, allow_hyphen_values = true)]
     goal: Option<[f64; 2]>,
     /// Obstacle model.
-    #[arg(long, value_enum, default_value_t = ModelKind::default())]
+    #[arg(long, value_parser = choice::<ModelKind>(), default_value_t = ModelKind::default())]
     model: ModelKind,
     /// How the QP is solved.
-    #[arg(long, value_enum, default_value_t = QpSolver::default())]
+    #[arg(long, value_parser = choice::<QpSolver>(), default_value_t = QpSolver::default())]
     qp_solver: QpSolver,
     /// Which controller: `clearance` (the default) or `paper` (with the paper's perception:
     /// one model per cluster).
-    #[arg(long, value_enum, default_value_t = Controller::default())]
+    #[arg(long, value_parser = choice::<Controller>(), default_value_t = Controller::default())]
     controller: Controller,
     /// Timed plan steps (after a tenth as many untimed ones).
     #[arg(long, default_value_t = 2000, value_parser = clap::value_parser!(u32).range(1..))]
@@ -460,7 +469,7 @@ fn run_bench(args: BenchArgs) -> Result<()> {
         perception,
         safety,
         args.iters as usize,
-        &mut MonotonicClock(Instant::now()),
+        &MonotonicClock::starting_now(),
     )?;
     if args.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -498,7 +507,7 @@ struct ServeArgs {
     #[arg(long)]
     id: Option<String>,
     /// Obstacle model [default: ellipse-mvee].
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = choice::<ModelKind>())]
     model: Option<ModelKind>,
     /// Command deadline after the scan's stamp, ms [default: 150].
     #[arg(long)]
@@ -552,11 +561,11 @@ struct SimArgs {
     #[arg(long, value_name = "FILE.toml")]
     world: PathBuf,
     /// Obstacle model fitted to each cluster.
-    #[arg(long, value_enum, default_value_t = ModelKind::default())]
+    #[arg(long, value_parser = choice::<ModelKind>(), default_value_t = ModelKind::default())]
     model: ModelKind,
     /// Controller: `clearance` (the default) or `paper` (fixed speed, eq. 12, one model per
     /// cluster).
-    #[arg(long, value_enum, default_value_t = Controller::default())]
+    #[arg(long, value_parser = choice::<Controller>(), default_value_t = Controller::default())]
     controller: Controller,
     /// Output directory (created if missing).
     #[arg(long, value_name = "DIR")]
@@ -614,7 +623,7 @@ struct InspectArgs {
     #[arg(long, default_value_t = DbscanSettings::default().min_points as u32, value_parser = clap::value_parser!(u32).range(1..))]
     min_points: u32,
     /// Obstacle model fitted to each cluster.
-    #[arg(long, value_enum, default_value_t = ModelKind::default())]
+    #[arg(long, value_parser = choice::<ModelKind>(), default_value_t = ModelKind::default())]
     model: ModelKind,
     /// Smallest semi-axis in metres any model reports (single points, walls seen edge-on).
     #[arg(long, default_value_t = ModelSettings::default().min_semi_axis_m, value_parser = positive_m)]
@@ -648,8 +657,9 @@ fn positive_m(s: &str) -> Result<f64, String> {
 }
 
 fn main() -> Result<()> {
-    robot_agent::init_tracing();
-    match Cli::parse().command {
+    let cli = Cli::parse();
+    fleet_glue::init_tracing(cli.verbose);
+    match cli.command {
         Command::Inspect(args) => run_inspect(args),
         Command::Sim(args) => run_sim(args),
         Command::Demo(args) => run_demo(args),
@@ -697,7 +707,7 @@ fn run_serve(args: ServeArgs) -> Result<()> {
         // fleet (`deploy/zenoh/router.json5` sets the same).
         let session = args
             .zenoh
-            .open_with(robot_agent::transport::BUSY_LINK_DEFAULTS)
+            .open_with(fleet_glue::flags::BUSY_LINK_DEFAULTS)
             .await?;
         server::serve(session.clone(), settings, None, shutdown_signal()).await?;
         let _ = session.close().await;

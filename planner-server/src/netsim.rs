@@ -9,20 +9,22 @@
 //! - Real time: each robot runs the real agent loop ([`run_agent`]) on the wall clock over a
 //!   shared simulated world; deadlines, holds and the watchdog are live.
 
-use crate::planner::PlanStep;
-use crate::safety::QpStatus;
 use crate::server::{query_status, serve, PlanObserver, ServerError, ServerSettings};
 use crate::sim::{safety_for, DueScan, Lockstep, RobotRun, SimConfig};
+use fleet_glue::flags::{Mode, TransportError, ZenohArgs};
+use fleet_glue::lock;
+use fleet_sim::sim::Simulator;
+use fleet_sim::world::World;
+use planner_core::planner::PlanStep;
+use planner_core::safety::QpStatus;
+use proto::clock::MonotonicClock;
 use proto::keys::Keys;
 use proto::msg::{self, Goal, Message, Odom, Scan};
 use proto::{Pose2, RobotId};
 use robot_agent::agent::{
-    lock, publish, run_agent, AgentSettings, AgentStats, MonotonicClock, RobotLink, SimDriver,
+    publish, run_agent, AgentError, AgentSettings, AgentStats, RobotLink, SimDriver,
 };
 use robot_agent::gate::{CommandGate, Verdict};
-use robot_agent::sim::Simulator;
-use robot_agent::transport::{Mode, TransportError, ZenohArgs};
-use robot_agent::world::World;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -66,6 +68,8 @@ pub enum NetSimError {
     Transport(#[from] TransportError),
     #[error(transparent)]
     Server(#[from] ServerError),
+    #[error(transparent)]
+    Agent(#[from] AgentError),
     #[error("{0}")]
     Setup(String),
 }
@@ -445,7 +449,7 @@ pub struct AgentFleet {
 #[derive(Debug)]
 struct RunningAgent {
     halt: tokio::sync::watch::Sender<bool>,
-    task: tokio::task::JoinHandle<Result<AgentStats, TransportError>>,
+    task: tokio::task::JoinHandle<Result<AgentStats, AgentError>>,
 }
 
 impl AgentFleet {

@@ -1,11 +1,11 @@
 //! Files and tables of a run: `<robot>.csv`, `summary.json`, the paper's area tables and
 //! SVG figures. Pure: strings out, the binary writes them.
 
-use crate::perception::{fit_model, Ellipse, ModelKind, ModelSettings};
-use crate::safety::Controller;
 use crate::sim::{RobotRun, TraceRow};
-use robot_agent::geometry::Shape;
-use robot_agent::world::World;
+use fleet_sim::geometry::Shape;
+use fleet_sim::world::World;
+use planner_core::perception::{fit_model, Ellipse, ModelKind, ModelSettings};
+use planner_core::safety::Controller;
 use serde::Serialize;
 use std::fmt::Write;
 
@@ -65,12 +65,9 @@ pub fn summary_json(
 
 /// Median and 99th percentile of `ns`, in microseconds.
 pub fn median_p99_us(ns: &[u64]) -> (f64, f64) {
-    if ns.is_empty() {
-        return (0.0, 0.0);
-    }
     let mut v = ns.to_vec();
     v.sort_unstable();
-    let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize] as f64 / 1000.0;
+    let at = |q: f64| proto::stats::quantile_sorted(&v, q) as f64 / 1000.0;
     (at(0.5), at(0.99))
 }
 

@@ -5,14 +5,16 @@
 //!
 //! The plan step itself is [`RobotPlanner`], shared with the in-process simulator.
 
-use crate::perception::PerceptionSettings;
-use crate::planner::{status_name, MonotonicStopwatch, PlanError, PlanStep, RobotPlanner};
-use crate::safety::{Neighbour, QpStatus, SafetySettings};
+use fleet_glue::flags::{declare_error, TransportError};
+use fleet_glue::lock;
+use planner_core::perception::PerceptionSettings;
+use planner_core::planner::{status_name, PlanError, PlanStep, RobotPlanner};
+use planner_core::safety::{Neighbour, QpStatus, SafetySettings};
+use proto::clock::MonotonicClock;
 use proto::keys::Keys;
 use proto::msg::{self, Command, Message, Odom, RobotStatus, Scan, Status, Telemetry};
+use proto::stats::quantile_sorted;
 use proto::{Pose2, RobotId};
-use robot_agent::agent::lock;
-use robot_agent::transport::{declare_error, TransportError};
 use serde::Deserialize;
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::future::Future;
@@ -179,13 +181,7 @@ impl Shared {
                 let st = lock(&slot.state);
                 let mut sorted: Vec<u64> = st.solve_ns.iter().copied().collect();
                 sorted.sort_unstable();
-                let pick = |q: f64| -> u64 {
-                    if sorted.is_empty() {
-                        0
-                    } else {
-                        sorted[((sorted.len() - 1) as f64 * q).round() as usize]
-                    }
-                };
+                let pick = |q: f64| quantile_sorted(&sorted, q);
                 RobotStatus {
                     robot: slot.id.clone(),
                     scan_age_ns: st.last_scan_at.map_or(u64::MAX, |t| {
@@ -497,7 +493,7 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
         tracing::error!(robot = %slot.id, "planner settings refused");
         return;
     };
-    let mut stopwatch = MonotonicStopwatch::default();
+    let clock = MonotonicClock::default();
     let budget = Duration::from_millis(settings.scan_budget_ms);
     let odom_wait = Duration::from_millis(settings.odom_wait_ms);
     let deadline_ns = settings.deadline_ms * 1_000_000;
@@ -524,7 +520,7 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
             continue;
         };
         let neighbours = neighbours_of(&shared, &slot.id, arrived);
-        let step = planner.plan(&scan.scan, &odom.pose, goal, &neighbours, &mut stopwatch);
+        let step = planner.plan(&scan.scan, &odom.pose, goal, &neighbours, &clock);
         if let Some(observer) = &shared.observer {
             observer.on_plan(&slot.id, &scan, &odom.pose, &step);
         }

@@ -4,13 +4,13 @@
 //! Pure but for the clock it is handed, which only measures the plan step: every file it
 //! produces is a function of the world, the settings and the seed.
 
-use crate::perception::{ObstacleModel, PerceptionSettings};
-use crate::planner::{status_name, PlanError, PlanStep, RobotPlanner};
-use crate::safety::{Neighbour, QpStatus, SafetySettings};
+use fleet_sim::sim::Simulator;
+use fleet_sim::world::World;
 use nalgebra::Point2;
+use planner_core::perception::{ObstacleModel, PerceptionSettings};
+use planner_core::planner::{status_name, PlanError, PlanStep, RobotPlanner};
+use planner_core::safety::{Neighbour, QpStatus, SafetySettings};
 use proto::{LaserScan, Pose2};
-use robot_agent::sim::Simulator;
-use robot_agent::world::World;
 use serde::Serialize;
 
 /// What a run needs besides the world.
@@ -47,7 +47,7 @@ pub fn safety_for(world: &World, safety: &SafetySettings) -> SafetySettings {
     }
 }
 
-pub use crate::planner::Stopwatch;
+use proto::clock::Clock;
 
 /// One planning step of one robot: a row of `<robot>.csv`.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -335,7 +335,7 @@ impl Lockstep {
 pub fn run(
     world: &World,
     config: &SimConfig,
-    clock: &mut dyn Stopwatch,
+    clock: &dyn Clock,
 ) -> Result<Vec<RobotRun>, PlanError> {
     let safety = safety_for(world, &config.safety);
     let mut planners = world

@@ -3,8 +3,8 @@
 //! clients, then `goal` and `status` from the command line; the planner is killed with
 //! SIGKILL and the agent stops the robot on its own.
 
+use fleet_glue::flags::{Mode, ZenohArgs};
 use planner_server::netsim::free_loopback_port;
-use robot_agent::transport::{Mode, ZenohArgs};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};

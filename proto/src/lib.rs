@@ -1,12 +1,17 @@
 //! The wire contract shared by `robot-agent` and `planner-server`.
 //!
-//! This crate holds plain data only: no I/O, no clock, no transport. The messages are plain
-//! structs so that the same types serve the Zenoh codec, the JSON files users write by hand,
-//! and the simulator.
+//! This crate holds plain data only: no I/O, no transport. The messages are plain structs so
+//! that the same types serve the Zenoh codec, the JSON files users write by hand, and the
+//! simulator. Beside them, what every crate of the fleet shares: the one [`clock::Clock`]
+//! trait (algorithms are handed time, they never read it), quantiles computed one way
+//! ([`stats`]), and the TurtleBot3 Burger's dimensions and limits ([`burger`]).
 
+pub mod burger;
+pub mod clock;
 pub mod keys;
 pub mod msg;
 pub mod scan_file;
+pub mod stats;
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -148,31 +153,6 @@ impl Pose2 {
     }
 }
 
-/// Where the TurtleBot3 Burger's LiDAR (`base_scan`) sits in its base frame: 3.2 cm behind
-/// the centre, facing forward. The simulator mounts its LiDAR there and perception assumes it
-/// unless told otherwise.
-pub const BURGER_ROBOT_FROM_SENSOR: Pose2 = Pose2::new(-0.032, 0.0, 0.0);
-
-/// The TurtleBot3 Burger's outline seen from above, in its base frame (x forward from the wheel
-/// axis, y to the left), metres, counter-clockwise: the body box (0.14 x 0.14 m, centred 3.2 cm
-/// behind the axis, like the LiDAR) and the two wheels (radius 0.033 m, 0.160 m apart, outer
-/// faces at y = +-0.089 m) that stick out of its sides. The rear corners are 0.124 m from the
-/// axis: a 0.105 m disc about the axis does not cover the robot.
-pub const BURGER_OUTLINE_IN_ROBOT: [[f64; 2]; 12] = [
-    [0.038, -0.070],
-    [0.038, 0.070],
-    [0.033, 0.070],
-    [0.033, 0.089],
-    [-0.033, 0.089],
-    [-0.033, 0.070],
-    [-0.102, 0.070],
-    [-0.102, -0.070],
-    [-0.033, -0.070],
-    [-0.033, -0.089],
-    [0.033, -0.089],
-    [0.033, -0.070],
-];
-
 /// One LiDAR revolution, laid out as ROS `sensor_msgs/LaserScan` so that a ROS 2 driver maps
 /// onto it field by field. Beam `i` points at `angle_min + i * angle_increment` in the sensor
 /// frame.
@@ -224,7 +204,7 @@ mod tests {
     #[test]
     fn pose_composition_matches_point_transform() {
         let world_from_robot = Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2);
-        let robot_from_sensor = Pose2::new(-0.032, 0.0, 0.0);
+        let robot_from_sensor = burger::ROBOT_FROM_SENSOR;
         let world_from_sensor = world_from_robot.compose(&robot_from_sensor);
         let (x, y) = world_from_robot.transform_point(-0.032, 0.0);
         assert!((world_from_sensor.x_m - x).abs() < 1e-12);

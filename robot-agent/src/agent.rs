@@ -7,47 +7,18 @@
 use crate::base::BaseSettings;
 use crate::gate::{CommandGate, GateStats, Verdict};
 use crate::ros2::link::GraphSettings;
-use crate::sim::Simulator;
-use crate::transport::{declare_error, TransportError};
-use crate::world::World;
+use fleet_glue::{declare_error, lock, TransportError};
+use fleet_sim::sim::Simulator;
+use fleet_sim::world::World;
+use proto::clock::Clock;
 use proto::keys::Keys;
 use proto::msg::{self, Goal, Message, Odom, Scan};
 use proto::{LaserScan, Pose2, RobotId};
 use serde::Deserialize;
 use std::collections::VecDeque;
 use std::future::Future;
-use std::sync::{Arc, Mutex, MutexGuard};
-use std::time::{Duration, Instant};
-
-/// The robot's monotonic clock, in nanoseconds from an origin of its own.
-pub trait Clock: Send + Sync {
-    fn now_ns(&self) -> u64;
-}
-
-/// [`Clock`] on the standard library's monotonic clock.
-#[derive(Clone, Copy, Debug)]
-pub struct MonotonicClock {
-    origin: Instant,
-}
-
-impl MonotonicClock {
-    pub fn starting_now() -> Self {
-        Self {
-            origin: Instant::now(),
-        }
-    }
-
-    /// The clock's reading at `instant` (0 before the origin).
-    pub fn at(&self, instant: Instant) -> u64 {
-        u64::try_from(instant.saturating_duration_since(self.origin).as_nanos()).unwrap_or(u64::MAX)
-    }
-}
-
-impl Clock for MonotonicClock {
-    fn now_ns(&self) -> u64 {
-        self.at(Instant::now())
-    }
-}
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 /// Odometry as a driver reports it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -62,6 +33,15 @@ pub struct OdomReading {
 pub enum DriverError {
     #[error("driver: {0}")]
     Failed(String),
+}
+
+/// Why the agent loop ended other than by its shutdown signal.
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    #[error(transparent)]
+    Driver(#[from] DriverError),
 }
 
 /// The robot's hardware, or a simulation of it.
@@ -88,12 +68,6 @@ pub trait Driver: Send {
     fn scan_ready(&self) -> Option<Arc<tokio::sync::Notify>> {
         None
     }
-}
-
-/// Locks a mutex, recovering it if a panicking thread poisoned it: every value behind our
-/// locks is valid after any single update.
-pub fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 /// A robot of a simulated world that may be shared with other robots' drivers: whichever
@@ -404,7 +378,7 @@ pub async fn run_agent(
     goal: Option<[f64; 2]>,
     stats: Arc<Mutex<AgentStats>>,
     shutdown: impl Future<Output = ()>,
-) -> Result<AgentStats, TransportError> {
+) -> Result<AgentStats, AgentError> {
     let keys = Keys::new(&settings.prefix).map_err(|e| TransportError::Setting {
         field: "prefix",
         value: settings.prefix.clone(),
@@ -424,11 +398,6 @@ pub async fn run_agent(
     let (mut next_odom_ns, mut next_goal_ns) = (0u64, 0u64);
     let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / settings.control_rate_hz));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    let fail = |e: DriverError| TransportError::Declare {
-        what: "driver",
-        key: robot.to_string(),
-        reason: e.to_string(),
-    };
     tokio::pin!(shutdown);
     let scan_ready = driver.scan_ready();
     let scan_ready = || async {
@@ -464,7 +433,7 @@ pub async fn run_agent(
                     }
                 }
                 let (v, omega) = gate.velocity(now_ns);
-                driver.set_velocity(v, omega, now_ns).map_err(fail)?;
+                driver.set_velocity(v, omega, now_ns)?;
                 let mut st = lock(&stats);
                 st.gate = gate.stats();
                 st.velocity = (v, omega);
@@ -496,7 +465,7 @@ pub async fn run_agent(
         };
         if turn {
             let now_ns = clock.now_ns();
-            let scan = driver.advance(now_ns).map_err(fail)?;
+            let scan = driver.advance(now_ns)?;
             let odom = driver.odometry();
             if let Some(scan) = scan {
                 // Odometry of the scan's instant goes first, so that a planner reading
@@ -528,7 +497,7 @@ pub async fn run_agent(
                 next_goal_ns = now_ns + goal_period_ns;
             }
             let (v, omega) = gate.velocity(now_ns);
-            driver.set_velocity(v, omega, now_ns).map_err(fail)?;
+            driver.set_velocity(v, omega, now_ns)?;
             let mut st = lock(&stats);
             if st.gate.watchdog_stops != gate.stats().watchdog_stops {
                 tracing::warn!(%robot, "no fresh command within the hold time: robot stopped");
@@ -541,7 +510,7 @@ pub async fn run_agent(
             st.goal = held_goal.map(|g| g.xy);
         }
     }
-    driver.stop(clock.now_ns()).map_err(fail)?;
+    driver.stop(clock.now_ns())?;
     let mut st = lock(&stats);
     st.velocity = (0.0, 0.0);
     st.gate = gate.stats();

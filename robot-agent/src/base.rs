@@ -2,7 +2,7 @@
 //! its LiDAR sit, its velocity limits, and when a velocity command is (re)sent. Settings are
 //! the `[base]` table of `agent.toml`. Pure.
 
-use proto::{Pose2, BURGER_ROBOT_FROM_SENSOR};
+use proto::{burger, Pose2};
 use serde::Deserialize;
 
 /// Where the LiDAR sits on the robot: the pose of its frame in the robot's (`base_footprint`).
@@ -15,7 +15,7 @@ impl Default for LidarMount {
     /// The Burger's `base_scan`: 3.2 cm behind the centre, facing forward.
     fn default() -> Self {
         Self {
-            robot_from_sensor: BURGER_ROBOT_FROM_SENSOR,
+            robot_from_sensor: burger::ROBOT_FROM_SENSOR,
         }
     }
 }
@@ -30,8 +30,8 @@ pub struct VelocityLimits {
 impl VelocityLimits {
     /// The TurtleBot3 Burger's published limits (ROBOTIS e-manual, and `turtlebot3_teleop`).
     pub const BURGER: VelocityLimits = VelocityLimits {
-        max_linear_mps: 0.22,
-        max_angular_radps: 2.84,
+        max_linear_mps: burger::MAX_LINEAR_MPS,
+        max_angular_radps: burger::MAX_ANGULAR_RADPS,
     };
 
     /// `(v, omega)` within the limits; a non-finite input is a stop.
@@ -123,7 +123,7 @@ pub struct BaseSettings {
 
 impl Default for BaseSettings {
     fn default() -> Self {
-        let m = BURGER_ROBOT_FROM_SENSOR;
+        let m = burger::ROBOT_FROM_SENSOR;
         Self {
             initial_pose: [0.0; 3],
             lidar_mount: [m.x_m, m.y_m, m.theta_rad],

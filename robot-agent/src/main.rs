@@ -2,26 +2,31 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use fleet_glue::flags::{parse_pose, parse_xy};
+use fleet_glue::{Mode, ZenohArgs};
+use fleet_sim::world::World;
+use proto::clock::MonotonicClock;
 use proto::scan_file::ScanFile;
-use proto::{Pose2, BURGER_ROBOT_FROM_SENSOR};
-use robot_agent::agent::{self, AgentSettings, AgentStats, Driver, MonotonicClock, SimDriver};
+use proto::{burger, Pose2};
+use robot_agent::agent::{self, AgentSettings, AgentStats, Driver, SimDriver};
 use robot_agent::ros2::driver::{Ros2Driver, Ros2Stats};
 use robot_agent::ros2::graph::Distro;
 use robot_agent::ros2::link::{GraphSettings, Transport};
 use robot_agent::ros2::tb3_sim::{run_tb3_sim, LidarModel, Tb3SimSettings, Tb3SimStats};
-use robot_agent::transport::{parse_pose, parse_xy, Mode, ZenohArgs};
-use robot_agent::world::World;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
-use std::time::Instant;
 
 #[derive(Parser, Debug)]
 #[command(
     name = "robot-agent",
     version,
-    about = "The agent on each robot: publishes scans and odometry, applies fresh velocity commands, stops by itself when they go stale."
+    about = "The agent on each robot: publishes scans and odometry, applies fresh velocity commands, stops by itself when they go stale. Quiet by default: -v for more."
 )]
 struct Cli {
+    /// More log lines: -v this project's info, -vv its debug, -vvv everything (RUST_LOG, when
+    /// set, decides instead).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
     #[command(subcommand)]
     command: Command,
 }
@@ -50,10 +55,6 @@ enum Command {
     /// Run the agent: publish scans and odometry, apply fresh commands, stop the robot
     /// when they stop coming. Runs until Ctrl-C or SIGTERM.
     Run(RunArgs),
-    /// Load generator: N light virtual robots replaying a recorded scan to a running
-    /// planner; reports scans/s, scan-to-command latency, deadline misses and the raw
-    /// Zenoh round trip of the same frame size.
-    Swarm(SwarmArgs),
     /// A simulated TurtleBot3 speaking ROS 2 over Zenoh as a real one does: one robot of a
     /// world file behind turtlebot3_node's `scan`, `odom` and `cmd_vel`, for trying
     /// `run --driver ros2` without hardware. Runs until Ctrl-C or SIGTERM.
@@ -142,130 +143,6 @@ struct Tb3SimArgs {
     ros: RosArgs,
 }
 
-#[derive(clap::Args, Debug)]
-struct SwarmArgs {
-    /// Virtual robots.
-    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
-    robots: u32,
-    /// Scans per second per robot.
-    #[arg(long, default_value_t = 10.0)]
-    rate: f64,
-    /// Measured seconds (after a 3 s warm-up).
-    #[arg(long, default_value_t = 10.0)]
-    duration: f64,
-    /// The scan every robot replays (a scan file, JSON).
-    #[arg(
-        long,
-        value_name = "FILE.json",
-        default_value = "deploy/scans/paper_360.json"
-    )]
-    scan: PathBuf,
-    /// Key prefix of the fleet.
-    #[arg(long, default_value = "fleet")]
-    prefix: String,
-    /// Zenoh sessions the robots are spread over.
-    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..))]
-    sessions: u32,
-    /// The planner's process id: its CPU use and peak memory are read from /proc.
-    #[arg(long)]
-    planner_pid: Option<u32>,
-    /// Print the report as JSON.
-    #[arg(long)]
-    json: bool,
-    #[command(flatten)]
-    zenoh: ZenohArgs,
-}
-
-/// CPU seconds (user + system) and peak resident memory (KiB) of `pid`, from /proc.
-fn proc_usage(pid: u32) -> Option<(f64, u64)> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    // Fields after the command name, which is in parentheses and may hold spaces.
-    let rest = &stat[stat.rfind(')')? + 2..];
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    let hwm_kib = status
-        .lines()
-        .find_map(|l| l.strip_prefix("VmHWM:"))
-        .and_then(|v| v.split_whitespace().next())
-        .and_then(|v| v.parse().ok())?;
-    // USER_HZ is 100 on every Linux this runs on.
-    Some((ticks / 100.0, hwm_kib))
-}
-
-fn swarm(args: SwarmArgs) -> Result<()> {
-    anyhow::ensure!(
-        args.rate.is_finite() && args.rate > 0.0,
-        "--rate must be a positive number of scans per second, got {}",
-        args.rate
-    );
-    anyhow::ensure!(
-        args.duration.is_finite() && args.duration > 0.0,
-        "--duration must be a positive number of seconds, got {}",
-        args.duration
-    );
-    let text = std::fs::read_to_string(&args.scan)
-        .with_context(|| format!("reading {}", args.scan.display()))?;
-    let file: ScanFile =
-        serde_json::from_str(&text).with_context(|| format!("{}", args.scan.display()))?;
-    let record = file
-        .check()
-        .map_err(|e| anyhow::anyhow!("{}: `{}`: {}", args.scan.display(), e.field, e.reason))?;
-    let settings = robot_agent::swarm::SwarmSettings {
-        robots: args.robots as usize,
-        rate_hz: args.rate,
-        duration_s: args.duration,
-        prefix: args.prefix.clone(),
-        sessions: args.sessions as usize,
-        ..Default::default()
-    };
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()?;
-    let before = args.planner_pid.and_then(proc_usage);
-    let started = Instant::now();
-    let report = runtime.block_on(robot_agent::swarm::run_swarm(
-        &args.zenoh,
-        &settings,
-        record.scan,
-        record.world_from_robot,
-    ))?;
-    let wall_s = started.elapsed().as_secs_f64();
-    let after = args.planner_pid.and_then(proc_usage);
-    let planner = match (before, after) {
-        (Some((cpu0, _)), Some((cpu1, hwm))) => Some((100.0 * (cpu1 - cpu0) / wall_s, hwm)),
-        _ => None,
-    };
-    if args.json {
-        let mut v = serde_json::to_value(&report)?;
-        if let (Some((cpu, hwm)), Some(o)) = (planner, v.as_object_mut()) {
-            o.insert("planner_cpu_percent".into(), cpu.into());
-            o.insert("planner_peak_rss_kib".into(), hwm.into());
-        }
-        println!("{v}");
-    } else {
-        println!(
-            "{} robots at {} Hz for {} s: {} scans ({:.0}/s), {} commands; scan to command p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms; {} deadline misses ({} unanswered)",
-            report.robots, report.rate_hz, report.duration_s, report.scans_sent, report.scans_per_s,
-            report.commands_received, report.latency_p50_ms, report.latency_p99_ms,
-            report.latency_max_ms, report.deadline_misses, report.unanswered
-        );
-        println!(
-            "raw zenoh round trip, {}-byte frame: back to back p50 {:.2} ms, p99 {:.2} ms; one scan period apart p50 {:.2} ms, p99 {:.2} ms",
-            report.frame_bytes, report.raw_rtt_p50_ms, report.raw_rtt_p99_ms,
-            report.raw_rtt_paced_p50_ms, report.raw_rtt_paced_p99_ms
-        );
-        if let Some((cpu, hwm)) = planner {
-            println!(
-                "planner: {cpu:.1}% of one core over the run, peak RSS {:.1} MiB",
-                hwm as f64 / 1024.0
-            );
-        }
-    }
-    Ok(())
-}
-
 /// The robot's hardware interface.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 enum DriverKind {
@@ -321,14 +198,7 @@ struct RunArgs {
 
 /// The settings file at `path`, or the defaults.
 fn read_settings(path: Option<&Path>) -> Result<AgentSettings> {
-    Ok(match path {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            toml::from_str(&text).with_context(|| format!("{}", p.display()))?
-        }
-        None => AgentSettings::default(),
-    })
+    Ok(fleet_glue::settings_file(path)?)
 }
 
 /// Settings from `path` (or the defaults), then the flags.
@@ -405,7 +275,7 @@ fn tb3_sim(args: Tb3SimArgs) -> Result<()> {
             &settings,
             Arc::new(MonotonicClock::starting_now()),
             stats,
-            robot_agent::transport::shutdown_signal(),
+            fleet_glue::shutdown_signal(),
         )
         .await?;
         println!(
@@ -481,7 +351,7 @@ fn run(args: RunArgs) -> Result<()> {
             &clock,
             goal,
             stats,
-            robot_agent::transport::shutdown_signal(),
+            fleet_glue::shutdown_signal(),
         )
         .await?;
         println!(
@@ -504,7 +374,7 @@ fn run(args: RunArgs) -> Result<()> {
             max as f64 * 1e-6
         );
         if let Some(ros) = ros_session {
-            let r = robot_agent::agent::lock(&ros_stats).clone();
+            let r = fleet_glue::lock(&ros_stats).clone();
             println!(
                 "{robot}: ROS 2: {} scans in ({} undecodable, {} refused, {} held back without fresh odometry), {} odometry in ({} undecodable, {} refused), {} cmd_vel out ({} failed){}",
                 r.scans_received, r.scans_undecodable, r.scans_refused, r.scans_without_odometry,
@@ -523,8 +393,9 @@ fn run(args: RunArgs) -> Result<()> {
 }
 
 fn main() -> Result<()> {
-    robot_agent::init_tracing();
-    match Cli::parse().command {
+    let cli = Cli::parse();
+    fleet_glue::init_tracing(cli.verbose);
+    match cli.command {
         Command::Scan {
             world,
             robot,
@@ -537,8 +408,8 @@ fn main() -> Result<()> {
                 .robot_index(&robot)
                 .with_context(|| format!("{}: no robot with id `{robot}`", world.display()))?;
             let world_from_robot = pose.unwrap_or(w.robots[index].start);
-            let scan = robot_agent::snapshot_scan(&w, index, &world_from_robot, seed);
-            let file = ScanFile::new(&scan, &world_from_robot, &BURGER_ROBOT_FROM_SENSOR);
+            let scan = fleet_sim::snapshot_scan(&w, index, &world_from_robot, seed);
+            let file = ScanFile::new(&scan, &world_from_robot, &burger::ROBOT_FROM_SENSOR);
             let json = serde_json::to_string(&file)?;
             match out {
                 Some(path) => std::fs::write(&path, json + "\n")
@@ -549,7 +420,6 @@ fn main() -> Result<()> {
             Ok(())
         }
         Command::Run(args) => run(args),
-        Command::Swarm(args) => swarm(args),
         Command::Tb3Sim(args) => tb3_sim(args),
     }
 }

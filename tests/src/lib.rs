@@ -2,9 +2,9 @@
 //! timeouts on every await, an in-process Zenoh router on loopback, and a planner on a
 //! session of its own.
 
+use fleet_glue::flags::{Mode, ZenohArgs};
 use planner_server::netsim::free_loopback_port;
 use planner_server::server::{serve, ServerSettings};
-use robot_agent::transport::{Mode, ZenohArgs};
 use std::future::IntoFuture;
 use std::time::Duration;
 

@@ -1,10 +1,10 @@
 //! The files in deploy/ say what the code does: the example settings are the defaults, and
 //! the Zenoh configs load and connect.
 
+use fleet_glue::flags::ZenohArgs;
 use planner_server::netsim::free_loopback_port;
 use planner_server::server::ServerSettings;
 use robot_agent::agent::AgentSettings;
-use robot_agent::transport::ZenohArgs;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -49,7 +49,7 @@ async fn the_zenoh_configs_load_and_connect() {
     let config = router_args.to_config().expect("router.json5 loads");
     assert_eq!(config.get_json("mode").expect("mode"), "\"router\"");
     // The router keeps commands as long as the planner's own session does.
-    for &(field, value) in robot_agent::transport::BUSY_LINK_DEFAULTS {
+    for &(field, value) in fleet_glue::flags::BUSY_LINK_DEFAULTS {
         assert_eq!(config.get_json(field).expect(field), value, "{field}");
     }
     let client_args = with_config("zenoh/client.json5", std::slice::from_ref(&endpoint), &[]);

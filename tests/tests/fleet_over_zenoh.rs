@@ -2,16 +2,17 @@
 //! off, a free port each), the planner and every robot in client mode with sessions of
 //! their own, every await under a timeout.
 
+use fleet_glue::flags::{Mode, ZenohArgs};
+use fleet_sim::sim::Simulator;
+use fleet_sim::world::World;
 use planner_server::netsim::{run_over_zenoh, AgentFleet, NetSimOptions};
 use planner_server::server::{query_status, ServerSettings};
 use planner_server::sim::SimConfig;
+use proto::clock::{Clock, MonotonicClock};
 use proto::keys::Keys;
 use proto::msg::{self, Message, Scan};
 use proto::{LaserScan, RobotId};
-use robot_agent::agent::{AgentSettings, Clock, MonotonicClock};
-use robot_agent::sim::Simulator;
-use robot_agent::transport::{Mode, ZenohArgs};
-use robot_agent::world::World;
+use robot_agent::agent::AgentSettings;
 use std::collections::BTreeSet;
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -167,13 +168,8 @@ async fn lockstep_over_a_router_matches_the_in_process_run() {
     )
     .await
     .expect("run over zenoh");
-    struct NoClock;
-    impl planner_server::sim::Stopwatch for NoClock {
-        fn now_ns(&mut self) -> u64 {
-            0
-        }
-    }
-    let in_process = planner_server::sim::run(&w, &config, &mut NoClock).expect("valid settings");
+    use proto::clock::NoClock;
+    let in_process = planner_server::sim::run(&w, &config, &NoClock).expect("valid settings");
     for (z, p) in over_zenoh.iter().zip(&in_process) {
         assert_eq!(z.summary, p.summary);
         assert_eq!(

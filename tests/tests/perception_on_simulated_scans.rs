@@ -2,9 +2,9 @@
 //! builds from a simulated scan must lie on the simulator's true geometry, and every
 //! enclosing model must hold the obstacle's visible points.
 
-use planner_server::perception::{perceive_scan, ModelKind, PerceptionSettings, SensorMount};
-use proto::{Pose2, BURGER_ROBOT_FROM_SENSOR};
-use robot_agent::world::World;
+use fleet_sim::world::World;
+use planner_core::perception::{perceive_scan, ModelKind, PerceptionSettings, SensorMount};
+use proto::{burger, Pose2};
 use std::path::Path;
 
 fn world(name: &str) -> World {
@@ -20,7 +20,7 @@ fn paper_scene_points_lie_on_the_true_obstacles_from_every_pose_along_the_path()
     let start = w.robots[0].start;
     let goal = w.robots[0].goal;
     let mount = SensorMount {
-        robot_from_sensor: BURGER_ROBOT_FROM_SENSOR,
+        robot_from_sensor: burger::ROBOT_FROM_SENSOR,
     };
     let heading = (goal[1] - start.y_m).atan2(goal[0] - start.x_m);
     let mut clusters_seen = 0;
@@ -35,11 +35,11 @@ fn paper_scene_points_lie_on_the_true_obstacles_from_every_pose_along_the_path()
         let body = w.footprint.body_at(&pose);
         if w.shapes
             .iter()
-            .any(|s| robot_agent::geometry::shape_distance_m(s, &body) <= 0.0)
+            .any(|s| fleet_sim::geometry::shape_distance_m(s, &body) <= 0.0)
         {
             continue;
         }
-        let scan = robot_agent::snapshot_scan(&w, 0, &pose, k);
+        let scan = fleet_sim::snapshot_scan(&w, 0, &pose, k);
         for model in ModelKind::ALL {
             let settings = PerceptionSettings {
                 model,
@@ -93,7 +93,7 @@ fn paper_scene_points_lie_on_the_true_obstacles_from_every_pose_along_the_path()
 fn room_scan_at_2048_beams_has_a_cluster_per_visible_obstacle_and_no_nan() {
     let w = world("room.toml");
     let r = &w.robots[0];
-    let scan = robot_agent::snapshot_scan(&w, 0, &r.start, 3);
+    let scan = fleet_sim::snapshot_scan(&w, 0, &r.start, 3);
     assert_eq!(scan.ranges_m.len(), 2048);
     let percept = perceive_scan(
         &scan,
@@ -119,13 +119,8 @@ fn room_scan_at_2048_beams_has_a_cluster_per_visible_obstacle_and_no_nan() {
 #[test]
 fn paper_experiment_every_model_reaches_the_goal_and_ours_encloses_less_than_the_circle() {
     use planner_server::report::area_rows;
-    use planner_server::sim::{run, SimConfig, Stopwatch};
-    struct NoClock;
-    impl Stopwatch for NoClock {
-        fn now_ns(&mut self) -> u64 {
-            0
-        }
-    }
+    use planner_server::sim::{run, SimConfig};
+    use proto::clock::NoClock;
     let w = world("paper.toml");
     let kinds = [
         ModelKind::CircleCentroid,
@@ -135,7 +130,7 @@ fn paper_experiment_every_model_reaches_the_goal_and_ours_encloses_less_than_the
     for kind in kinds {
         let mut config = SimConfig::default();
         config.perception.model = kind;
-        let runs = run(&w, &config, &mut NoClock).expect("valid settings");
+        let runs = run(&w, &config, &NoClock).expect("valid settings");
         let s = &runs[0].summary;
         assert!(s.reached && !s.collided, "{kind}: {s:?}");
         assert!(s.min_clearance_m > 0.0, "{kind}: {s:?}");

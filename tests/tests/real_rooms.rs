@@ -9,18 +9,13 @@
 //! behind a U desk, two robots frozen face to face in a corridor and one wedged between a
 //! chair's legs.
 
+use planner_core::perception::{ModelKind, PerceptionSettings};
+use planner_core::safety::{Controller, SafetySettings};
 use planner_server::eval::suite_worlds;
-use planner_server::perception::{ModelKind, PerceptionSettings};
-use planner_server::safety::{Controller, SafetySettings};
-use planner_server::sim::{run, SimConfig, Stopwatch};
+use planner_server::sim::{run, SimConfig};
 use std::path::Path;
 
-struct NoClock;
-impl Stopwatch for NoClock {
-    fn now_ns(&mut self) -> u64 {
-        0
-    }
-}
+use proto::clock::NoClock;
 
 fn structured_dir() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/worlds/structured")
@@ -39,7 +34,7 @@ fn the_default_configuration_drives_every_structured_world_without_contact() {
     assert_eq!(config.safety.controller, Controller::Clearance);
     let mut failures = Vec::new();
     for world in &worlds {
-        let runs = run(world, &config, &mut NoClock).expect("valid settings");
+        let runs = run(world, &config, &NoClock).expect("valid settings");
         for r in &runs {
             let s = &r.summary;
             if s.collided || !s.reached {
@@ -59,13 +54,13 @@ fn the_default_configuration_drives_every_structured_world_without_contact() {
 /// remove, kept visible so that the comparison stays honest.
 #[test]
 fn the_papers_controller_is_stuck_in_the_closed_room() {
-    let world = robot_agent::world::World::from_file(&structured_dir().join("closed_room.toml"))
+    let world = fleet_sim::world::World::from_file(&structured_dir().join("closed_room.toml"))
         .expect("world loads");
     let config = SimConfig {
         max_time_s: 20.0,
         perception: PerceptionSettings {
             model: ModelKind::EllipseMvee,
-            pieces: planner_server::perception::PieceSettings {
+            pieces: planner_core::perception::PieceSettings {
                 enabled: false,
                 ..Default::default()
             },
@@ -74,7 +69,7 @@ fn the_papers_controller_is_stuck_in_the_closed_room() {
         safety: SafetySettings::paper(),
         ..SimConfig::default()
     };
-    let runs = run(&world, &config, &mut NoClock).expect("valid settings");
+    let runs = run(&world, &config, &NoClock).expect("valid settings");
     let s = &runs[0].summary;
     assert!(!s.reached, "{s:?}");
     assert!(s.fallbacks * 2 > s.steps, "{s:?}");

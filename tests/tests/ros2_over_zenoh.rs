@@ -3,9 +3,12 @@
 //! TurtleBot3, on it; on the fleet's side a router and the planner; the agent between them with
 //! one session on each. Every await is under a timeout, scouting is off, ports are free ones.
 
+use fleet_sim::sim::Simulator;
+use fleet_sim::world::World;
 use planner_server::server::ServerSettings;
+use proto::clock::{Clock, MonotonicClock};
 use proto::{Pose2, RobotId};
-use robot_agent::agent::{self, AgentSettings, AgentStats, Clock, MonotonicClock, SimDriver};
+use robot_agent::agent::{self, AgentSettings, AgentStats, SimDriver};
 use robot_agent::base::BaseSettings;
 use robot_agent::ros2::cdr::CdrMessage;
 use robot_agent::ros2::driver::{Ros2Driver, Ros2Stats};
@@ -13,8 +16,6 @@ use robot_agent::ros2::graph::{self, Attachment, Distro};
 use robot_agent::ros2::link::{GraphSettings, Transport};
 use robot_agent::ros2::msgs;
 use robot_agent::ros2::tb3_sim::{run_tb3_sim, LidarModel, Tb3SimSettings, Tb3SimStats};
-use robot_agent::sim::Simulator;
-use robot_agent::world::World;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -31,7 +32,7 @@ fn world(name: &str) -> World {
 }
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    agent::lock(m)
+    fleet_glue::lock(m)
 }
 
 /// A `tb3-sim` on the robot's router, in a task of its own.

@@ -6,7 +6,7 @@
 use super::msgs::{self, Header, Time, Twist, TwistStamped, Vector3};
 use crate::agent::OdomReading;
 use crate::base::LidarMount;
-use proto::{wrap_angle, LaserScan, Pose2, BURGER_ROBOT_FROM_SENSOR};
+use proto::{burger, wrap_angle, LaserScan, Pose2};
 use std::f64::consts::TAU;
 
 /// Why a ROS `LaserScan` is refused.
@@ -106,7 +106,7 @@ pub fn scan_from_ros(msg: &msgs::LaserScan, mount: &LidarMount) -> Result<LaserS
 
 /// `scan`, taken from `mount`, as seen from the Burger's `base_scan`.
 fn reexpress(scan: LaserScan, mount: &LidarMount) -> LaserScan {
-    let nominal = BURGER_ROBOT_FROM_SENSOR;
+    let nominal = burger::ROBOT_FROM_SENSOR;
     let actual = mount.robot_from_sensor;
     let yaw_rad = wrap_angle(actual.theta_rad - nominal.theta_rad);
     let moved = (actual.x_m - nominal.x_m).hypot(actual.y_m - nominal.y_m) > 1e-6;
@@ -387,7 +387,7 @@ mod tests {
         let mut ranges = vec![0.0f32; 360];
         ranges[0] = 1.0;
         let scan = scan_from_ros(&lds01(ranges), &mount).expect("fits");
-        let seen = points(&scan, &BURGER_ROBOT_FROM_SENSOR);
+        let seen = points(&scan, &burger::ROBOT_FROM_SENSOR);
         let truth = points(
             &scan_from_ros(&lds01(scan.ranges_m.clone()), &LidarMount::default()).expect("fits"),
             &mount.robot_from_sensor,
@@ -408,7 +408,7 @@ mod tests {
         let original = scan_from_ros(&lds01(ranges), &LidarMount::default()).expect("fits");
         let truth = points(&original, &mount.robot_from_sensor);
         let scan = scan_from_ros(&lds01(original.ranges_m.clone()), &mount).expect("fits");
-        let seen = points(&scan, &BURGER_ROBOT_FROM_SENSOR);
+        let seen = points(&scan, &burger::ROBOT_FROM_SENSOR);
         // Two returns may share a beam (the nearer is kept): with ranges jumping by up to
         // 2.6 m between neighbours, about one in five does.
         assert!(seen.len() > 270, "{}", seen.len());

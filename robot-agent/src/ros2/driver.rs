@@ -10,8 +10,9 @@ use super::convert;
 use super::link::{unix_now_ns, GraphSettings, Ros2Error, RosNode, RosPublisher, SampleError};
 use super::liveliness::Qos;
 use super::msgs::{self, Twist, TwistStamped};
-use crate::agent::{lock, Driver, DriverError, OdomReading};
+use crate::agent::{Driver, DriverError, OdomReading};
 use crate::base::{BaseSettings, CmdVelSchedule, LidarMount, VelocityLimits};
+use fleet_glue::lock;
 use proto::{LaserScan, Pose2};
 use std::sync::{Arc, Mutex};
 

@@ -9,8 +9,10 @@ use super::convert;
 use super::link::{unix_now_ns, GraphSettings, Ros2Error, RosNode, SampleError};
 use super::liveliness::Qos;
 use super::msgs::{self, Twist, TwistStamped};
-use crate::agent::{lock, Clock, Driver, SimDriver};
-use proto::{LaserScan, Pose2};
+use crate::agent::{Driver, SimDriver};
+use fleet_glue::lock;
+use proto::clock::Clock;
+use proto::{burger, LaserScan, Pose2};
 use std::collections::VecDeque;
 use std::future::Future;
 use std::sync::{Arc, Mutex};
@@ -41,11 +43,6 @@ impl std::str::FromStr for LidarModel {
     }
 }
 
-/// The ROS 2 firmware's limits (OpenCR `turtlebot3_ros2`: 61 rpm wheels of 0.033 m radius,
-/// 0.080 m from the centre): the robot never drives faster, whatever `cmd_vel` says.
-pub const FIRMWARE_MAX_LINEAR_MPS: f64 = 0.033 * std::f64::consts::TAU * 61.0 / 60.0;
-pub const FIRMWARE_MAX_ANGULAR_RADPS: f64 = FIRMWARE_MAX_LINEAR_MPS / 0.080;
-
 /// What the robot's chain makes of a `cmd_vel`: turtlebot3_node sends `int32(x * 100)` to the
 /// board (truncated toward zero to 0.01), whose firmware clamps to its limits.
 pub fn firmware_velocity(v_mps: f64, omega_radps: f64) -> (f64, f64) {
@@ -57,8 +54,14 @@ pub fn firmware_velocity(v_mps: f64, omega_radps: f64) -> (f64, f64) {
         }
     };
     (
-        quantised(v_mps).clamp(-FIRMWARE_MAX_LINEAR_MPS, FIRMWARE_MAX_LINEAR_MPS),
-        quantised(omega_radps).clamp(-FIRMWARE_MAX_ANGULAR_RADPS, FIRMWARE_MAX_ANGULAR_RADPS),
+        quantised(v_mps).clamp(
+            -burger::FIRMWARE_MAX_LINEAR_MPS,
+            burger::FIRMWARE_MAX_LINEAR_MPS,
+        ),
+        quantised(omega_radps).clamp(
+            -burger::FIRMWARE_MAX_ANGULAR_RADPS,
+            burger::FIRMWARE_MAX_ANGULAR_RADPS,
+        ),
     )
 }
 

@@ -315,14 +315,19 @@ fn hull_of_scan_cluster(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::inspect::parse_scan_json;
 
     fn shipped(name: &str) -> (LaserScan, Pose2, SensorMount) {
         let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .join("../deploy/scans")
+            .join("../../deploy/scans")
             .join(name);
         let text = std::fs::read_to_string(&path).expect("shipped scan");
-        parse_scan_json(&path, &text).expect("valid scan")
+        let file: proto::scan_file::ScanFile = serde_json::from_str(&text).expect("scan JSON");
+        let r = file.check().expect("valid scan");
+        (
+            r.scan,
+            r.world_from_robot,
+            SensorMount::or_burger(r.robot_from_sensor),
+        )
     }
 
     /// One perceiver over a stream of different inputs gives what a fresh one gives each time:

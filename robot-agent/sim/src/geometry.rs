@@ -1,6 +1,6 @@
 //! The true geometry of a simulated world: shapes, robot footprints, ray casts and distances.
 
-use proto::{Pose2, BURGER_OUTLINE_IN_ROBOT};
+use proto::{burger, Pose2};
 
 /// A point or vector in the world frame, in metres.
 pub type Vec2 = [f64; 2];
@@ -233,7 +233,7 @@ pub fn segment_distance_m(p: Vec2, a: Vec2, b: Vec2) -> f64 {
 /// The outline of every robot's body, in its own frame, and where it lies at a pose.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Footprint {
-    /// The TurtleBot3 Burger's outline, [`proto::BURGER_OUTLINE_IN_ROBOT`]: body box behind the
+    /// The TurtleBot3 Burger's outline, [`proto::burger::OUTLINE_IN_ROBOT`]: body box behind the
     /// wheel axis plus the wheels.
     Burger,
     /// A disc about the wheel axis (the simpler model, kept for comparison).
@@ -253,7 +253,7 @@ impl Footprint {
     pub fn body_at(&self, world_from_robot: &Pose2) -> Shape {
         match *self {
             Footprint::Burger => Shape::Polygon {
-                vertices: BURGER_OUTLINE_IN_ROBOT
+                vertices: burger::OUTLINE_IN_ROBOT
                     .iter()
                     .map(|&[x_m, y_m]| {
                         let (x, y) = world_from_robot.transform_point(x_m, y_m);
@@ -341,7 +341,7 @@ mod tests {
         let Shape::Polygon { vertices } = burger_at(1.0, 2.0, std::f64::consts::FRAC_PI_2) else {
             panic!("the Burger is a polygon");
         };
-        assert_eq!(vertices.len(), BURGER_OUTLINE_IN_ROBOT.len());
+        assert_eq!(vertices.len(), burger::OUTLINE_IN_ROBOT.len());
         // Facing +y: robot x runs along world +y, robot y along world -x.
         let [x, y] = vertices[0]; // (0.038, -0.070) in the robot frame
         assert!(close(x, 1.070) && close(y, 2.038), "{x} {y}");

@@ -11,10 +11,19 @@ pub struct SensorMount {
     pub robot_from_sensor: Pose2,
 }
 
+impl SensorMount {
+    /// The mount a scan file names (`sensor_offset`), or the Burger's when it names none.
+    pub fn or_burger(robot_from_sensor: Option<Pose2>) -> Self {
+        robot_from_sensor
+            .map(|robot_from_sensor| SensorMount { robot_from_sensor })
+            .unwrap_or_default()
+    }
+}
+
 impl Default for SensorMount {
     fn default() -> Self {
         Self {
-            robot_from_sensor: proto::BURGER_ROBOT_FROM_SENSOR,
+            robot_from_sensor: proto::burger::ROBOT_FROM_SENSOR,
         }
     }
 }

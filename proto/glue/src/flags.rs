@@ -1,5 +1,5 @@
-//! The Zenoh flags both binaries share, spelled as zenoh's own tools spell them, and the one
-//! place a Zenoh session is configured from them.
+//! The Zenoh flags every binary shares, spelled as zenoh's own tools spell them, the one place
+//! a Zenoh session is configured from them, and the number flags (`X,Y`, `X,Y,THETA`).
 
 use std::path::PathBuf;
 
@@ -169,30 +169,6 @@ impl ZenohArgs {
         zenoh::open(config)
             .await
             .map_err(|e| TransportError::Open(e.to_string()))
-    }
-}
-
-/// Resolves on Ctrl-C or SIGTERM (what systemd sends).
-pub async fn shutdown_signal() {
-    #[cfg(unix)]
-    {
-        let mut term =
-            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-                Ok(s) => s,
-                Err(e) => {
-                    tracing::warn!(error = %e, "cannot watch SIGTERM; Ctrl-C only");
-                    let _ = tokio::signal::ctrl_c().await;
-                    return;
-                }
-            };
-        tokio::select! {
-            _ = tokio::signal::ctrl_c() => {}
-            _ = term.recv() => {}
-        }
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = tokio::signal::ctrl_c().await;
     }
 }
 

@@ -126,7 +126,7 @@ pub struct SafetySettings {
 }
 
 /// Which safety filter plans the command.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Controller {
     /// The default: the footprint's exact clearance from every model, `v` and `omega` decided
@@ -140,15 +140,46 @@ pub enum Controller {
 
 impl Controller {
     pub fn name(self) -> &'static str {
-        match self {
-            Controller::Clearance => "clearance",
-            Controller::Paper => "paper",
-        }
+        crate::choice::Choice::choice_name(self)
+    }
+}
+
+impl crate::choice::Choice for Controller {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
+        (Controller::Clearance, "clearance", "The default: the footprint's exact clearance from every model, `v` and `omega` decided together, rows for the fleet's other robots"),
+        (Controller::Paper, "paper", "The paper's: fixed speed, `omega` alone, eq. (12)'s inflation by `d_safe`, obstacles only from the LiDAR. Kept for the paper's tables"),
+    ];
+}
+
+impl std::fmt::Display for Controller {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl crate::choice::Choice for QpSolver {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
+        (
+            QpSolver::Exact,
+            "exact",
+            "The closed form of this one-variable QP: exact, and tens of microseconds faster",
+        ),
+        (
+            QpSolver::Clarabel,
+            "clarabel",
+            "Clarabel's interior-point method, with its solver kept between steps",
+        ),
+    ];
+}
+
+impl std::fmt::Display for QpSolver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(crate::choice::Choice::choice_name(*self))
     }
 }
 
 /// The solver of eq. (11).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum QpSolver {
     /// The closed form of this one-variable QP ([`solve_exact`]): exact, and tens of
@@ -163,8 +194,8 @@ impl Default for SafetySettings {
     fn default() -> Self {
         Self {
             cruise_speed_mps: 0.2,
-            omega_max_radps: 2.84,
-            robot_radius_m: 0.105,
+            omega_max_radps: proto::burger::MAX_ANGULAR_RADPS,
+            robot_radius_m: proto::burger::RADIUS_M,
             margin_m: 0.015,
             h_weight: 1.0,
             p_weight: 10.0,

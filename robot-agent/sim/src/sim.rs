@@ -4,7 +4,7 @@
 use crate::geometry::{shape_distance_capped_m, Shape};
 use crate::lidar::cast_scan;
 use crate::world::World;
-use proto::{wrap_angle, LaserScan, Pose2, BURGER_ROBOT_FROM_SENSOR};
+use proto::{burger, wrap_angle, LaserScan, Pose2};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -147,7 +147,7 @@ impl Simulator {
             .filter(|(j, _)| *j != i)
             .map(|(_, o)| self.world.footprint.body_at(&o.pose))
             .collect();
-        let world_from_sensor = self.robots[i].pose.compose(&BURGER_ROBOT_FROM_SENSOR);
+        let world_from_sensor = self.robots[i].pose.compose(&burger::ROBOT_FROM_SENSOR);
         cast_scan(
             &self.world.lidar,
             &world_from_sensor,

@@ -2,10 +2,11 @@
 //! liveliness token, replaying one recorded scan to a real planner, measuring what comes
 //! back; then the raw Zenoh round trip of a frame of the same size, as the floor.
 
-use crate::agent::{lock, Clock, MonotonicClock};
-use crate::transport::{declare_error, TransportError, ZenohArgs};
+use fleet_glue::{declare_error, lock, TransportError, ZenohArgs};
+use proto::clock::{Clock, MonotonicClock};
 use proto::keys::Keys;
 use proto::msg::{self, Goal, Message, Odom, Scan};
+use proto::stats::quantile_sorted;
 use proto::{LaserScan, Pose2, RobotId};
 use serde::Serialize;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -84,10 +85,7 @@ struct Tally {
 }
 
 fn quantile_ms(sorted_ns: &[u64], q: f64) -> f64 {
-    if sorted_ns.is_empty() {
-        return 0.0;
-    }
-    sorted_ns[((sorted_ns.len() - 1) as f64 * q).round() as usize] as f64 * 1e-6
+    quantile_sorted(sorted_ns, q) as f64 * 1e-6
 }
 
 /// Runs the swarm against whatever planner serves `settings.prefix` on the network `args`
@@ -105,7 +103,10 @@ pub async fn run_swarm(
     })?;
     let mut sessions = Vec::new();
     for _ in 0..settings.sessions.max(1) {
-        sessions.push(args.open_with(crate::transport::BUSY_LINK_DEFAULTS).await?);
+        sessions.push(
+            args.open_with(fleet_glue::flags::BUSY_LINK_DEFAULTS)
+                .await?,
+        );
     }
     let clock = MonotonicClock::starting_now();
     let tally = Arc::new(Mutex::new(Tally::default()));
@@ -308,4 +309,21 @@ async fn raw_round_trip(
     }
     out.sort_unstable();
     Ok(out)
+}
+
+/// CPU seconds (user + system) and peak resident memory (KiB) of process `pid`, from /proc.
+pub fn proc_usage(pid: u32) -> Option<(f64, u64)> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Fields after the command name, which is in parentheses and may hold spaces.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let hwm_kib = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse().ok())?;
+    // USER_HZ is 100 on every Linux this runs on.
+    Some((ticks / 100.0, hwm_kib))
 }

@@ -159,7 +159,7 @@ struct WorldFile {
 }
 
 fn default_robot_radius() -> f64 {
-    0.105
+    proto::burger::RADIUS_M
 }
 
 /// A validated world.

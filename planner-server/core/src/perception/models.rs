@@ -7,9 +7,7 @@ use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 
 /// Which shape stands for a cluster in the safety filter.
-#[derive(
-    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ModelKind {
     /// The paper's circle baseline: centroid, radius to the farthest point.
@@ -51,6 +49,16 @@ impl ModelKind {
     pub fn encloses_all_points(self) -> bool {
         !matches!(self, ModelKind::EllipsePaper)
     }
+}
+
+impl crate::choice::Choice for ModelKind {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
+        (ModelKind::CircleCentroid, "circle-centroid", "The paper's circle baseline: centroid, radius to the farthest point"),
+        (ModelKind::CircleMin, "circle-min", "The minimum enclosing circle (Welzl)"),
+        (ModelKind::EllipsePaper, "ellipse-paper", "Eq. (7) exactly: covariance ellipse with `a = sqrt(1.5 lambda_max)`. Does not contain every point in general"),
+        (ModelKind::EllipseCover, "ellipse-cover", "The covariance ellipse scaled so that every point is inside"),
+        (ModelKind::EllipseMvee, "ellipse-mvee", "The minimum-area enclosing ellipse of the hull, scaled so that every point is inside. The default: the smallest model that provably holds every point"),
+    ];
 }
 
 impl std::fmt::Display for ModelKind {

@@ -5,7 +5,7 @@
 //!
 //! - **Footprint.** The robot is a disc of `footprint_radius_m` about its body centre, which
 //!   sits `footprint_offset_m` ahead of the wheel axis (negative: behind). The defaults are the
-//!   smallest disc that covers the Burger's outline (`proto::BURGER_OUTLINE_IN_ROBOT`; tested).
+//!   smallest disc that covers the Burger's outline (`proto::burger::OUTLINE_IN_ROBOT`; tested).
 //! - **Barrier.** For an obstacle model, `h = d(c) - (footprint_radius_m + clearance_margin_m)`
 //!   with `d` the exact signed distance from the body centre `c` to the model (circle or
 //!   ellipse, [`crate::perception::distance`]). So `h >= 0` means the footprint is at least the margin off
@@ -258,16 +258,16 @@ mod tests {
     use super::*;
     use crate::perception::Ellipse;
     use proptest::prelude::*;
-    use proto::BURGER_OUTLINE_IN_ROBOT;
+    use proto::burger;
 
     /// The Burger's outline at `pose`, sampled every centimetre along its edges.
     fn outline_in_world(pose: &Pose2) -> Vec<Point2<f64>> {
-        let n = BURGER_OUTLINE_IN_ROBOT.len();
+        let n = burger::OUTLINE_IN_ROBOT.len();
         let mut out = Vec::new();
         for i in 0..n {
             let (p, q) = (
-                BURGER_OUTLINE_IN_ROBOT[i],
-                BURGER_OUTLINE_IN_ROBOT[(i + 1) % n],
+                burger::OUTLINE_IN_ROBOT[i],
+                burger::OUTLINE_IN_ROBOT[(i + 1) % n],
             );
             let steps = (((q[0] - p[0]).hypot(q[1] - p[1])) / 0.01).ceil().max(1.0) as usize;
             for k in 0..steps {
@@ -292,12 +292,12 @@ mod tests {
     fn the_default_footprint_covers_the_burger() {
         let s = SafetySettings::default();
         let c = body_center(&Pose2::new(0.0, 0.0, 0.0), &s);
-        for p in BURGER_OUTLINE_IN_ROBOT {
+        for p in burger::OUTLINE_IN_ROBOT {
             let d = (p[0] - c.x).hypot(p[1] - c.y);
             assert!(d <= s.footprint_radius_m, "{p:?} is {d} m from the centre");
         }
         // And not by much: the rear corners and the wheels' outer corners touch it.
-        let farthest = BURGER_OUTLINE_IN_ROBOT
+        let farthest = burger::OUTLINE_IN_ROBOT
             .iter()
             .map(|p| (p[0] - c.x).hypot(p[1] - c.y))
             .fold(0.0, f64::max);

@@ -3,10 +3,10 @@
 //! controller's QP over `[v, omega]`, 1 to 30 rows: exact (polygon clipping) and a kept
 //! Clarabel solver.
 //!
-//! `cargo bench -p planner-server --bench qp`
+//! `cargo bench -p planner-core --bench qp`
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use planner_server::safety::{
+use planner_core::safety::{
     solve_exact, solve_qp, solve_vw_exact, QpProblem, QpWorkspace, VwProblem, VwWorkspace,
 };
 use std::hint::black_box;

@@ -1,6 +1,6 @@
 //! One robot's plan step, the same in process and behind Zenoh: scan and pose in, perception,
-//! the safety filter, a command and what was seen out. Pure but for the stopwatch it is
-//! handed, which only measures.
+//! the safety filter, a command and what was seen out. Pure but for the clock it is handed,
+//! which only measures.
 
 use crate::perception::{
     ObstacleModel, Perceiver, Percept, PerceptionError, PerceptionSettings, SensorMount, NOISE,
@@ -10,8 +10,9 @@ use crate::safety::{
     SafetyError, SafetySettings, SafetyWorkspace, Scene,
 };
 use nalgebra::Point2;
+use proto::clock::Clock;
 use proto::msg::ModelTelemetry;
-use proto::{LaserScan, Pose2, BURGER_ROBOT_FROM_SENSOR};
+use proto::{burger, LaserScan, Pose2};
 
 /// Why a planner could not be made: its settings, named by field.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -20,27 +21,6 @@ pub enum PlanError {
     Perception(#[from] PerceptionError),
     #[error(transparent)]
     Safety(#[from] SafetyError),
-}
-
-/// Measures the plan step; binaries pass a monotonic clock, tests a fake.
-pub trait Stopwatch {
-    fn now_ns(&mut self) -> u64;
-}
-
-/// A monotonic stopwatch from the standard library, zero when made.
-#[derive(Debug)]
-pub struct MonotonicStopwatch(std::time::Instant);
-
-impl Default for MonotonicStopwatch {
-    fn default() -> Self {
-        Self(std::time::Instant::now())
-    }
-}
-
-impl Stopwatch for MonotonicStopwatch {
-    fn now_ns(&mut self) -> u64 {
-        u64::try_from(self.0.elapsed().as_nanos()).unwrap_or(u64::MAX)
-    }
 }
 
 /// What one plan step produced.
@@ -146,7 +126,7 @@ impl RobotPlanner {
             perception,
             safety,
             mount: SensorMount {
-                robot_from_sensor: BURGER_ROBOT_FROM_SENSOR,
+                robot_from_sensor: burger::ROBOT_FROM_SENSOR,
             },
             perceiver: Perceiver::default(),
             workspace: SafetyWorkspace::default(),
@@ -172,7 +152,7 @@ impl RobotPlanner {
         world_from_robot: &Pose2,
         goal: [f64; 2],
         neighbours: &[Neighbour],
-        clock: &mut dyn Stopwatch,
+        clock: &dyn Clock,
     ) -> PlanStep {
         let start_ns = clock.now_ns();
         if let Some(reason) = scan_fault(scan, world_from_robot, self.safety.min_field_of_view_rad)
@@ -192,7 +172,7 @@ impl RobotPlanner {
         world_from_robot: &Pose2,
         goal: [f64; 2],
         neighbours: &[Neighbour],
-        clock: &mut dyn Stopwatch,
+        clock: &dyn Clock,
     ) -> PlanStep {
         let start_ns = clock.now_ns();
         let p = world_from_robot;
@@ -205,7 +185,7 @@ impl RobotPlanner {
         self.filter(percept, world_from_robot, goal, neighbours, start_ns, clock)
     }
 
-    fn fault(&mut self, reason: String, start_ns: u64, clock: &mut dyn Stopwatch) -> PlanStep {
+    fn fault(&mut self, reason: String, start_ns: u64, clock: &dyn Clock) -> PlanStep {
         let end_ns = clock.now_ns();
         PlanStep {
             command: sensor_fault_stop(reason),
@@ -223,7 +203,7 @@ impl RobotPlanner {
         goal: [f64; 2],
         neighbours: &[Neighbour],
         start_ns: u64,
-        clock: &mut dyn Stopwatch,
+        clock: &dyn Clock,
     ) -> PlanStep {
         let percept = match percept {
             Ok(p) => p,
@@ -282,13 +262,7 @@ impl RobotPlanner {
 mod tests {
     use super::*;
     use crate::safety::SafetySettings;
-
-    struct NoClock;
-    impl Stopwatch for NoClock {
-        fn now_ns(&mut self) -> u64 {
-            0
-        }
-    }
+    use proto::clock::NoClock;
 
     fn planner() -> RobotPlanner {
         RobotPlanner::new(PerceptionSettings::default(), SafetySettings::default())
@@ -321,7 +295,7 @@ mod tests {
     }
 
     fn fault_of(scan: &LaserScan, pose: &Pose2) -> Option<String> {
-        let step = planner().plan(scan, pose, [3.0, 0.0], &[], &mut NoClock);
+        let step = planner().plan(scan, pose, [3.0, 0.0], &[], &NoClock);
         match step.command.status {
             QpStatus::SensorFault(reason) => {
                 assert_eq!((step.command.v_mps, step.command.omega_radps), (0.0, 0.0));
@@ -401,7 +375,7 @@ mod tests {
             &Pose2::new(0.0, 0.0, 0.0),
             [3.0, 0.0],
             &[],
-            &mut NoClock,
+            &NoClock,
         );
         let percept = step.percept.as_ref().expect("perceived");
         assert_eq!(percept.labels[0], NOISE);

@@ -1,10 +1,9 @@
 //! Perception per scan: scan -> points -> DBSCAN -> hull -> model, on the shipped scans.
 //!
-//! `cargo bench -p planner-server --bench perception`
+//! `cargo bench -p planner-core --bench perception`
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use planner_server::inspect::parse_scan_json;
-use planner_server::perception::{
+use planner_core::perception::{
     perceive_scan, scan_to_points, DbscanWorkspace, ModelKind, Perceiver, PerceptionSettings,
     ScanPoints,
 };
@@ -16,13 +15,19 @@ fn load(
 ) -> (
     proto::LaserScan,
     proto::Pose2,
-    planner_server::perception::SensorMount,
+    planner_core::perception::SensorMount,
 ) {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../deploy/scans")
+        .join("../../deploy/scans")
         .join(name);
     let text = std::fs::read_to_string(&path).expect("shipped scan");
-    parse_scan_json(&path, &text).expect("valid scan")
+    let file: proto::scan_file::ScanFile = serde_json::from_str(&text).expect("scan JSON");
+    let r = file.check().expect("valid scan");
+    (
+        r.scan,
+        r.world_from_robot,
+        planner_core::perception::SensorMount::or_burger(r.robot_from_sensor),
+    )
 }
 
 fn perception(c: &mut Criterion) {

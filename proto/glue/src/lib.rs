@@ -1,0 +1,128 @@
+//! What every fleet process shares, in one place: the Zenoh session flags and the one way a
+//! session is opened from them ([`flags`]), transport errors, Ctrl-C and SIGTERM, logging,
+//! settings files, and a poison-proof mutex lock.
+
+pub mod flags;
+
+pub use flags::{declare_error, Mode, TransportError, ZenohArgs};
+
+use serde::de::DeserializeOwned;
+use std::path::Path;
+use std::sync::{Mutex, MutexGuard};
+
+/// Resolves on Ctrl-C or SIGTERM (what systemd sends).
+pub async fn shutdown_signal() {
+    #[cfg(unix)]
+    {
+        let mut term =
+            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                Ok(s) => s,
+                Err(e) => {
+                    tracing::warn!(error = %e, "cannot watch SIGTERM; Ctrl-C only");
+                    let _ = tokio::signal::ctrl_c().await;
+                    return;
+                }
+            };
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = term.recv() => {}
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
+
+/// Logs to standard error through `tracing`, with colours only on a terminal. Quiet by
+/// default (warnings and errors only); `verbose` 1 adds this project's info lines, 2 its debug
+/// lines, 3 everything of every crate. `RUST_LOG`, when set, decides instead.
+pub fn init_tracing(verbose: u8) {
+    use std::io::IsTerminal;
+    let filter = match verbose {
+        0 => "warn",
+        1 => "warn,planner_server=info,planner_core=info,robot_agent=info,fleet_swarm=info,fleet_glue=info",
+        2 => "info,planner_server=debug,planner_core=debug,robot_agent=debug,fleet_swarm=debug,fleet_glue=debug,zenoh=warn",
+        _ => "debug",
+    };
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(filter)),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
+}
+
+/// Locks a mutex, recovering it if a panicking thread poisoned it: every value behind our
+/// locks is valid after any single update.
+pub fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// Why a settings file was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum SettingsFileError {
+    #[error("{path}: cannot read: {source}")]
+    Read {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// toml's message names the key and gives line and column.
+    #[error("{path}: {reason}")]
+    Parse { path: String, reason: String },
+}
+
+/// The settings in the TOML file at `path`, or `T`'s defaults when there is none: what the
+/// binaries start from before their flags override single fields.
+pub fn settings_file<T: DeserializeOwned + Default>(
+    path: Option<&Path>,
+) -> Result<T, SettingsFileError> {
+    let Some(path) = path else {
+        return Ok(T::default());
+    };
+    let text = std::fs::read_to_string(path).map_err(|source| SettingsFileError::Read {
+        path: path.display().to_string(),
+        source,
+    })?;
+    toml::from_str(&text).map_err(|e| SettingsFileError::Parse {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, Default, PartialEq, serde::Deserialize)]
+    #[serde(default, deny_unknown_fields)]
+    struct Example {
+        rate_hz: f64,
+    }
+
+    #[test]
+    fn a_settings_file_names_itself_and_the_bad_key() {
+        assert_eq!(
+            settings_file::<Example>(None).expect("defaults"),
+            Example::default()
+        );
+        let dir = std::env::temp_dir().join(format!("glue-settings-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let file = dir.join("s.toml");
+        std::fs::write(&file, "rate_hz = 5.0\nrate = 1\n").expect("write");
+        let err = settings_file::<Example>(Some(&file)).expect_err("unknown key");
+        let text = err.to_string();
+        assert!(text.contains("s.toml") && text.contains("rate"), "{text}");
+        std::fs::write(&file, "rate_hz = 5.0\n").expect("write");
+        assert_eq!(
+            settings_file::<Example>(Some(&file)).expect("valid"),
+            Example { rate_hz: 5.0 }
+        );
+        let missing = settings_file::<Example>(Some(&dir.join("none.toml")));
+        assert!(matches!(missing, Err(SettingsFileError::Read { .. })));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

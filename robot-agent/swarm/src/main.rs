@@ -1,0 +1,128 @@
+//! `fleet-swarm`: a thin command line over the `fleet_swarm` library.
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use fleet_glue::ZenohArgs;
+use proto::scan_file::ScanFile;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Load generator: N light virtual robots replaying a recorded scan to a running planner;
+/// reports scans/s, scan-to-command latency, deadline misses and the raw Zenoh round trip of
+/// the same frame size. Quiet by default: -v for more.
+#[derive(Parser, Debug)]
+#[command(name = "fleet-swarm", version)]
+struct SwarmArgs {
+    /// More log lines: -v this project's info, -vv its debug, -vvv everything.
+    #[arg(short, long, action = clap::ArgAction::Count)]
+    verbose: u8,
+    /// Virtual robots.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
+    robots: u32,
+    /// Scans per second per robot.
+    #[arg(long, default_value_t = 10.0)]
+    rate: f64,
+    /// Measured seconds (after a 3 s warm-up).
+    #[arg(long, default_value_t = 10.0)]
+    duration: f64,
+    /// The scan every robot replays (a scan file, JSON).
+    #[arg(
+        long,
+        value_name = "FILE.json",
+        default_value = "deploy/scans/paper_360.json"
+    )]
+    scan: PathBuf,
+    /// Key prefix of the fleet.
+    #[arg(long, default_value = "fleet")]
+    prefix: String,
+    /// Zenoh sessions the robots are spread over.
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..))]
+    sessions: u32,
+    /// The planner's process id: its CPU use and peak memory are read from /proc.
+    #[arg(long)]
+    planner_pid: Option<u32>,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+}
+
+fn swarm(args: SwarmArgs) -> Result<()> {
+    anyhow::ensure!(
+        args.rate.is_finite() && args.rate > 0.0,
+        "--rate must be a positive number of scans per second, got {}",
+        args.rate
+    );
+    anyhow::ensure!(
+        args.duration.is_finite() && args.duration > 0.0,
+        "--duration must be a positive number of seconds, got {}",
+        args.duration
+    );
+    let text = std::fs::read_to_string(&args.scan)
+        .with_context(|| format!("reading {}", args.scan.display()))?;
+    let file: ScanFile =
+        serde_json::from_str(&text).with_context(|| format!("{}", args.scan.display()))?;
+    let record = file
+        .check()
+        .map_err(|e| anyhow::anyhow!("{}: `{}`: {}", args.scan.display(), e.field, e.reason))?;
+    let settings = fleet_swarm::SwarmSettings {
+        robots: args.robots as usize,
+        rate_hz: args.rate,
+        duration_s: args.duration,
+        prefix: args.prefix.clone(),
+        sessions: args.sessions as usize,
+        ..Default::default()
+    };
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    let before = args.planner_pid.and_then(fleet_swarm::proc_usage);
+    let started = Instant::now();
+    let report = runtime.block_on(fleet_swarm::run_swarm(
+        &args.zenoh,
+        &settings,
+        record.scan,
+        record.world_from_robot,
+    ))?;
+    let wall_s = started.elapsed().as_secs_f64();
+    let after = args.planner_pid.and_then(fleet_swarm::proc_usage);
+    let planner = match (before, after) {
+        (Some((cpu0, _)), Some((cpu1, hwm))) => Some((100.0 * (cpu1 - cpu0) / wall_s, hwm)),
+        _ => None,
+    };
+    if args.json {
+        let mut v = serde_json::to_value(&report)?;
+        if let (Some((cpu, hwm)), Some(o)) = (planner, v.as_object_mut()) {
+            o.insert("planner_cpu_percent".into(), cpu.into());
+            o.insert("planner_peak_rss_kib".into(), hwm.into());
+        }
+        println!("{v}");
+    } else {
+        println!(
+            "{} robots at {} Hz for {} s: {} scans ({:.0}/s), {} commands; scan to command p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms; {} deadline misses ({} unanswered)",
+            report.robots, report.rate_hz, report.duration_s, report.scans_sent, report.scans_per_s,
+            report.commands_received, report.latency_p50_ms, report.latency_p99_ms,
+            report.latency_max_ms, report.deadline_misses, report.unanswered
+        );
+        println!(
+            "raw zenoh round trip, {}-byte frame: back to back p50 {:.2} ms, p99 {:.2} ms; one scan period apart p50 {:.2} ms, p99 {:.2} ms",
+            report.frame_bytes, report.raw_rtt_p50_ms, report.raw_rtt_p99_ms,
+            report.raw_rtt_paced_p50_ms, report.raw_rtt_paced_p99_ms
+        );
+        if let Some((cpu, hwm)) = planner {
+            println!(
+                "planner: {cpu:.1}% of one core over the run, peak RSS {:.1} MiB",
+                hwm as f64 / 1024.0
+            );
+        }
+    }
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    let args = SwarmArgs::parse();
+    fleet_glue::init_tracing(args.verbose);
+    swarm(args)
+}
