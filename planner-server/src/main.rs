@@ -114,12 +114,7 @@ fn simulate_into(
 }
 
 fn run_sim(args: SimArgs) -> Result<()> {
-    if !(args.max_time.is_finite() && args.max_time > 0.0) {
-        anyhow::bail!(
-            "--max-time must be a positive number of seconds, got {}",
-            args.max_time
-        );
-    }
+    positive_s("--max-time", args.max_time)?;
     let world = World::from_file(&args.world)?;
     let runs = simulate_into(
         &world,
@@ -649,11 +644,8 @@ struct InspectArgs {
 
 fn positive_m(s: &str) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(format!("must be a positive distance in metres, got {s}"))
-    }
+    proto::positive("distance", v)
+        .map_err(|_| format!("must be a positive distance in metres, got {s}"))
 }
 
 fn main() -> Result<()> {
@@ -672,14 +664,7 @@ fn main() -> Result<()> {
 }
 
 fn run_serve(args: ServeArgs) -> Result<()> {
-    let mut settings: ServerSettings = match &args.settings {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            toml::from_str(&text).with_context(|| format!("{}", p.display()))?
-        }
-        None => ServerSettings::default(),
-    };
+    let mut settings: ServerSettings = fleet_glue::settings_file(args.settings.as_deref())?;
     if let Some(prefix) = args.prefix {
         settings.prefix = prefix;
     }
@@ -716,10 +701,9 @@ fn run_serve(args: ServeArgs) -> Result<()> {
 }
 
 fn positive_s(what: &str, s: f64) -> Result<Duration> {
-    if s.is_finite() && s > 0.0 {
-        Ok(Duration::from_secs_f64(s))
-    } else {
-        anyhow::bail!("{what} must be a positive number of seconds, got {s}")
+    match proto::positive("seconds", s) {
+        Ok(s) => Ok(Duration::from_secs_f64(s)),
+        Err(_) => anyhow::bail!("{what} must be a positive number of seconds, got {s}"),
     }
 }
 

@@ -16,6 +16,24 @@ pub mod stats;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
+/// A setting or flag that must be a positive, finite number and is not.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("`{field}` must be a positive number, got {value}")]
+pub struct NotPositive {
+    pub field: &'static str,
+    pub value: f64,
+}
+
+/// `value` if it is finite and above zero: the one check behind every "must be positive"
+/// setting and flag.
+pub fn positive(field: &'static str, value: f64) -> Result<f64, NotPositive> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(NotPositive { field, value })
+    }
+}
+
 /// The identifier of one robot in a fleet, as used in key expressions (`fleet/<robot>/scan`).
 #[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(try_from = "String", into = "String")]

@@ -203,14 +203,10 @@ pub struct SettingError {
 impl AgentSettings {
     pub fn validate(&self) -> Result<(), SettingError> {
         let positive = |field: &'static str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(SettingError {
-                    field,
-                    reason: format!("must be a positive number, got {v}"),
-                })
-            }
+            proto::positive(field, v).map_err(|e| SettingError {
+                field,
+                reason: format!("must be a positive number, got {}", e.value),
+            })
         };
         Keys::new(&self.prefix).map_err(|e| SettingError {
             field: "prefix",
@@ -261,13 +257,7 @@ pub struct AgentStats {
 impl AgentStats {
     /// `(p50, p99, max)` of the kept latencies, ns; zeros when there are none.
     pub fn latency_p50_p99_max_ns(&self) -> (u64, u64, u64) {
-        let mut v: Vec<u64> = self.latencies_ns.iter().copied().collect();
-        if v.is_empty() {
-            return (0, 0, 0);
-        }
-        v.sort_unstable();
-        let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
-        (q(0.5), q(0.99), v[v.len() - 1])
+        proto::stats::p50_p99_max(self.latencies_ns.iter().copied())
     }
 }
 

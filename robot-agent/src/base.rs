@@ -159,8 +159,8 @@ impl BaseSettings {
             ("max_linear_mps", self.max_linear_mps),
             ("max_angular_radps", self.max_angular_radps),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(field, format!("must be a positive number, got {v}"));
+            if let Err(e) = proto::positive(field, v) {
+                return bad(field, format!("must be a positive number, got {}", e.value));
             }
         }
         if !(self.stop_repeat_s.is_finite() && self.stop_repeat_s >= 0.0) {

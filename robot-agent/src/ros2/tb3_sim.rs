@@ -126,13 +126,7 @@ pub struct Tb3SimStats {
 impl Tb3SimStats {
     /// `(p50, p99, max)` of [`Self::scan_to_cmd_vel_ns`], ns; zeros when empty.
     pub fn scan_to_cmd_vel_p50_p99_max_ns(&self) -> (u64, u64, u64) {
-        let mut v: Vec<u64> = self.scan_to_cmd_vel_ns.iter().copied().collect();
-        if v.is_empty() {
-            return (0, 0, 0);
-        }
-        v.sort_unstable();
-        let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
-        (q(0.5), q(0.99), v[v.len() - 1])
+        proto::stats::p50_p99_max(self.scan_to_cmd_vel_ns.iter().copied())
     }
 }
 

@@ -49,16 +49,8 @@ struct SwarmArgs {
 }
 
 fn swarm(args: SwarmArgs) -> Result<()> {
-    anyhow::ensure!(
-        args.rate.is_finite() && args.rate > 0.0,
-        "--rate must be a positive number of scans per second, got {}",
-        args.rate
-    );
-    anyhow::ensure!(
-        args.duration.is_finite() && args.duration > 0.0,
-        "--duration must be a positive number of seconds, got {}",
-        args.duration
-    );
+    proto::positive("--rate (scans per second)", args.rate)?;
+    proto::positive("--duration (seconds)", args.duration)?;
     let text = std::fs::read_to_string(&args.scan)
         .with_context(|| format!("reading {}", args.scan.display()))?;
     let file: ScanFile =

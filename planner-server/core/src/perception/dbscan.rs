@@ -64,12 +64,7 @@ impl Default for DbscanSettings {
 
 impl DbscanSettings {
     pub fn validate(&self) -> Result<(), PerceptionError> {
-        if !(self.eps_m.is_finite() && self.eps_m > 0.0) {
-            return Err(PerceptionError::InvalidSetting {
-                field: "eps_m",
-                reason: format!("must be a positive finite distance, got {}", self.eps_m),
-            });
-        }
+        super::positive_setting("eps_m", self.eps_m)?;
         if self.min_points < 1 {
             return Err(PerceptionError::InvalidSetting {
                 field: "min_points",

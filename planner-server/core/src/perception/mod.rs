@@ -312,6 +312,16 @@ fn hull_of_scan_cluster(
     hulls.of_fan(fan, sensor)
 }
 
+/// A perception setting that must be a positive, finite number ([`proto::positive`]).
+fn positive_setting(field: &'static str, value: f64) -> Result<(), PerceptionError> {
+    proto::positive(field, value)
+        .map(|_| ())
+        .map_err(|e| PerceptionError::InvalidSetting {
+            field,
+            reason: format!("must be a positive number, got {}", e.value),
+        })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -415,7 +425,7 @@ mod tests {
             bad.validate(),
             Err(PerceptionError::InvalidSetting {
                 field: "max_gap_m",
-                reason: "must be a positive finite distance, got 0".into()
+                reason: "must be a positive number, got 0".into()
             })
         );
         assert!(perceive_points(Vec::new(), &bad).is_err());

@@ -106,19 +106,8 @@ impl Default for ModelSettings {
 
 impl ModelSettings {
     pub fn validate(&self) -> Result<(), PerceptionError> {
-        if !(self.min_semi_axis_m.is_finite() && self.min_semi_axis_m > 0.0) {
-            return Err(PerceptionError::InvalidSetting {
-                field: "min_semi_axis_m",
-                reason: format!("must be positive and finite, got {}", self.min_semi_axis_m),
-            });
-        }
-        if !(self.mvee_tolerance.is_finite() && self.mvee_tolerance > 0.0) {
-            return Err(PerceptionError::InvalidSetting {
-                field: "mvee_tolerance",
-                reason: format!("must be positive and finite, got {}", self.mvee_tolerance),
-            });
-        }
-        Ok(())
+        super::positive_setting("min_semi_axis_m", self.min_semi_axis_m)?;
+        super::positive_setting("mvee_tolerance", self.mvee_tolerance)
     }
 }
 

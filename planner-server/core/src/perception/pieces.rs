@@ -126,12 +126,7 @@ impl PieceSettings {
             ("detail_range_m", self.detail_range_m),
             ("split_range_m", self.split_range_m),
         ] {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(PerceptionError::InvalidSetting {
-                    field,
-                    reason: format!("must be a positive finite distance, got {value}"),
-                });
-            }
+            super::positive_setting(field, value)?;
         }
         Ok(())
     }

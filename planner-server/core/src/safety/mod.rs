@@ -266,12 +266,10 @@ impl SafetySettings {
             ("guidance.carrot_m", g.carrot_m),
         ];
         for (field, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(SafetyError::InvalidSetting {
-                    field,
-                    reason: format!("must be positive and finite, got {v}"),
-                });
-            }
+            proto::positive(field, v).map_err(|e| SafetyError::InvalidSetting {
+                field,
+                reason: format!("must be a positive number, got {}", e.value),
+            })?;
         }
         let non_negative: [(&'static str, f64); 11] = [
             ("margin_m", self.margin_m),
