@@ -11,7 +11,7 @@
 
 use crate::server::{query_status, serve, PlanObserver, ServerError, ServerSettings};
 use crate::sim::{safety_for, DueScan, Lockstep, RobotRun, SimConfig};
-use fleet_glue::flags::{Mode, TransportError, ZenohArgs};
+use fleet_glue::flags::{open_on_free_loopback_port, Mode, TransportError, ZenohArgs};
 use fleet_glue::lock;
 use fleet_sim::sim::Simulator;
 use fleet_sim::world::World;
@@ -133,29 +133,25 @@ impl Recorder {
     }
 }
 
-/// A loopback TCP port nobody listens on now.
-pub fn free_loopback_port() -> std::io::Result<u16> {
-    Ok(std::net::TcpListener::bind("127.0.0.1:0")?
-        .local_addr()?
-        .port())
-}
-
-/// The session flags of the planner and of the robots.
-fn topology(opts: &NetSimOptions) -> Result<(ZenohArgs, ZenohArgs), NetSimError> {
+/// The planner's session and the flags of the robots' sessions: clients of the router when
+/// there is one, else peers of the planner, which listens on `opts.listen` or a free loopback
+/// port.
+async fn open_topology(opts: &NetSimOptions) -> Result<(zenoh::Session, ZenohArgs), NetSimError> {
     if let Some(router) = &opts.router {
         let client = ZenohArgs::loopback(Mode::Client, std::slice::from_ref(router), &[]);
-        return Ok((client.clone(), client));
+        return Ok((client.open().await?, client));
     }
-    let listen = match &opts.listen {
-        Some(l) => l.clone(),
-        None => {
-            let port = free_loopback_port()
-                .map_err(|e| NetSimError::Setup(format!("no free loopback port: {e}")))?;
-            format!("tcp/127.0.0.1:{port}")
-        }
+    let (session, listen) = match &opts.listen {
+        Some(l) => (
+            ZenohArgs::loopback(Mode::Peer, &[], std::slice::from_ref(l))
+                .open()
+                .await?,
+            l.clone(),
+        ),
+        None => open_on_free_loopback_port(&ZenohArgs::loopback(Mode::Peer, &[], &[])).await?,
     };
     Ok((
-        ZenohArgs::loopback(Mode::Peer, &[], std::slice::from_ref(&listen)),
+        session,
         ZenohArgs::loopback(Mode::Peer, std::slice::from_ref(&listen), &[]),
     ))
 }
@@ -311,7 +307,7 @@ pub async fn run_over_zenoh(
     server.validate()?;
     let keys = Keys::new(&server.prefix)
         .map_err(|e| NetSimError::Setup(format!("prefix `{}`: {e}", server.prefix)))?;
-    let (planner_args, robot_args) = topology(opts)?;
+    let (planner_session, robot_args) = open_topology(opts).await?;
     let shared_world = opts.realtime.then(|| {
         Arc::new(Mutex::new(Simulator::new(
             world.clone(),
@@ -324,7 +320,6 @@ pub async fn run_over_zenoh(
         index_of: world.robots.iter().map(|r| r.id.clone()).collect(),
         plans: Mutex::new(Vec::new()),
     });
-    let planner_session = planner_args.open().await?;
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
         let _ = rx.wait_for(|s| *s).await;

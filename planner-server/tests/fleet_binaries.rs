@@ -3,8 +3,8 @@
 //! clients, then `goal` and `status` from the command line; the planner is killed with
 //! SIGKILL and the agent stops the robot on its own.
 
+use fleet_glue::flags::open_on_free_loopback_port;
 use fleet_glue::flags::{Mode, ZenohArgs};
-use planner_server::netsim::free_loopback_port;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -91,11 +91,14 @@ fn robot_status<'a>(status: &'a Value, robot: &str) -> Option<&'a Value> {
 
 #[test]
 fn planner_and_agent_binaries_drive_a_robot_to_its_goal_through_a_router() {
-    let port = free_loopback_port().expect("free port");
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let router_args = ZenohArgs::loopback(Mode::Router, &[], std::slice::from_ref(&endpoint));
-    let router = zenoh::open(router_args.to_config().expect("router config"))
-        .wait()
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .expect("runtime");
+    let router_args = ZenohArgs::loopback(Mode::Router, &[], &[]);
+    let (router, endpoint) = runtime
+        .block_on(open_on_free_loopback_port(&router_args))
         .expect("router opens");
     let prefix = "fleet_bin";
     let logs = Path::new(env!("CARGO_TARGET_TMPDIR")).join("fleet_binaries");

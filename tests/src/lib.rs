@@ -2,8 +2,7 @@
 //! timeouts on every await, an in-process Zenoh router on loopback, and a planner on a
 //! session of its own.
 
-use fleet_glue::flags::{Mode, ZenohArgs};
-use planner_server::netsim::free_loopback_port;
+use fleet_glue::flags::{open_on_free_loopback_port, Mode, ZenohArgs};
 use planner_server::server::{serve, ServerSettings};
 use std::future::IntoFuture;
 use std::time::Duration;
@@ -36,12 +35,19 @@ pub struct Router {
 
 impl Router {
     pub async fn start() -> Self {
-        let port = free_loopback_port().expect("free port");
-        let endpoint = format!("tcp/127.0.0.1:{port}");
-        let args = ZenohArgs::loopback(Mode::Router, &[], std::slice::from_ref(&endpoint));
-        let session = within(Duration::from_secs(10), "router", args.open())
-            .await
-            .expect("router opens");
+        let args = ZenohArgs::loopback(Mode::Router, &[], &[]);
+        let (session, endpoint) = within(
+            Duration::from_secs(30),
+            "router",
+            open_on_free_loopback_port(&args),
+        )
+        .await
+        .expect("router opens");
+        let port = endpoint
+            .rsplit(':')
+            .next()
+            .and_then(|p| p.parse().ok())
+            .expect("the endpoint ends in its port");
         Self {
             endpoint,
             port,

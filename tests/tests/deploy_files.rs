@@ -1,8 +1,8 @@
 //! The files in deploy/ say what the code does: the example settings are the defaults, and
 //! the Zenoh configs load and connect.
 
+use fleet_glue::flags::open_on_free_loopback_port;
 use fleet_glue::flags::ZenohArgs;
-use planner_server::netsim::free_loopback_port;
 use planner_server::server::ServerSettings;
 use robot_agent::agent::AgentSettings;
 use std::path::PathBuf;
@@ -43,24 +43,21 @@ fn with_config(name: &str, connect: &[String], listen: &[String]) -> ZenohArgs {
 /// The router and client configs, pointed at loopback by flags, make a working fleet link.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_zenoh_configs_load_and_connect() {
-    let port = free_loopback_port().expect("free port");
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let router_args = with_config("zenoh/router.json5", &[], std::slice::from_ref(&endpoint));
+    let router_args = with_config("zenoh/router.json5", &[], &[]);
     let config = router_args.to_config().expect("router.json5 loads");
     assert_eq!(config.get_json("mode").expect("mode"), "\"router\"");
     // The router keeps commands as long as the planner's own session does.
     for &(field, value) in fleet_glue::flags::BUSY_LINK_DEFAULTS {
         assert_eq!(config.get_json(field).expect(field), value, "{field}");
     }
-    let client_args = with_config("zenoh/client.json5", std::slice::from_ref(&endpoint), &[]);
-    let config = client_args.to_config().expect("client.json5 loads");
-    assert_eq!(config.get_json("mode").expect("mode"), "\"client\"");
-
     let limit = Duration::from_secs(20);
-    let router = tokio::time::timeout(limit, router_args.open())
+    let (router, endpoint) = tokio::time::timeout(limit, open_on_free_loopback_port(&router_args))
         .await
         .expect("in time")
         .expect("router opens");
+    let client_args = with_config("zenoh/client.json5", std::slice::from_ref(&endpoint), &[]);
+    let config = client_args.to_config().expect("client.json5 loads");
+    assert_eq!(config.get_json("mode").expect("mode"), "\"client\"");
     let a = tokio::time::timeout(limit, client_args.open())
         .await
         .expect("in time")

@@ -172,6 +172,36 @@ impl ZenohArgs {
     }
 }
 
+/// How many ports [`open_on_free_loopback_port`] tries.
+const FREE_PORT_ATTEMPTS: usize = 8;
+
+/// Opens a session as `args` say but listening on a free loopback port (their `listen` is
+/// replaced), and returns it with the endpoint it listens on: what tests and single-machine
+/// runs need to reach it. Zenoh cannot report a port it chose itself, so a port is found by
+/// binding port 0 and releasing it; should another process take it before Zenoh binds it, the
+/// open fails and another port is tried.
+pub async fn open_on_free_loopback_port(
+    args: &ZenohArgs,
+) -> Result<(zenoh::Session, String), TransportError> {
+    let mut last = None;
+    for _ in 0..FREE_PORT_ATTEMPTS {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .map_err(|e| TransportError::Open(format!("no free loopback port: {e}")))?
+            .port();
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let attempt = ZenohArgs {
+            listen: vec![endpoint.clone()],
+            ..args.clone()
+        };
+        match attempt.open().await {
+            Ok(session) => return Ok((session, endpoint)),
+            Err(e) => last = Some(e),
+        }
+    }
+    Err(last.unwrap_or_else(|| TransportError::Open("no free loopback port".into())))
+}
+
 /// Maps a zenoh error from declaring `what` on `key` into a [`TransportError`].
 pub fn declare_error<'k>(
     what: &'static str,
