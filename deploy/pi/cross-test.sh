@@ -10,7 +10,7 @@
 #     the cross linker and C library (gcc-aarch64-linux-gnu, libc6-dev-arm64-cross), qemu-user,
 #     python3 (apt-get, as root or through sudo);
 #  2. cargo build --profile pi -p robot-agent --target aarch64-unknown-linux-gnu (linker from
-#     .cargo/config.toml) and cargo build --release -p planner-server, both --locked;
+#     .cargo/config.toml) and cargo build --release -p planner-server -p robot-agent, --locked;
 #  3. starts `planner-server serve` as the router on a loopback port, runs the aarch64
 #     `robot-agent run --driver sim` on deploy/worlds/paper.toml under
 #     `qemu-aarch64 -L /usr/aarch64-linux-gnu` as its client, polls `planner-server status
@@ -79,12 +79,11 @@ cargo build --profile pi -p robot-agent --target "$target" --bin robot-agent --l
     || fail "cross-build of robot-agent for $target (profile pi)"
 pi_build_s=$(secs "$t" "$(now)")
 t=$(now)
-cargo build --release -p planner-server --locked || fail "host build of planner-server"
+# The host's agent only for the size comparison; built with the planner, they share their
+# dependencies' builds.
+cargo build --release -p planner-server -p robot-agent --locked \
+    || fail "host build of planner-server and robot-agent"
 host_build_s=$(secs "$t" "$(now)")
-if [ ! -x "$x86_agent" ]; then
-    cargo build --release -p robot-agent --bin robot-agent --locked \
-        || fail "host release build of robot-agent (for the size comparison)"
-fi
 file_out=$(file -b "$pi_bin" 2>/dev/null || true)
 case "$file_out" in
     ''|*aarch64*|*ARM\ aarch64*) ;;

@@ -3,7 +3,8 @@
 
 use crate::report::median_p99_us;
 use crate::sim::{self, RobotRun, SimConfig};
-use fleet_sim::world::{World, WorldError};
+use fleet_sim::geometry::Footprint;
+use fleet_sim::world::{LidarSettings, ObstacleSpec, RobotSpec, World, WorldError, WorldParts};
 use planner_core::perception::{ModelKind, PerceptionSettings};
 use planner_core::planner::PlanError;
 use planner_core::safety::{Controller, SafetySettings};
@@ -55,9 +56,7 @@ pub fn random_world(seed: u64, index: usize, p: &WorldParams) -> World {
     let length = rng.random_range(p.min_length_m..=p.max_length_m);
     let goal = [length, 0.0];
     let count = rng.random_range(p.min_obstacles..=p.max_obstacles);
-    let mut text = format!(
-        "name = \"random-{seed}-{index}\"\nrobot_radius = {ROBOT_RADIUS_M}\n\n[lidar]\nnoise_std = 0.01\n\n"
-    );
+    let mut obstacles = Vec::new();
     let mut placed: Vec<([f64; 2], f64)> = Vec::new();
     let keep_out = ROBOT_RADIUS_M + p.clear_m;
     let mut attempts = 0;
@@ -78,31 +77,46 @@ pub fn random_world(seed: u64, index: usize, p: &WorldParams) -> World {
         if placed.iter().any(|&(c, r)| !clear_of(c, r)) {
             continue;
         }
+        let at = [round4(center[0]), round4(center[1])];
         if rng.random_bool(0.5) {
             let (w, h) = (size, rng.random_range(0.3..=1.0) * size);
             let yaw = rng.random_range(-3.2..3.2);
-            let _ = write!(
-                text,
-                "[[obstacles]]\nkind = \"rect\"\ncenter = [{:.4}, {:.4}]\nsize = [{w:.4}, {h:.4}]\nyaw = {yaw:.4}\n\n",
-                center[0], center[1]
-            );
+            obstacles.push(ObstacleSpec::Rect {
+                center: at,
+                size: [round4(w), round4(h)],
+                yaw: round4(yaw),
+            });
         } else {
-            let _ = write!(
-                text,
-                "[[obstacles]]\nkind = \"circle\"\ncenter = [{:.4}, {:.4}]\nradius = {:.4}\n\n",
-                center[0],
-                center[1],
-                0.5 * size
-            );
+            obstacles.push(ObstacleSpec::Circle {
+                center: at,
+                radius: round4(0.5 * size),
+            });
         }
         placed.push((center, reach));
     }
-    let _ = write!(
-        text,
-        "[[robots]]\nid = \"tb3_0\"\nstart = [0.0, 0.0, 0.0]\ngoal = [{length:.4}, 0.0]\n"
-    );
-    World::from_toml(Path::new("random.toml"), &text)
-        .expect("generated worlds keep start and goal clear and every value valid")
+    World::new(WorldParts {
+        name: format!("random-{seed}-{index}"),
+        robot_radius_m: ROBOT_RADIUS_M,
+        footprint: Footprint::Burger,
+        lidar: LidarSettings {
+            noise_std: 0.01,
+            ..LidarSettings::default()
+        },
+        obstacles,
+        robots: vec![RobotSpec {
+            id: "tb3_0".into(),
+            start: [0.0, 0.0, 0.0],
+            goal: [round4(length), 0.0],
+        }],
+    })
+    .expect("generated worlds keep start and goal clear and every value valid")
+}
+
+/// `x` to the 0.1 mm that world files are written with, so that a generated world is the one
+/// its file would give (and the random suite's figures stay comparable from run to run of
+/// this code): the nearest double to `x` printed with four decimals.
+fn round4(x: f64) -> f64 {
+    format!("{x:.4}").parse().unwrap_or(x)
 }
 
 /// One configuration the evaluation runs: a model and a controller with their settings.

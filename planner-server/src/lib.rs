@@ -8,5 +8,6 @@ pub mod eval;
 pub mod inspect;
 pub mod netsim;
 pub mod report;
+pub mod runs;
 pub mod server;
 pub mod sim;

@@ -11,13 +11,13 @@ use planner_core::perception::{
 };
 use planner_core::safety::{Controller, QpSolver, SafetySettings};
 use planner_server::inspect::{inspect, InspectInput, InspectReport};
-use planner_server::netsim::{self, NetSimOptions};
 use planner_server::report;
+use planner_server::runs::{self, RunTransport};
 use planner_server::server::{self, ServerSettings};
-use planner_server::sim::{self, RobotRun, SimConfig};
+use planner_server::sim::SimConfig;
 use proto::clock::MonotonicClock;
 use proto::keys::Keys;
-use proto::msg::{self, Goal, Message};
+use proto::msg::Goal;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -52,177 +52,52 @@ struct TransportArgs {
     router: Option<String>,
 }
 
-fn tokio_runtime() -> Result<tokio::runtime::Runtime> {
-    let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
-    Ok(tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(threads.max(2))
-        .enable_all()
-        .build()?)
+impl TransportArgs {
+    fn transport(&self) -> RunTransport {
+        if self.in_process {
+            RunTransport::InProcess
+        } else {
+            RunTransport::OverZenoh {
+                realtime: self.realtime,
+                router: self.router.clone(),
+            }
+        }
+    }
 }
 
-/// Runs `world` with `model` under `controller` and writes its files into `dir`.
-fn simulate_into(
-    world: &World,
-    model: ModelKind,
-    controller: Controller,
-    seed: u64,
-    max_time_s: f64,
-    dir: &Path,
-    transport: &TransportArgs,
-) -> Result<Vec<RobotRun>> {
-    let eval = planner_server::eval::EvalConfig::new(model, controller);
-    let config = SimConfig {
-        perception: eval.perception,
-        safety: eval.safety,
-        seed,
-        max_time_s,
-        ..SimConfig::default()
-    };
-    config.perception.validate()?;
-    sim::safety_for(world, &config.safety).validate()?;
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let runs = if transport.in_process {
-        sim::run(world, &config, &MonotonicClock::starting_now())?
-    } else {
-        let opts = NetSimOptions {
-            realtime: transport.realtime,
-            router: transport.router.clone(),
-            ..NetSimOptions::default()
-        };
-        tokio_runtime()?.block_on(netsim::run_over_zenoh(world, &config, &opts))?
-    };
-    for run in &runs {
-        write(
-            &dir.join(format!("{}.csv", run.summary.id)),
-            &report::trace_csv(&run.trace),
-        )?;
+/// One line per file a run wrote.
+fn print_written(written: &runs::Written) {
+    for path in &written.0 {
+        println!("wrote {}", path.display());
     }
-    write(
-        &dir.join("summary.json"),
-        &report::summary_json(world, model, controller, seed, &runs),
-    )?;
-    for run in &runs {
-        let (median, p99) = report::median_p99_us(&run.plan_ns);
-        tracing::info!(
-            robot = %run.summary.id, model = %model, reached = run.summary.reached,
-            collided = run.summary.collided, time_s = run.summary.time_s,
-            path_m = run.summary.path_length_m, plan_median_us = median, plan_p99_us = p99,
-            "run finished"
-        );
-    }
-    Ok(runs)
 }
 
 fn run_sim(args: SimArgs) -> Result<()> {
     positive_s("--max-time", args.max_time)?;
     let world = World::from_file(&args.world)?;
-    let runs = simulate_into(
+    let mut written = runs::Written::default();
+    let results = runs::simulate_into(
         &world,
-        args.model,
-        args.controller,
+        (args.model, args.controller),
         args.seed,
         args.max_time,
         &args.out,
-        &args.transport,
+        &args.transport.transport(),
+        &mut written,
     )?;
     println!(
         "{}",
-        report::summary_json(&world, args.model, args.controller, args.seed, &runs)
+        report::summary_json(&world, args.model, args.controller, args.seed, &results)
     );
-    println!("wrote {}", args.out.display());
+    print_written(&written);
     Ok(())
 }
 
 fn run_demo(args: DemoArgs) -> Result<()> {
     let world = World::from_file(&args.world)?;
-    let kinds = [
-        ModelKind::CircleCentroid,
-        ModelKind::EllipsePaper,
-        ModelKind::EllipseMvee,
-    ];
-    let mut results: Vec<(ModelKind, Vec<RobotRun>)> = Vec::new();
-    for kind in kinds {
-        let runs = simulate_into(
-            &world,
-            kind,
-            Controller::Paper,
-            args.seed,
-            60.0,
-            &args.out.join(kind.name()),
-            &args.transport,
-        )?;
-        results.push((kind, runs));
-    }
-    // Beside the paper's method, the default configuration on the same world.
-    let default_runs = simulate_into(
-        &world,
-        ModelKind::default(),
-        Controller::default(),
-        args.seed,
-        60.0,
-        &args.out.join("default"),
-        &args.transport,
-    )?;
-    println!(
-        "# {}: the paper's experiment (seed {})\n",
-        world.name, args.seed
-    );
-    println!("## Runs (Table 2 and more)\n");
-    println!("The paper's controller (fixed speed, eq. 12 inflation) with each model, then the default configuration (`ellipse-mvee / clearance`: exact clearance, v and omega decided together, concave clusters split). QP: barriers and the QP solve; plan: perception and QP. min h: eq. 9/12's value for the paper's rows, the clearance beyond the margin (m) for the default. Times vary run to run; the files do not.\n");
-    println!("| model | reached | contact | time (s) | path length (m) | min clearance (m) | min h | QP median (us) | QP p99 (us) | plan median (us) | plan p99 (us) | infeasible | fallbacks |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    let default_label = format!("{} / clearance (default)", ModelKind::default());
-    let labelled = results
-        .iter()
-        .map(|(kind, runs)| (kind.to_string(), runs))
-        .chain(std::iter::once((default_label, &default_runs)));
-    for (kind, runs) in labelled {
-        for run in runs {
-            let s = &run.summary;
-            let (median, p99) = report::median_p99_us(&run.plan_ns);
-            let (qp_median, qp_p99) = report::median_p99_us(&run.qp_ns);
-            println!(
-                "| {kind} | {} | {} | {:.1} | {:.4} | {:.4} | {:.4} | {qp_median:.1} | {qp_p99:.1} | {median:.1} | {p99:.1} | {} | {} |",
-                s.reached, s.collided, s.time_s, s.path_length_m, s.min_clearance_m, s.min_h, s.qp_infeasible, s.fallbacks
-            );
-        }
-    }
-    // Areas: every model fitted to the same (largest) cluster of each obstacle, taken from
-    // our ellipse's run.
-    let d_safe_m = sim::safety_for(&world, &SafetySettings::paper()).d_safe_m();
-    let (_, ours) = &results[results.len() - 1];
-    let rows = ours
-        .first()
-        .map(|run| report::area_rows(&world, run, &kinds, &ModelSettings::default()))
-        .unwrap_or_default();
-    println!(
-        "\n## Enclosing areas without d_safe (Table 3)\n\n{}",
-        report::area_table(&rows, 0.0)
-    );
-    println!(
-        "## Enclosing areas with d_safe = {d_safe_m:.3} m (Table 4)\n\n{}",
-        report::area_table(&rows, d_safe_m)
-    );
-    println!(
-        "## Share of each cluster's points inside the model\n\n{}",
-        report::coverage_table(&rows)
-    );
-    let first_runs: Vec<(ModelKind, &RobotRun)> = results
-        .iter()
-        .filter_map(|(k, runs)| runs.first().map(|r| (*k, r)))
-        .collect();
-    write(
-        &args.out.join("trajectories.svg"),
-        &report::trajectories_svg(&world, &first_runs, &rows, d_safe_m),
-    )?;
-    write(
-        &args.out.join("h_and_v.svg"),
-        &report::h_and_v_svg(&first_runs),
-    )?;
-    println!(
-        "figures and per-model runs written to {}",
-        args.out.display()
-    );
+    let demo = runs::demo(&world, args.seed, &args.out, &args.transport.transport())?;
+    print!("{}", demo.markdown);
+    print_written(&demo.written);
     Ok(())
 }
 
@@ -687,7 +562,7 @@ fn run_serve(args: ServeArgs) -> Result<()> {
          --allow-uncovering-model to serve it anyway",
         ModelKind::default()
     );
-    tokio_runtime()?.block_on(async {
+    runs::runtime()?.block_on(async {
         // Without --config, the planner starts from the settings for links that carry a
         // fleet (`deploy/zenoh/router.json5` sets the same).
         let session = args
@@ -722,35 +597,17 @@ fn run_goal(args: GoalArgs) -> Result<()> {
     let seq = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(1, |d| d.as_nanos() as u64);
-    let frame = msg::encode(&Message::Goal(Goal {
+    let goal = Goal {
         robot: robot.clone(),
         seq,
         x_m: args.x,
         y_m: args.y,
-    }))?;
-    tokio_runtime()?.block_on(async {
+    };
+    runs::runtime()?.block_on(async {
         let session = args.zenoh.open().await?;
-        let start = Instant::now();
-        // Puts made before the routes exist are lost: repeat until a planner reports it.
-        let confirmed = loop {
-            session
-                .put(keys.goal(&robot), frame.clone())
-                .await
-                .map_err(|e| anyhow::anyhow!("put on {}: {e}", keys.goal(&robot)))?;
-            let statuses = server::query_status(&session, &keys, Duration::from_millis(500)).await?;
-            let seen = statuses.iter().flat_map(|s| &s.robots).any(|r| {
-                r.robot == robot && r.goal == Some([args.x, args.y])
-            });
-            if seen {
-                break true;
-            }
-            if start.elapsed() > timeout {
-                break false;
-            }
-            tokio::time::sleep(Duration::from_millis(200)).await;
-        };
+        let confirmed = server::send_goal(&session, &keys, &goal, timeout).await;
         let _ = session.close().await;
-        if confirmed {
+        if confirmed? {
             println!("{robot}: goal ({}, {}) set", args.x, args.y);
             Ok(())
         } else {
@@ -766,11 +623,9 @@ fn run_goal(args: GoalArgs) -> Result<()> {
 fn run_status(args: StatusArgs) -> Result<()> {
     let timeout = positive_s("--timeout", args.timeout)?;
     let keys = Keys::new(&args.prefix)?;
-    let statuses = tokio_runtime()?.block_on(async {
+    let statuses = runs::runtime()?.block_on(async {
         let session = args.zenoh.open().await?;
-        // Give the session a moment to find the planners before asking.
-        tokio::time::sleep(Duration::from_millis(300)).await;
-        let out = server::query_status(&session, &keys, timeout).await;
+        let out = server::query_status_until_answered(&session, &keys, timeout).await;
         let _ = session.close().await;
         out
     })?;

@@ -28,6 +28,11 @@ use robot_agent::gate::{CommandGate, Verdict};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+/// The planner's deadline, scan budget and odometry wait in lockstep: no limit. The settings
+/// are milliseconds of wall time, and in lockstep the robots wait for every answer, so an hour
+/// is never reached; it stays far from the overflow a `u64::MAX` would risk in their sums.
+const LOCKSTEP_NO_LIMIT_MS: u64 = 3_600_000;
+
 /// How a simulated fleet is run over Zenoh.
 #[derive(Clone, Debug)]
 pub struct NetSimOptions {
@@ -299,10 +304,10 @@ pub async fn run_over_zenoh(
     server.safety = safety_for(world, &config.safety);
     if !opts.realtime {
         // Simulated time stands still while the planner works: nothing can be late.
-        server.deadline_ms = 3_600_000;
-        server.scan_budget_ms = 3_600_000;
+        server.deadline_ms = LOCKSTEP_NO_LIMIT_MS;
+        server.scan_budget_ms = LOCKSTEP_NO_LIMIT_MS;
         // Every scan is planned from the pose it was taken at, however late that arrives.
-        server.odom_wait_ms = 3_600_000;
+        server.odom_wait_ms = LOCKSTEP_NO_LIMIT_MS;
     }
     server.validate()?;
     let keys = Keys::new(&server.prefix)

@@ -63,6 +63,24 @@ pub fn summary_json(
     serde_json::to_string_pretty(&file).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
 }
 
+/// Table 2 and more: one row per robot run, under the label of its configuration.
+pub fn runs_table(labelled: &[(String, &[RobotRun])]) -> String {
+    let mut out = String::from("| model | reached | contact | time (s) | path length (m) | min clearance (m) | min h | QP median (us) | QP p99 (us) | plan median (us) | plan p99 (us) | infeasible | fallbacks |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for (label, runs) in labelled {
+        for run in *runs {
+            let s = &run.summary;
+            let (median, p99) = median_p99_us(&run.plan_ns);
+            let (qp_median, qp_p99) = median_p99_us(&run.qp_ns);
+            let _ = writeln!(
+                out,
+                "| {label} | {} | {} | {:.1} | {:.4} | {:.4} | {:.4} | {qp_median:.1} | {qp_p99:.1} | {median:.1} | {p99:.1} | {} | {} |",
+                s.reached, s.collided, s.time_s, s.path_length_m, s.min_clearance_m, s.min_h, s.qp_infeasible, s.fallbacks
+            );
+        }
+    }
+    out
+}
+
 /// Median and 99th percentile of `ns`, in microseconds.
 pub fn median_p99_us(ns: &[u64]) -> (f64, f64) {
     let mut v = ns.to_vec();

@@ -8,13 +8,13 @@
 use fleet_glue::flags::{declare_error, TransportError};
 use fleet_glue::lock;
 use planner_core::perception::PerceptionSettings;
-use planner_core::planner::{status_name, PlanError, PlanStep, RobotPlanner};
+use planner_core::planner::{wire_status, PlanError, PlanStep, RobotPlanner};
 use planner_core::safety::{Neighbour, QpStatus, SafetySettings};
 use proto::clock::MonotonicClock;
 use proto::keys::Keys;
 use proto::msg::{self, Command, Message, Odom, RobotStatus, Scan, Status, Telemetry};
 use proto::stats::quantile_sorted;
-use proto::{Pose2, RobotId};
+use proto::{PlannerId, Pose2, RobotId};
 use serde::Deserialize;
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::future::Future;
@@ -78,7 +78,7 @@ impl ServerSettings {
     pub fn validate(&self) -> Result<(), ServerError> {
         let bad = |field: &'static str, reason: String| ServerError::Setting { field, reason };
         Keys::new(&self.prefix).map_err(|e| bad("prefix", e.to_string()))?;
-        RobotId::new(self.planner_id.clone()).map_err(|e| bad("planner_id", e.to_string()))?;
+        PlannerId::new(self.planner_id.clone()).map_err(|e| bad("planner_id", e.to_string()))?;
         if self.deadline_ms == 0 {
             return Err(bad("deadline_ms", "must be positive".into()));
         }
@@ -143,7 +143,7 @@ type Worker = (Arc<RobotSlot>, tokio::task::JoinHandle<()>);
 struct Shared {
     keys: Keys,
     settings: ServerSettings,
-    planner_id: RobotId,
+    planner_id: PlannerId,
     robots: Mutex<HashMap<RobotId, Worker>>,
     /// Operator goals by robot, kept across the robot's comings and goings: `(seq, xy)`.
     goals: Mutex<HashMap<RobotId, (u64, [f64; 2])>>,
@@ -227,7 +227,7 @@ pub async fn serve(
         reason: e.to_string(),
     })?;
     let planner_id =
-        RobotId::new(settings.planner_id.clone()).map_err(|e| ServerError::Setting {
+        PlannerId::new(settings.planner_id.clone()).map_err(|e| ServerError::Setting {
             field: "planner_id",
             reason: e.to_string(),
         })?;
@@ -558,7 +558,7 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
                 scan_seq: scan.seq,
                 models: step.model_telemetry(&odom.pose, planner.safety()),
                 solve_ns: step.plan_ns,
-                status: status_name(&step.command.status).into(),
+                status: wire_status(&step.command.status),
                 fallback: step.command.fallback,
             };
             if let Ok(bytes) = msg::encode(&Message::Telemetry(t)) {
@@ -618,6 +618,68 @@ pub async fn query_status(
     }
     out.sort_by(|a, b| a.planner.as_str().cmp(b.planner.as_str()));
     Ok(out)
+}
+
+/// Puts `goal` on its robot's goal key until a planner's status reports it, or `timeout`
+/// passes: puts made before the routes exist are lost, so one put is not enough. Whether a
+/// planner confirmed it.
+pub async fn send_goal(
+    session: &zenoh::Session,
+    keys: &Keys,
+    goal: &proto::msg::Goal,
+    timeout: Duration,
+) -> Result<bool, TransportError> {
+    let key = keys.goal(&goal.robot);
+    let frame = msg::encode(&Message::Goal(goal.clone())).map_err(|e| TransportError::Declare {
+        what: "goal encoding",
+        key: key.clone(),
+        reason: e.to_string(),
+    })?;
+    let start = Instant::now();
+    loop {
+        session
+            .put(key.clone(), frame.clone())
+            .await
+            .map_err(declare_error("put", &key))?;
+        let statuses = query_status(session, keys, Duration::from_millis(500)).await?;
+        let seen = statuses
+            .iter()
+            .flat_map(|s| &s.robots)
+            .any(|r| r.robot == goal.robot && r.goal == Some([goal.x_m, goal.y_m]));
+        if seen {
+            return Ok(true);
+        }
+        if start.elapsed() > timeout {
+            return Ok(false);
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+}
+
+/// [`query_status`], asked again until some planner answers or `timeout` has passed: a new
+/// session's first query can go out before it has found the planners' queryables, and finds
+/// none. Each round waits at most `QUERY_ROUND` for its replies.
+pub async fn query_status_until_answered(
+    session: &zenoh::Session,
+    keys: &Keys,
+    timeout: Duration,
+) -> Result<Vec<Status>, TransportError> {
+    const QUERY_ROUND: Duration = Duration::from_millis(500);
+    let start = Instant::now();
+    loop {
+        let left = timeout.saturating_sub(start.elapsed());
+        let out = query_status(
+            session,
+            keys,
+            left.min(QUERY_ROUND).max(Duration::from_millis(1)),
+        )
+        .await?;
+        if !out.is_empty() || start.elapsed() >= timeout {
+            return Ok(out);
+        }
+        // A query that found no queryable returns at once: do not spin.
+        tokio::time::sleep(Duration::from_millis(50).min(left)).await;
+    }
 }
 
 #[cfg(test)]

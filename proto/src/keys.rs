@@ -81,7 +81,7 @@ impl Keys {
         self.robot_key(robot, "telemetry")
     }
     /// The status queryable of planner `planner_id`.
-    pub fn status(&self, planner_id: &RobotId) -> String {
+    pub fn status(&self, planner_id: &crate::PlannerId) -> String {
         format!("{}/planner/{}/status", self.prefix, planner_id)
     }
 
@@ -115,7 +115,7 @@ mod tests {
         assert_eq!(k.goal(&r), "fleet/tb3_0/goal");
         assert_eq!(k.alive(&r), "fleet/tb3_0/alive");
         assert_eq!(k.telemetry(&r), "fleet/tb3_0/telemetry");
-        let p = RobotId::new("main").expect("valid");
+        let p = crate::PlannerId::new("main").expect("valid");
         assert_eq!(k.status(&p), "fleet/planner/main/status");
         assert_eq!(k.all("scan"), "fleet/*/scan");
         assert_eq!(k.robot_of("fleet/tb3_0/scan", "scan"), Some(r));

@@ -52,17 +52,58 @@ impl From<RobotId> for String {
     }
 }
 
-/// Why a string is not a valid robot id.
+/// Why a string is not a valid robot or planner id.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum RobotIdError {
-    #[error("robot id is empty")]
+    #[error("the id is empty")]
     Empty,
-    #[error("robot id {id:?} is longer than {max} bytes")]
+    #[error("id {id:?} is longer than {max} bytes")]
     TooLong { id: String, max: usize },
-    #[error(
-        "robot id {id:?} contains {ch:?}: only ASCII letters, digits, '_' and '-' are allowed"
-    )]
+    #[error("id {id:?} contains {ch:?}: only ASCII letters, digits, '_' and '-' are allowed")]
     BadChar { id: String, ch: char },
+}
+
+/// The identifier of one planner, the segment of its status key
+/// (`fleet/planner/<id>/status`): the rules of a [`RobotId`], a type of its own so that one is
+/// never taken for the other.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub struct PlannerId(String);
+
+impl PlannerId {
+    pub fn new(id: impl Into<String>) -> Result<Self, RobotIdError> {
+        RobotId::new(id).map(|r| Self(r.0))
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+impl TryFrom<String> for PlannerId {
+    type Error = RobotIdError;
+    fn try_from(s: String) -> Result<Self, Self::Error> {
+        Self::new(s)
+    }
+}
+
+impl From<PlannerId> for String {
+    fn from(id: PlannerId) -> Self {
+        id.0
+    }
+}
+
+impl fmt::Display for PlannerId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::str::FromStr for PlannerId {
+    type Err = RobotIdError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::new(s)
+    }
 }
 
 impl RobotId {

@@ -10,7 +10,7 @@ use crate::{LaserScan, Pose2, RobotId};
 use serde::{Deserialize, Serialize};
 
 /// Bumped on any change to the encoding of any message.
-pub const PROTOCOL_VERSION: u16 = 2;
+pub const PROTOCOL_VERSION: u16 = 3;
 
 /// The largest frame accepted: a 4096-beam scan is about 16 KiB.
 pub const MAX_FRAME_BYTES: usize = 256 * 1024;
@@ -70,6 +70,35 @@ pub struct ModelTelemetry {
     pub h: f64,
 }
 
+/// How a plan step ended, as the wire and the files name it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlanStatus {
+    /// Every safety row holds.
+    Solved,
+    /// No command satisfies every row: the robot got the fallback.
+    Infeasible,
+    /// The solver failed: the robot got the fallback.
+    SolverError,
+    /// Inside the goal tolerance: stopped.
+    AtGoal,
+    /// The scan or pose could not be trusted: stopped.
+    SensorFault,
+}
+
+impl PlanStatus {
+    /// `solved`, `infeasible`, `solver-error`, `at-goal` or `sensor-fault`.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlanStatus::Solved => "solved",
+            PlanStatus::Infeasible => "infeasible",
+            PlanStatus::SolverError => "solver-error",
+            PlanStatus::AtGoal => "at-goal",
+            PlanStatus::SensorFault => "sensor-fault",
+        }
+    }
+}
+
 /// What the planner made of one scan.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Telemetry {
@@ -77,8 +106,7 @@ pub struct Telemetry {
     pub scan_seq: u64,
     pub models: Vec<ModelTelemetry>,
     pub solve_ns: u64,
-    /// `solved`, `infeasible`, `solver-error` or `at-goal`.
-    pub status: String,
+    pub status: PlanStatus,
     pub fallback: bool,
 }
 
@@ -115,7 +143,7 @@ pub struct RobotStatus {
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Status {
-    pub planner: RobotId,
+    pub planner: crate::PlannerId,
     /// Robots with a live token, by id.
     pub robots: Vec<RobotStatus>,
     /// Frames on fleet keys that named no live robot or did not decode at all.
@@ -265,7 +293,7 @@ mod tests {
     }
 
     /// Pinned bytes: a change here is a wire-format change and must bump the version.
-    /// Worked by hand: 02 version, 02 variant Command, 05 "tb3_0", 2a seq 42, varints of
+    /// Worked by hand: 03 version, 02 variant Command, 05 "tb3_0", 2a seq 42, varints of
     /// 1e9 and 1.15e9 ns, then 0.2 and -1.5 as little-endian f64.
     #[test]
     fn golden_command_bytes() {
@@ -273,7 +301,7 @@ mod tests {
         let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
         assert_eq!(
             hex,
-            "0202057462335f302a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf"
+            "0302057462335f302a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf"
         );
         assert_eq!(decode(&bytes), Ok(command()));
     }
@@ -287,7 +315,7 @@ mod tests {
             decode(&wrong_version),
             Err(DecodeError::UnknownVersion {
                 found: 1,
-                expected: 2
+                expected: PROTOCOL_VERSION
             })
         );
         let mut trailing = good.clone();
@@ -406,7 +434,7 @@ mod tests {
                             })
                             .collect(),
                         solve_ns: scan_seq / 2,
-                        status: "solved".into(),
+                        status: PlanStatus::Solved,
                         fallback,
                     }
                 )),
@@ -415,7 +443,7 @@ mod tests {
                 prop::collection::vec((id_strategy(), any::<u64>()), 0..5)
             )
                 .prop_map(|(planner, rs)| Message::Status(Status {
-                    planner,
+                    planner: crate::PlannerId::new(planner.as_str()).expect("same rules"),
                     robots: rs
                         .into_iter()
                         .map(|(robot, n)| RobotStatus {

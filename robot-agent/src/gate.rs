@@ -131,11 +131,6 @@ impl CommandGate {
         }
     }
 
-    /// The scan the held command answers, if one is held.
-    pub fn held_scan_seq(&self) -> Option<u64> {
-        self.held.map(|h| h.scan_seq)
-    }
-
     /// When the last watchdog stop was commanded (robot clock): the first call of
     /// [`Self::velocity`] after the hold ran out.
     pub fn last_stop_ns(&self) -> Option<u64> {

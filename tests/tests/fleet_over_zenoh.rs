@@ -438,7 +438,7 @@ async fn garbage_on_every_fleet_key_is_counted_and_survived() {
     })
     .await;
     let ghost = RobotId::new("ghost").expect("id");
-    let status_key = keys.status(&RobotId::new("main").expect("id"));
+    let status_key = keys.status(&proto::PlannerId::new("main").expect("id"));
     for round in 0..10u64 {
         for id in fleet.ids.iter().chain([&ghost]) {
             let frames = garbage(round);

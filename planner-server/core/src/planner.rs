@@ -11,7 +11,7 @@ use crate::safety::{
 };
 use nalgebra::Point2;
 use proto::clock::Clock;
-use proto::msg::ModelTelemetry;
+use proto::msg::{ModelTelemetry, PlanStatus};
 use proto::{burger, LaserScan, Pose2};
 
 /// Why a planner could not be made: its settings, named by field.
@@ -58,15 +58,20 @@ impl PlanStep {
     }
 }
 
-/// The wire name of a QP outcome.
-pub fn status_name(s: &QpStatus) -> &'static str {
+/// A QP outcome as the wire carries it (without its reason text).
+pub fn wire_status(s: &QpStatus) -> PlanStatus {
     match s {
-        QpStatus::Solved => "solved",
-        QpStatus::Infeasible => "infeasible",
-        QpStatus::SolverError(_) => "solver-error",
-        QpStatus::AtGoal => "at-goal",
-        QpStatus::SensorFault(_) => "sensor-fault",
+        QpStatus::Solved => PlanStatus::Solved,
+        QpStatus::Infeasible => PlanStatus::Infeasible,
+        QpStatus::SolverError(_) => PlanStatus::SolverError,
+        QpStatus::AtGoal => PlanStatus::AtGoal,
+        QpStatus::SensorFault(_) => PlanStatus::SensorFault,
     }
+}
+
+/// The name of a QP outcome: [`PlanStatus::name`] of its [`wire_status`].
+pub fn status_name(s: &QpStatus) -> &'static str {
+    wire_status(s).name()
 }
 
 /// A robot's planner: its settings, validated once, and the perception buffers and QP

@@ -50,13 +50,12 @@ pub struct ZenohArgs {
 /// when no `--config` file is given.
 ///
 /// A droppable message (all of zenoh's data is, by default) waits at most `wait_before_drop`
-/// for a free batch in its link's queue. Zenoh's 1 ms is tuned for throughput on an idle
-/// machine; with 200 robots at 10 Hz, the planner as router and the swarm sharing two cores,
-/// queues briefly had no free batch for longer, and 5 to 25 of 20 000 scans per 10 s run went
-/// unanswered (the planner answered every scan it received). At 10 ms on both sides none were
-/// lost in five runs, at no cost to the median. A frame that waited 10 ms is still well inside
-/// a command's 150 ms deadline and a scan's 100 ms budget; one that cannot be queued in 10 ms
-/// is better dropped, and the robot's hold covers a lost command.
+/// for a free batch in its link's queue. Zenoh's 1 ms suits an idle machine; a link carrying
+/// hundreds of robots on a busy one can be without a free batch for longer, and then drops
+/// scans the planner would have answered in time. 10 ms lets those through: a frame that
+/// waited 10 ms is still well inside a command's 150 ms deadline and a scan's 100 ms budget,
+/// while one that cannot be queued in 10 ms is better dropped (the robot's hold covers a lost
+/// command). The figures behind the choice are in BENCHMARKS.md, "The fleet over Zenoh".
 pub const BUSY_LINK_DEFAULTS: &[(&str, &str)] = &[(
     "transport/link/tx/queue/congestion_control/drop/wait_before_drop",
     "10000",

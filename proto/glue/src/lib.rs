@@ -39,8 +39,11 @@ pub async fn shutdown_signal() {
 /// lines, 3 everything of every crate. `RUST_LOG`, when set, decides instead.
 pub fn init_tracing(verbose: u8) {
     use std::io::IsTerminal;
+    // A peer or client that starts before anyone it could connect to is up makes zenoh warn
+    // that its scouting delay elapsed; it goes on connecting as it should, so at the quiet
+    // level that one warning is left out.
     let filter = match verbose {
-        0 => "warn",
+        0 => "warn,zenoh::net::runtime::orchestrator=error",
         1 => "warn,planner_server=info,planner_core=info,robot_agent=info,fleet_swarm=info,fleet_glue=info",
         2 => "info,planner_server=debug,planner_core=debug,robot_agent=debug,fleet_swarm=debug,fleet_glue=debug,zenoh=warn",
         _ => "debug",

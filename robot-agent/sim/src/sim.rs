@@ -213,8 +213,8 @@ goal = [2.0, 0.0]
     fn driving_into_an_obstacle_is_a_contact_and_stops_the_robot() {
         // The Burger's front face (x = 0.038 m ahead of the axis, spanning y = +-0.070 m)
         // meets the circle's nearest point (0.8, 0): contact with the axis at 0.8 - 0.038 =
-        // 0.762 m, stopped within one 0.002 m step of it. (Under the disc model this figure
-        // was 1.0 - 0.2 - 0.105 = 0.695 m, kept below for the `disc` footprint.)
+        // 0.762 m, stopped within one 0.002 m step of it. (A disc of 0.105 m touches at
+        // 1.0 - 0.2 - 0.105 = 0.695 m: the next test.)
         let x_m = contact_x_m(ONE);
         assert!((x_m - 0.762).abs() < 0.003, "{x_m}");
     }

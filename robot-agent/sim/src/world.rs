@@ -126,12 +126,24 @@ impl ObstacleSpec {
     }
 }
 
+/// One robot as written in the file: its id, start `[x, y, theta]` and goal `[x, y]`.
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RobotSpec {
-    id: String,
-    start: [f64; 3],
-    goal: Vec2,
+pub struct RobotSpec {
+    pub id: String,
+    pub start: [f64; 3],
+    pub goal: Vec2,
+}
+
+/// What a world is made of, before it is checked ([`World::new`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct WorldParts {
+    pub name: String,
+    pub robot_radius_m: f64,
+    pub footprint: Footprint,
+    pub lidar: LidarSettings,
+    pub obstacles: Vec<ObstacleSpec>,
+    pub robots: Vec<RobotSpec>,
 }
 
 /// A robot of the world: where it starts and where it should go.
@@ -199,12 +211,6 @@ impl World {
             item,
             reason,
         };
-        if !(file.robot_radius.is_finite() && file.robot_radius > 0.0) {
-            return Err(item_err(
-                "robot_radius".into(),
-                format!("must be positive, got {}", file.robot_radius),
-            ));
-        }
         let footprint = match file.footprint.as_deref().unwrap_or("burger") {
             "burger" => Footprint::Burger,
             "disc" => Footprint::Disc {
@@ -217,28 +223,73 @@ impl World {
                 ))
             }
         };
-        check_lidar(&file.lidar)
-            .map_err(|(field, reason)| item_err(format!("lidar.{field}"), reason))?;
-
         let mut obstacles = Vec::with_capacity(file.obstacles.len());
         for (i, value) in file.obstacles.into_iter().enumerate() {
-            let item = format!("obstacles[{i}]");
-            let spec: ObstacleSpec = value
-                .try_into()
-                .map_err(|e: toml::de::Error| item_err(item.clone(), e.message().to_string()))?;
-            spec.check().map_err(|reason| item_err(item, reason))?;
+            let spec: ObstacleSpec = value.try_into().map_err(|e: toml::de::Error| {
+                item_err(format!("obstacles[{i}]"), e.message().to_string())
+            })?;
             obstacles.push(spec);
         }
-        let shapes: Vec<Shape> = obstacles.iter().map(ObstacleSpec::shape).collect();
-
-        let mut robots: Vec<RobotStart> = Vec::with_capacity(file.robots.len());
-        // The bodies at the start poses, index for index with `robots`.
-        let mut bodies: Vec<Shape> = Vec::with_capacity(file.robots.len());
-        let mut seen = HashSet::new();
+        let mut robots = Vec::with_capacity(file.robots.len());
         for (i, value) in file.robots.into_iter().enumerate() {
             let spec: RobotSpec = value.try_into().map_err(|e: toml::de::Error| {
                 item_err(format!("robots[{i}]"), e.message().to_string())
             })?;
+            robots.push(spec);
+        }
+        Self::assemble(
+            path,
+            WorldParts {
+                name: file.name,
+                robot_radius_m: file.robot_radius,
+                footprint,
+                lidar: file.lidar,
+                obstacles,
+                robots,
+            },
+        )
+    }
+
+    /// A world made in code rather than read from a file, checked as a file is; `name`
+    /// stands in for the file's path in messages.
+    pub fn new(parts: WorldParts) -> Result<Self, WorldError> {
+        let name = parts.name.clone();
+        Self::assemble(Path::new(&name), parts)
+    }
+
+    fn assemble(path: &Path, parts: WorldParts) -> Result<Self, WorldError> {
+        let item_err = |item: String, reason: String| WorldError::Item {
+            path: path.to_path_buf(),
+            item,
+            reason,
+        };
+        let WorldParts {
+            name,
+            robot_radius_m,
+            footprint,
+            lidar,
+            obstacles,
+            robots: specs,
+        } = parts;
+        if !(robot_radius_m.is_finite() && robot_radius_m > 0.0) {
+            return Err(item_err(
+                "robot_radius".into(),
+                format!("must be positive, got {robot_radius_m}"),
+            ));
+        }
+        check_lidar(&lidar)
+            .map_err(|(field, reason)| item_err(format!("lidar.{field}"), reason))?;
+        for (i, spec) in obstacles.iter().enumerate() {
+            spec.check()
+                .map_err(|reason| item_err(format!("obstacles[{i}]"), reason))?;
+        }
+        let shapes: Vec<Shape> = obstacles.iter().map(ObstacleSpec::shape).collect();
+
+        let mut robots: Vec<RobotStart> = Vec::with_capacity(specs.len());
+        // The bodies at the start poses, index for index with `robots`.
+        let mut bodies: Vec<Shape> = Vec::with_capacity(specs.len());
+        let mut seen = HashSet::new();
+        for (i, spec) in specs.into_iter().enumerate() {
             let item = format!("robots[{i}] ({})", spec.id);
             let id =
                 RobotId::new(spec.id.clone()).map_err(|e| item_err(item.clone(), e.to_string()))?;
@@ -286,10 +337,10 @@ impl World {
             bodies.push(body);
         }
         Ok(World {
-            name: file.name,
-            robot_radius_m: file.robot_radius,
+            name,
+            robot_radius_m,
             footprint,
-            lidar: file.lidar,
+            lidar,
             obstacles,
             shapes,
             robots,

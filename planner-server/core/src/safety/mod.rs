@@ -467,8 +467,8 @@ pub fn plan_command(
 
 /// One step of the paper's safety filter: the command for a robot at `state` going to `goal`
 /// among `obstacles`. `settings` must be valid ([`SafetySettings::validate`]). `workspace`
-/// keeps the Clarabel solver between steps of one robot (measured 6-22% faster than a fresh
-/// solver per step; `cargo bench -p planner-server --bench qp`).
+/// keeps the Clarabel solver between steps of one robot, so that a step does not pay for
+/// setting one up (BENCHMARKS.md, "The QP alone").
 pub fn safe_command(
     state: &Pose2,
     goal: [f64; 2],
