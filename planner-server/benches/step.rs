@@ -7,7 +7,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use planner_core::perception::PerceptionSettings;
 use planner_core::planner::RobotPlanner;
 use planner_core::safety::{QpSolver, SafetySettings};
-use planner_server::bench::{builtin_scene, BenchInput, SCENES};
+use planner_server::bench::{scene, BenchInput, SCENES};
 use std::hint::black_box;
 
 use proto::clock::NoClock;
@@ -22,7 +22,12 @@ fn step(c: &mut Criterion) {
                 ..
             },
             goal,
-        )) = builtin_scene(name)
+        )) = std::fs::read_to_string(
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join(format!("../deploy/worlds/{name}.toml")),
+        )
+        .ok()
+        .and_then(|text| scene(name, &text))
         else {
             continue;
         };

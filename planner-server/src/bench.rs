@@ -29,18 +29,15 @@ pub enum BenchInput {
     },
 }
 
-/// The built-in scenes: `paper` (the paper's three rectangles, 360 beams) and `room` (ten
-/// obstacles and four walls, 2048 beams), each the first scan of its world's robot.
+/// The built-in scenes, by name: `paper` (the paper's three rectangles, 360 beams) and `room`
+/// (ten obstacles and four walls, 2048 beams), each the first scan of its world's robot; the
+/// worlds are `deploy/worlds/<name>.toml`, which the binary carries.
 pub const SCENES: [&str; 2] = ["paper", "room"];
 
-/// A built-in scene and the goal of its robot; `None` for an unknown name.
-pub fn builtin_scene(name: &str) -> Option<(BenchInput, [f64; 2])> {
-    let text = match name {
-        "paper" => include_str!("../../deploy/worlds/paper.toml"),
-        "room" => include_str!("../../deploy/worlds/room.toml"),
-        _ => return None,
-    };
-    let world = World::from_toml(Path::new(name), text).ok()?;
+/// The scene of world `world_toml` (named `name` in messages): its first robot's first scan,
+/// and that robot's goal; `None` when the world does not parse or has no robot.
+pub fn scene(name: &str, world_toml: &str) -> Option<(BenchInput, [f64; 2])> {
+    let world = World::from_toml(Path::new(name), world_toml).ok()?;
     let robot = world.robots.first()?;
     let scan = fleet_sim::snapshot_scan(&world, 0, &robot.start, 0);
     let input = BenchInput::Scan {
@@ -171,7 +168,10 @@ mod tests {
     #[test]
     fn the_built_in_scenes_plan_and_report() {
         for name in SCENES {
-            let (input, goal) = builtin_scene(name).expect("scene");
+            let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join(format!("../deploy/worlds/{name}.toml"));
+            let text = std::fs::read_to_string(path).expect("shipped world");
+            let (input, goal) = scene(name, &text).expect("scene");
             let r = bench_plan(
                 &input,
                 goal,
@@ -188,6 +188,6 @@ mod tests {
             assert_eq!((r.median_ns, r.qp_median_ns), (2000, 1000));
             assert!(r.points >= 50 && r.clusters >= 2, "{name}: {r:?}");
         }
-        assert!(builtin_scene("nowhere").is_none());
+        assert!(scene("nowhere", "not = [a world").is_none());
     }
 }

@@ -309,6 +309,16 @@ struct BenchArgs {
     json: bool,
 }
 
+/// The worlds of the built-in bench scenes ([`planner_server::bench::SCENES`]), carried in
+/// the binary so that `bench --scene` works from any directory.
+fn scene_world(name: &str) -> Option<&'static str> {
+    match name {
+        "paper" => Some(include_str!("../../deploy/worlds/paper.toml")),
+        "room" => Some(include_str!("../../deploy/worlds/room.toml")),
+        _ => None,
+    }
+}
+
 fn run_bench(args: BenchArgs) -> Result<()> {
     let (input, scene_goal) = match (&args.scan, &args.points, &args.scene) {
         (Some(path), _, _) | (None, Some(path), _) => {
@@ -319,7 +329,8 @@ fn run_bench(args: BenchArgs) -> Result<()> {
         }
         (None, None, scene) => {
             let name = scene.as_deref().unwrap_or("paper");
-            planner_server::bench::builtin_scene(name)
+            scene_world(name)
+                .and_then(|text| planner_server::bench::scene(name, text))
                 .with_context(|| format!("unknown scene `{name}`"))?
         }
     };
