@@ -175,8 +175,8 @@ done
 echo "cross-test: planner $id listening on tcp/127.0.0.1:$port"
 
 t_run=$(now)
-qemu-aarch64 -L "$sysroot" "$pi_bin" run --driver sim --world "$world" --robot "$robot" \
-    "${zflags[@]}" -e "tcp/127.0.0.1:$port" >"$out/agent.log" 2>&1 &
+qemu-aarch64 -L "$sysroot" "$pi_bin" run --driver sim --world "$world" --robot "$robot" --json \
+    "${zflags[@]}" -e "tcp/127.0.0.1:$port" >"$out/agent.json" 2>"$out/agent.log" &
 agent_pid=$!
 reached=
 state=absent
@@ -215,9 +215,10 @@ if [ -z "$rc" ]; then
 fi
 agent_pid=
 [ "$rc" -eq 0 ] || { show_logs; fail "the aarch64 robot-agent exited with status $rc after SIGTERM"; }
-summary=$(grep -E "^$robot: [0-9]+ scans published, [0-9]+ commands applied" "$out/agent.log" || true)
-[ -n "$summary" ] || { show_logs; fail "the agent printed no summary line"; }
-applied=$(sed -E 's/.* ([0-9]+) commands applied.*/\1/' <<<"$summary")
+# The agent's exit summary, as `run --json` prints it: commands applied.
+applied=$(python3 -c 'import json, sys; print(json.load(sys.stdin)["gate"]["applied"])' \
+    <"$out/agent.json" 2>/dev/null || true)
+[ -n "$applied" ] || { show_logs; fail "the agent printed no JSON summary"; }
 [ "$applied" -gt 0 ] || { show_logs; fail "the agent's summary reports 0 commands applied"; }
 
 stop "$planner_pid"
@@ -226,7 +227,7 @@ planner_pid=
 [ "$planner_rc" -eq 0 ] || echo "cross-test: note: planner-server exited with status $planner_rc on SIGTERM"
 
 echo "== the agent's summary (aarch64 under qemu)"
-grep -E "^$robot: " "$out/agent.log"
+cat "$out/agent.json"
 echo "== sizes"
 echo "robot-agent aarch64, profile pi:  $(mib "$(stat -c %s "$pi_bin")")  $pi_bin"
 echo "robot-agent x86_64, release:      $(mib "$(stat -c %s "$x86_agent")")  $x86_agent"

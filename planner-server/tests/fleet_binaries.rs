@@ -121,6 +121,7 @@ fn planner_and_agent_binaries_drive_a_robot_to_its_goal_through_a_router() {
         "tb3_0",
         "--prefix",
         prefix,
+        "--json",
     ]
     .iter()
     .map(|s| s.to_string())
@@ -198,14 +199,13 @@ fn planner_and_agent_binaries_drive_a_robot_to_its_goal_through_a_router() {
         use std::io::Read;
         out.read_to_string(&mut summary).expect("agent stdout");
     }
-    assert!(summary.contains("0 rejected"), "{summary}");
-    let stops: u64 = summary
-        .lines()
-        .next()
-        .and_then(|line| line.split(" watchdog stops").next())
-        .and_then(|head| head.rsplit(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or(0);
+    let summary_json: Value = serde_json::from_str(summary.trim()).expect("--json summary");
+    assert_eq!(summary_json["rejected"], 0, "{summary}");
+    assert!(
+        summary_json["gate"]["applied"].as_u64() > Some(10),
+        "{summary}"
+    );
+    let stops = summary_json["gate"]["watchdog_stops"].as_u64().unwrap_or(0);
     assert!(stops >= 1, "the watchdog stopped the robot: {summary}");
     let log = std::fs::read_to_string(logs.join("agent.log")).expect("agent log");
     assert!(log.contains("robot stopped"), "{log}");

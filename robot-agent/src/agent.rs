@@ -254,7 +254,39 @@ pub struct AgentStats {
     pub latencies_ns: VecDeque<u64>,
 }
 
+/// What `robot-agent run` reports when it exits, as `--json` prints it.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct AgentSummary {
+    pub robot: String,
+    pub scans_published: u64,
+    pub odom_published: u64,
+    pub gate: GateStats,
+    /// Every command not applied (the gate's refusals summed).
+    pub rejected: u64,
+    /// Scan published to its command received, for applied commands, ms.
+    pub latency_p50_ms: f64,
+    pub latency_p99_ms: f64,
+    pub latency_max_ms: f64,
+    pub latency_samples: usize,
+}
+
 impl AgentStats {
+    /// The exit summary of robot `robot`.
+    pub fn summary(&self, robot: &RobotId) -> AgentSummary {
+        let (p50, p99, max) = self.latency_p50_p99_max_ns();
+        AgentSummary {
+            robot: robot.to_string(),
+            scans_published: self.scans_published,
+            odom_published: self.odom_published,
+            gate: self.gate,
+            rejected: self.gate.rejected(),
+            latency_p50_ms: p50 as f64 * 1e-6,
+            latency_p99_ms: p99 as f64 * 1e-6,
+            latency_max_ms: max as f64 * 1e-6,
+            latency_samples: self.latencies_ns.len(),
+        }
+    }
+
     /// `(p50, p99, max)` of the kept latencies, ns; zeros when there are none.
     pub fn latency_p50_p99_max_ns(&self) -> (u64, u64, u64) {
         proto::stats::p50_p99_max(self.latencies_ns.iter().copied())

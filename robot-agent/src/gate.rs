@@ -23,7 +23,7 @@ pub enum Verdict {
 }
 
 /// Counts of everything the gate saw, for logs and tests.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct GateStats {
     pub applied: u64,
     pub late: u64,

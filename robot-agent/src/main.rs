@@ -192,6 +192,10 @@ struct RunArgs {
     lidar_mount: Option<Pose2>,
     #[command(flatten)]
     ros: RosArgs,
+    /// Print the exit summary as JSON (one object: the counts, the latency, and with
+    /// --driver ros2 the ROS counters under `ros2`).
+    #[arg(long)]
+    json: bool,
     #[command(flatten)]
     zenoh: ZenohArgs,
 }
@@ -354,34 +358,37 @@ fn run(args: RunArgs) -> Result<()> {
             fleet_glue::shutdown_signal(),
         )
         .await?;
-        println!(
-            "{robot}: {} scans published, {} commands applied, {} rejected (late {}, stale {}, duplicate {}, undecodable {}), {} watchdog stops",
-            report.scans_published,
-            report.gate.applied,
-            report.gate.rejected(),
-            report.gate.late,
-            report.gate.stale,
-            report.gate.duplicate,
-            report.gate.undecodable,
-            report.gate.watchdog_stops
-        );
-        let (p50, p99, max) = report.latency_p50_p99_max_ns();
-        println!(
-            "{robot}: scan published to command received, {} commands: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
-            report.latencies_ns.len(),
-            p50 as f64 * 1e-6,
-            p99 as f64 * 1e-6,
-            max as f64 * 1e-6
-        );
-        if let Some(ros) = ros_session {
-            let r = fleet_glue::lock(&ros_stats).clone();
+        let summary = report.summary(&robot);
+        let ros = ros_session.is_some().then(|| fleet_glue::lock(&ros_stats).clone());
+        if args.json {
+            let mut v = serde_json::to_value(&summary)?;
+            if let (Some(r), Some(o)) = (&ros, v.as_object_mut()) {
+                o.insert("ros2".into(), serde_json::to_value(r)?);
+            }
+            println!("{v}");
+        } else {
+            let g = &summary.gate;
             println!(
-                "{robot}: ROS 2: {} scans in ({} undecodable, {} refused, {} held back without fresh odometry), {} odometry in ({} undecodable, {} refused), {} cmd_vel out ({} failed){}",
-                r.scans_received, r.scans_undecodable, r.scans_refused, r.scans_without_odometry,
-                r.odom_received, r.odom_undecodable, r.odom_refused,
-                r.cmd_vel_published, r.cmd_vel_failed,
-                r.last_problem.map(|p| format!("; last problem: {p}")).unwrap_or_default()
+                "{robot}: {} scans published, {} commands applied, {} rejected (late {}, stale {}, duplicate {}, undecodable {}), {} watchdog stops",
+                summary.scans_published, g.applied, summary.rejected, g.late, g.stale,
+                g.duplicate, g.undecodable, g.watchdog_stops
             );
+            println!(
+                "{robot}: scan published to command received, {} commands: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+                summary.latency_samples, summary.latency_p50_ms, summary.latency_p99_ms,
+                summary.latency_max_ms
+            );
+            if let Some(r) = &ros {
+                println!(
+                    "{robot}: ROS 2: {} scans in ({} undecodable, {} refused, {} held back without fresh odometry), {} odometry in ({} undecodable, {} refused), {} cmd_vel out ({} failed){}",
+                    r.scans_received, r.scans_undecodable, r.scans_refused, r.scans_without_odometry,
+                    r.odom_received, r.odom_undecodable, r.odom_refused,
+                    r.cmd_vel_published, r.cmd_vel_failed,
+                    r.last_problem.as_ref().map(|p| format!("; last problem: {p}")).unwrap_or_default()
+                );
+            }
+        }
+        if let Some(ros) = ros_session {
             drop(driver);
             let _ = ros.close().await;
         }

@@ -17,7 +17,7 @@ use proto::{LaserScan, Pose2};
 use std::sync::{Arc, Mutex};
 
 /// What the driver has seen and done; shared with whoever started it.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct Ros2Stats {
     /// Scans decoded and accepted.
     pub scans_received: u64,
