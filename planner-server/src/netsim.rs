@@ -207,6 +207,8 @@ struct LockstepLink {
     session: zenoh::Session,
     link: RobotLink,
     gate: CommandGate,
+    /// The epoch this link's scans carry and its gate expects.
+    epoch: u64,
     seq: u64,
     goal: [f64; 2],
 }
@@ -221,8 +223,12 @@ impl LockstepLink {
     ) -> Result<Self, NetSimError> {
         let session = args.open().await?;
         let link = RobotLink::declare(&session, keys, &id).await?;
+        let epoch: u64 = rand::random();
         Ok(Self {
-            gate: CommandGate::new(id.clone(), hold_ns),
+            // Lockstep: simulated time stands still while the planner works, so commands are
+            // never old; the epoch is the link's own.
+            gate: CommandGate::new(id.clone(), hold_ns, LOCKSTEP_NO_LIMIT_MS * 1_000_000, epoch),
+            epoch,
             id,
             session,
             link,
@@ -246,6 +252,7 @@ impl LockstepLink {
     async fn send(&mut self, due: &DueScan, now_ns: u64) -> u64 {
         let seq = self.seq;
         self.seq += 1;
+        self.gate.published(seq);
         self.resend(due, seq, now_ns).await;
         seq
     }
@@ -263,6 +270,7 @@ impl LockstepLink {
         publish(&self.link.odom, &odom).await;
         let scan = Message::Scan(Scan {
             robot: self.id.clone(),
+            epoch: self.epoch,
             seq,
             stamp_ns: now_ns,
             scan: due.scan.clone(),

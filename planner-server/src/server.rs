@@ -527,6 +527,7 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
         let waited_ns = u64::try_from(arrived.elapsed().as_nanos()).unwrap_or(u64::MAX);
         let cmd = Command {
             robot: slot.id.clone(),
+            epoch: scan.epoch,
             scan_seq: scan.seq,
             scan_stamp_ns: scan.stamp_ns,
             deadline_ns: scan.stamp_ns.saturating_add(deadline_ns),

@@ -10,7 +10,7 @@ use crate::{LaserScan, Pose2, RobotId};
 use serde::{Deserialize, Serialize};
 
 /// Bumped on any change to the encoding of any message.
-pub const PROTOCOL_VERSION: u16 = 3;
+pub const PROTOCOL_VERSION: u16 = 4;
 
 /// The largest frame accepted: a 4096-beam scan is about 16 KiB.
 pub const MAX_FRAME_BYTES: usize = 256 * 1024;
@@ -19,6 +19,9 @@ pub const MAX_FRAME_BYTES: usize = 256 * 1024;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Scan {
     pub robot: RobotId,
+    /// A number the agent draws at each start: commands must echo it, so that an answer to a
+    /// previous run of the agent (whose seqs and clock started over) is never applied.
+    pub epoch: u64,
     pub seq: u64,
     /// When the revolution ended, robot clock.
     pub stamp_ns: u64,
@@ -40,6 +43,8 @@ pub struct Odom {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Command {
     pub robot: RobotId,
+    /// `epoch` of the scan this answers, echoed.
+    pub epoch: u64,
     /// `seq` of the scan this answers.
     pub scan_seq: u64,
     /// `stamp_ns` of that scan, echoed.
@@ -284,6 +289,7 @@ mod tests {
     fn command() -> Message {
         Message::Command(Command {
             robot: id("tb3_0"),
+            epoch: 7,
             scan_seq: 42,
             scan_stamp_ns: 1_000_000_000,
             deadline_ns: 1_150_000_000,
@@ -293,7 +299,7 @@ mod tests {
     }
 
     /// Pinned bytes: a change here is a wire-format change and must bump the version.
-    /// Worked by hand: 03 version, 02 variant Command, 05 "tb3_0", 2a seq 42, varints of
+    /// Worked by hand: 04 version, 02 variant Command, 05 "tb3_0", 07 epoch, 2a seq 42, varints of
     /// 1e9 and 1.15e9 ns, then 0.2 and -1.5 as little-endian f64.
     #[test]
     fn golden_command_bytes() {
@@ -301,7 +307,7 @@ mod tests {
         let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
         assert_eq!(
             hex,
-            "0302057462335f302a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf"
+            "0402057462335f30072a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf"
         );
         assert_eq!(decode(&bytes), Ok(command()));
     }
@@ -358,6 +364,7 @@ mod tests {
                 f.clone()
             )
                 .prop_map(|(robot, seq, stamp_ns, ranges_m, a)| Message::Scan(Scan {
+                    epoch: seq.rotate_left(17),
                     robot,
                     seq,
                     stamp_ns,
@@ -396,6 +403,7 @@ mod tests {
                 .prop_map(
                     |(robot, scan_seq, scan_stamp_ns, deadline_ns, v_mps, omega_radps)| {
                         Message::Command(Command {
+                            epoch: scan_stamp_ns.rotate_left(9),
                             robot,
                             scan_seq,
                             scan_stamp_ns,

@@ -171,6 +171,10 @@ pub struct AgentSettings {
     pub goal_announce_s: f64,
     /// Shortest time between two log lines about rejected messages, s. Default 1.
     pub reject_log_interval_s: f64,
+    /// The oldest a command's scan may be when the command arrives, ms on the robot's own
+    /// clock, whatever deadline the planner wrote. Default 200 (one LiDAR period at 5 Hz; the
+    /// planner's own deadline is 150).
+    pub max_command_age_ms: u64,
     /// The robot base a hardware driver drives (`[base]`).
     pub base: BaseSettings,
     /// The robot's ROS 2 graph, for the `ros2` driver (`[ros2]`).
@@ -186,6 +190,7 @@ impl Default for AgentSettings {
             control_rate_hz: 100.0,
             goal_announce_s: 1.0,
             reject_log_interval_s: 1.0,
+            max_command_age_ms: 200,
             base: BaseSettings::default(),
             ros2: GraphSettings::default(),
         }
@@ -217,6 +222,7 @@ impl AgentSettings {
         positive("control_rate_hz", self.control_rate_hz)?;
         positive("goal_announce_s", self.goal_announce_s)?;
         positive("reject_log_interval_s", self.reject_log_interval_s)?;
+        positive("max_command_age_ms", self.max_command_age_ms as f64)?;
         self.base.validate().map_err(|e| SettingError {
             field: e.field,
             reason: format!("[base] {}", e.reason),
@@ -229,6 +235,25 @@ impl AgentSettings {
 
     pub fn hold_ns(&self) -> u64 {
         self.hold_ms.saturating_mul(1_000_000)
+    }
+}
+
+/// Stops the robot when dropped, unless the agent stopped it itself: any way out of the
+/// agent loop (an error returned with `?`, a panic unwinding) leaves the base commanded to
+/// zero.
+struct StopOnExit<'a> {
+    driver: &'a mut dyn Driver,
+    clock: &'a dyn Clock,
+    done: bool,
+}
+
+impl Drop for StopOnExit<'_> {
+    fn drop(&mut self) {
+        if !self.done {
+            if let Err(e) = self.driver.stop(self.clock.now_ns()) {
+                tracing::error!(error = %e, "could not stop the robot on the way out");
+            }
+        }
     }
 }
 
@@ -411,7 +436,21 @@ pub async fn run_agent(
     let (cmd_sub, goal_sub) = (&link.commands, &link.goals);
     tracing::info!(%robot, prefix = %settings.prefix, hold_ms = settings.hold_ms, "agent up");
 
-    let mut gate = CommandGate::new(robot.clone(), settings.hold_ns());
+    // A fresh epoch per run: answers to a previous run of this agent are refused.
+    let epoch: u64 = rand::random();
+    let mut gate = CommandGate::new(
+        robot.clone(),
+        settings.hold_ns(),
+        settings.max_command_age_ms.saturating_mul(1_000_000),
+        epoch,
+    );
+    // Whatever ends this function (its shutdown, an error, a panic), the base is stopped.
+    let mut guard = StopOnExit {
+        driver,
+        clock,
+        done: false,
+    };
+    let driver = &mut *guard.driver;
     let mut held_goal = goal.map(|xy| HeldGoal { seq: 0, xy });
     let mut reject_log = LogLimiter::new(settings.reject_log_interval_s);
     let (mut scan_seq, mut odom_seq) = (0u64, 0u64);
@@ -497,10 +536,13 @@ pub async fn run_agent(
                 next_odom_ns = now_ns + odom_period_ns;
                 let frame = Message::Scan(Scan {
                     robot: robot.clone(),
+                    epoch,
                     seq: scan_seq,
                     stamp_ns: now_ns,
                     scan,
                 });
+                // Before the put: an answer can come back before the put returns.
+                gate.published(scan_seq);
                 publish(scan_pub, &frame).await;
                 scan_seq += 1;
             } else if now_ns >= next_odom_ns {
@@ -533,6 +575,7 @@ pub async fn run_agent(
         }
     }
     driver.stop(clock.now_ns())?;
+    guard.done = true;
     let mut st = lock(&stats);
     st.velocity = (0.0, 0.0);
     st.gate = gate.stats();

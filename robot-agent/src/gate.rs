@@ -1,7 +1,10 @@
 //! The agent's safety rule for commands, pure and clocked from outside: a command is applied
-//! only if it is for this robot, arrives before its deadline and answers a newer scan than
-//! the last one applied; it is held for at most the hold time, then the robot stops until a
-//! fresh command arrives. Nothing from the network can keep a robot moving longer than that.
+//! only if it is for this robot, answers a scan of this run of the agent (the epoch) that the
+//! agent has published, is young enough on the agent's own clock whatever deadline the
+//! planner wrote, arrives before its deadline and answers a newer scan than the last one
+//! applied; it is held for at most the hold time, then the robot stops until a fresh command
+//! arrives. Nothing from the network can keep a robot moving longer than that, and nothing
+//! the network sends can lock the robot out of later real commands.
 
 use proto::msg::Command;
 use proto::RobotId;
@@ -20,6 +23,14 @@ pub enum Verdict {
     WrongRobot,
     /// A velocity that is not finite.
     Invalid,
+    /// Echoes another epoch: an answer to a previous run of the agent (or a forgery).
+    OtherRun,
+    /// Answers a scan seq this run has not published (yet): a forgery, which would otherwise
+    /// make every later real command look stale.
+    Unpublished,
+    /// Its scan is older than the agent's own limit (`max_command_age_ms`), or stamped in
+    /// the agent's future, whatever deadline it carries.
+    TooOld,
 }
 
 /// Counts of everything the gate saw, for logs and tests.
@@ -31,6 +42,9 @@ pub struct GateStats {
     pub duplicate: u64,
     pub wrong_robot: u64,
     pub invalid: u64,
+    pub other_run: u64,
+    pub unpublished: u64,
+    pub too_old: u64,
     /// Frames that did not decode as a command.
     pub undecodable: u64,
     /// Times the hold ran out and the robot was stopped.
@@ -40,7 +54,15 @@ pub struct GateStats {
 impl GateStats {
     /// Every command not applied.
     pub fn rejected(&self) -> u64 {
-        self.late + self.stale + self.duplicate + self.wrong_robot + self.invalid + self.undecodable
+        self.late
+            + self.stale
+            + self.duplicate
+            + self.wrong_robot
+            + self.invalid
+            + self.other_run
+            + self.unpublished
+            + self.too_old
+            + self.undecodable
     }
 }
 
@@ -57,6 +79,10 @@ struct Held {
 pub struct CommandGate {
     robot: RobotId,
     hold_ns: u64,
+    max_age_ns: u64,
+    epoch: u64,
+    /// The newest scan seq this run has published.
+    last_published_seq: Option<u64>,
     last_applied_seq: Option<u64>,
     held: Option<Held>,
     /// Robot-clock time the last watchdog stop took effect.
@@ -65,15 +91,25 @@ pub struct CommandGate {
 }
 
 impl CommandGate {
-    pub fn new(robot: RobotId, hold_ns: u64) -> Self {
+    /// The gate of `robot` in the run `epoch`: commands are held `hold_ns` and refused when
+    /// their scan is older than `max_age_ns` on the robot's clock.
+    pub fn new(robot: RobotId, hold_ns: u64, max_age_ns: u64, epoch: u64) -> Self {
         Self {
             robot,
             hold_ns,
+            max_age_ns,
+            epoch,
+            last_published_seq: None,
             last_applied_seq: None,
             held: None,
             last_stop_ns: None,
             stats: GateStats::default(),
         }
+    }
+
+    /// Records that the scan `seq` has been published: commands may answer it from now on.
+    pub fn published(&mut self, seq: u64) {
+        self.last_published_seq = Some(self.last_published_seq.map_or(seq, |s| s.max(seq)));
     }
 
     /// Judges `cmd`, arrived at `now_ns` on the robot's clock.
@@ -82,6 +118,12 @@ impl CommandGate {
             Verdict::WrongRobot
         } else if !(cmd.v_mps.is_finite() && cmd.omega_radps.is_finite()) {
             Verdict::Invalid
+        } else if cmd.epoch != self.epoch {
+            Verdict::OtherRun
+        } else if self.last_published_seq.is_none_or(|s| cmd.scan_seq > s) {
+            Verdict::Unpublished
+        } else if cmd.scan_stamp_ns > now_ns || now_ns - cmd.scan_stamp_ns > self.max_age_ns {
+            Verdict::TooOld
         } else if now_ns > cmd.deadline_ns {
             Verdict::Late
         } else {
@@ -98,6 +140,9 @@ impl CommandGate {
             Verdict::Duplicate => &mut self.stats.duplicate,
             Verdict::WrongRobot => &mut self.stats.wrong_robot,
             Verdict::Invalid => &mut self.stats.invalid,
+            Verdict::OtherRun => &mut self.stats.other_run,
+            Verdict::Unpublished => &mut self.stats.unpublished,
+            Verdict::TooOld => &mut self.stats.too_old,
         };
         *counter += 1;
         if verdict == Verdict::Applied {
@@ -153,9 +198,20 @@ mod tests {
         RobotId::new("tb3_0").expect("valid id")
     }
 
+    const EPOCH: u64 = 0x5eed;
+
+    /// A gate whose run has published scans 0 to 1000 and that sets no age limit of its own:
+    /// for the rules that do not depend on those.
+    fn gate(hold_ns: u64) -> CommandGate {
+        let mut g = CommandGate::new(robot(), hold_ns, u64::MAX, EPOCH);
+        g.published(1000);
+        g
+    }
+
     fn cmd(seq: u64, deadline_ns: u64, v: f64) -> Command {
         Command {
             robot: robot(),
+            epoch: EPOCH,
             scan_seq: seq,
             scan_stamp_ns: 0,
             deadline_ns,
@@ -166,7 +222,7 @@ mod tests {
 
     #[test]
     fn applies_fresh_commands_and_stops_after_the_hold() {
-        let mut gate = CommandGate::new(robot(), 300 * MS);
+        let mut gate = gate(300 * MS);
         assert_eq!(gate.velocity(0), (0.0, 0.0));
         assert_eq!(
             gate.offer(&cmd(1, 100 * MS, 0.2), 10 * MS),
@@ -188,7 +244,7 @@ mod tests {
 
     #[test]
     fn refuses_late_stale_duplicate_foreign_and_invalid_commands() {
-        let mut gate = CommandGate::new(robot(), 300 * MS);
+        let mut gate = gate(300 * MS);
         assert_eq!(gate.offer(&cmd(5, 100 * MS, 0.2), 101 * MS), Verdict::Late);
         assert_eq!(
             gate.velocity(102 * MS),
@@ -223,6 +279,44 @@ mod tests {
         assert_eq!(s.rejected(), 6);
     }
 
+    #[test]
+    fn refuses_other_runs_unpublished_seqs_and_old_scans_whatever_their_deadline() {
+        let mut g = CommandGate::new(robot(), 300 * MS, 200 * MS, EPOCH);
+        let at = |seq: u64, stamp_ms: u64| Command {
+            scan_stamp_ns: stamp_ms * MS,
+            ..cmd(seq, u64::MAX, 0.2)
+        };
+        // Nothing published yet: even a well-formed command answers nothing of this run.
+        assert_eq!(g.offer(&at(0, 0), 10 * MS), Verdict::Unpublished);
+        g.published(3);
+        // A previous run's answer (other epoch), however fresh.
+        let replay = Command {
+            epoch: EPOCH + 1,
+            ..at(3, 100)
+        };
+        assert_eq!(g.offer(&replay, 110 * MS), Verdict::OtherRun);
+        // A forged u64::MAX seq is refused and does not lock out the next real command.
+        assert_eq!(g.offer(&at(u64::MAX, 100), 110 * MS), Verdict::Unpublished);
+        assert_eq!(g.offer(&at(4, 100), 110 * MS), Verdict::Unpublished);
+        // An old scan with a generous deadline (u64::MAX): refused on the agent's own clock.
+        assert_eq!(g.offer(&at(2, 100), 301 * MS), Verdict::TooOld);
+        // Stamped in the agent's future: not one of its scans.
+        assert_eq!(g.offer(&at(2, 500), 400 * MS), Verdict::TooOld);
+        assert_eq!(
+            g.velocity(400 * MS),
+            (0.0, 0.0),
+            "none of these moved the robot"
+        );
+        assert_eq!(g.offer(&at(3, 300), 310 * MS), Verdict::Applied);
+        assert_eq!(g.velocity(311 * MS), (0.2, 0.5));
+        let s = g.stats();
+        assert_eq!(
+            (s.other_run, s.unpublished, s.too_old, s.applied),
+            (1, 3, 2, 1)
+        );
+        assert_eq!(s.rejected(), 6);
+    }
+
     proptest! {
         /// Whatever arrives, the robot never moves past hold time after the last applied
         /// command, and never on a command that arrived after its deadline.
@@ -231,7 +325,7 @@ mod tests {
             events in proptest::collection::vec((0u64..50, 0u64..400, 0u64..400), 1..60)
         ) {
             let hold_ns = 300 * MS;
-            let mut gate = CommandGate::new(robot(), hold_ns);
+            let mut gate = gate(hold_ns);
             let mut now_ns = 0;
             let mut last_applied_at: Option<u64> = None;
             for (seq, slack_ms, gap_ms) in events {

@@ -313,8 +313,11 @@ async fn commands_past_their_deadline_are_discarded_and_the_robot_stays_stopped(
     };
     let scene = Scene::start(router, "fleet_c", &[2], args).await;
     let fleet = &scene.fleet;
+    // 400 ms behind, every command is past the agent's own age limit (200 ms) before its
+    // deadline (150 ms) is even looked at: refused as too old.
     wait_for(Duration::from_secs(30), "late commands", || {
-        fleet.stats(0).gate.late >= 10
+        let g = fleet.stats(0).gate;
+        g.late + g.too_old >= 10
     })
     .await;
     wait_for(Duration::from_secs(30), "the quick robot drives", || {
@@ -328,7 +331,11 @@ async fn commands_past_their_deadline_are_discarded_and_the_robot_stays_stopped(
     assert_eq!(path_m, 0.0, "the robot behind the slow link never moved");
     let quick_robot = fleet.stats(1);
     assert!(quick_robot.gate.applied > 5, "{quick_robot:?}");
-    assert_eq!(quick_robot.gate.late, 0, "{quick_robot:?}");
+    assert_eq!(
+        quick_robot.gate.late + quick_robot.gate.too_old,
+        0,
+        "{quick_robot:?}"
+    );
     // The planner sent them: it cannot tell a slow link from a fast one.
     let statuses = query_status(
         &scene.planner.session,
@@ -397,6 +404,7 @@ fn garbage(round: u64) -> Vec<Vec<u8>> {
     let other = RobotId::new("ghost").expect("id");
     let valid = msg::encode(&Message::Scan(Scan {
         robot: other,
+        epoch: 0,
         seq: round,
         stamp_ns: 0,
         scan: LaserScan {

@@ -84,6 +84,9 @@ struct Tally {
     late: u64,
 }
 
+/// The epoch of every virtual robot's scans: the swarm measures answers, it gates nothing.
+const SWARM_EPOCH: u64 = 1;
+
 fn quantile_ms(sorted_ns: &[u64], q: f64) -> f64 {
     quantile_sorted(sorted_ns, q) as f64 * 1e-6
 }
@@ -168,6 +171,7 @@ pub async fn run_swarm(
         });
         let scan = Message::Scan(Scan {
             robot: id.clone(),
+            epoch: SWARM_EPOCH,
             seq,
             stamp_ns,
             scan: scan.clone(),
