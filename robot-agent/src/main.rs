@@ -200,14 +200,9 @@ struct RunArgs {
     zenoh: ZenohArgs,
 }
 
-/// The settings file at `path`, or the defaults.
-fn read_settings(path: Option<&Path>) -> Result<AgentSettings> {
-    Ok(fleet_glue::settings_file(path)?)
-}
-
 /// Settings from `path` (or the defaults), then the flags.
 fn agent_settings(path: Option<&Path>, args: &RunArgs) -> Result<AgentSettings> {
-    let mut settings = read_settings(path)?;
+    let mut settings: AgentSettings = fleet_glue::settings_file(path)?;
     if let Some(prefix) = &args.prefix {
         settings.prefix = prefix.clone();
     }
@@ -228,13 +223,8 @@ fn agent_settings(path: Option<&Path>, args: &RunArgs) -> Result<AgentSettings> 
 
 /// A client session on the robot's own Zenoh router: separate from the fleet's.
 async fn robot_router_session(graph: &GraphSettings) -> Result<zenoh::Session> {
-    let args = ZenohArgs {
-        mode: Some(Mode::Client),
-        connect: vec![graph.connect.clone()],
-        no_multicast_scouting: true,
-        ..Default::default()
-    };
-    args.open().await.with_context(|| {
+    ZenohArgs::loopback(Mode::Client, std::slice::from_ref(&graph.connect), &[])
+        .open().await.with_context(|| {
         format!(
             "the robot's Zenoh router at {} (--ros-connect): is rmw_zenohd or zenoh-bridge-ros2dds running there?",
             graph.connect
@@ -243,9 +233,8 @@ async fn robot_router_session(graph: &GraphSettings) -> Result<zenoh::Session> {
 }
 
 fn tb3_sim(args: Tb3SimArgs) -> Result<()> {
-    let mut graph = args
-        .ros
-        .apply(read_settings(args.settings.as_deref())?.ros2);
+    let settings: AgentSettings = fleet_glue::settings_file(args.settings.as_deref())?;
+    let mut graph = args.ros.apply(settings.ros2);
     if let Some(listen) = &args.ros_listen {
         graph.connect.clone_from(listen);
     }

@@ -1,5 +1,5 @@
-//! Any way out of the agent loop stops the base: a driver that fails mid-drive, and one that
-//! panics, each leave the robot commanded to zero. The agent runs on a Zenoh peer of its own on
+//! Any way out of the agent loop stops the base: its shutdown signal (Ctrl-C, SIGTERM), a
+//! driver that fails mid-drive, and one that panics, each leave the robot commanded to zero. The agent runs on a Zenoh peer of its own on
 //! loopback (scouting off); nothing answers it, which does not matter here.
 
 use fleet_glue::flags::{Mode, ZenohArgs};
@@ -67,7 +67,19 @@ impl Driver for FailingDriver {
     }
 }
 
+/// The agent over a driver that breaks at its 20th turn, failing or panicking.
 async fn run_until_the_driver_breaks(panic: bool) -> (Arc<Mutex<Base>>, bool) {
+    run_agent_over(20, panic, Duration::from_secs(3600)).await
+}
+
+/// Runs the agent over a driver that breaks at turn `fail_at` (by panicking when `panic`)
+/// until that or until its shutdown signal comes after `shutdown_after`. Whether the loop
+/// returned the driver's error.
+async fn run_agent_over(
+    fail_at: u32,
+    panic: bool,
+    shutdown_after: Duration,
+) -> (Arc<Mutex<Base>>, bool) {
     let session = tokio::time::timeout(
         Duration::from_secs(20),
         ZenohArgs::loopback(Mode::Peer, &[], &[]).open(),
@@ -80,7 +92,7 @@ async fn run_until_the_driver_breaks(panic: bool) -> (Arc<Mutex<Base>>, bool) {
     let task = tokio::spawn(async move {
         let mut driver = FailingDriver {
             base: driver_base,
-            fail_at: 20,
+            fail_at,
             panic,
         };
         let settings = AgentSettings {
@@ -96,7 +108,7 @@ async fn run_until_the_driver_breaks(panic: bool) -> (Arc<Mutex<Base>>, bool) {
             &clock,
             None,
             Arc::new(Mutex::new(AgentStats::default())),
-            std::future::pending(),
+            tokio::time::sleep(shutdown_after),
         )
         .await;
         let _ = session.close().await;
@@ -127,5 +139,14 @@ async fn a_driver_error_mid_drive_stops_the_base() {
 async fn a_panic_in_the_driver_stops_the_base() {
     let (base, _) = run_until_the_driver_breaks(true).await;
     let b = lock(&base);
+    assert!(b.stopped && b.velocity == (0.0, 0.0), "{b:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_shutdown_signal_stops_the_base() {
+    let (base, driver_error) = run_agent_over(u32::MAX, false, Duration::from_millis(300)).await;
+    assert!(!driver_error);
+    let b = lock(&base);
+    assert!(b.turns > 3, "the loop ran: {b:?}");
     assert!(b.stopped && b.velocity == (0.0, 0.0), "{b:?}");
 }

@@ -3,9 +3,19 @@
 //! session of its own.
 
 use fleet_glue::flags::{open_on_free_loopback_port, Mode, ZenohArgs};
+use fleet_sim::world::World;
 use planner_server::server::{serve, ServerSettings};
 use std::future::IntoFuture;
+use std::path::PathBuf;
 use std::time::Duration;
+
+/// A world file shipped in `deploy/worlds/`.
+pub fn world(name: &str) -> World {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../deploy/worlds")
+        .join(name);
+    World::from_file(&path).expect("world file")
+}
 
 /// Fails the test instead of hanging it.
 pub async fn within<T>(limit: Duration, what: &str, f: impl IntoFuture<Output = T>) -> T {

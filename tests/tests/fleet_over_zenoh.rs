@@ -15,20 +15,12 @@ use proto::{LaserScan, RobotId};
 use robot_agent::agent::AgentSettings;
 use std::collections::BTreeSet;
 use std::net::SocketAddr;
-use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use system_tests::{wait_for, within, Planner, Router};
+use system_tests::{wait_for, within, world, Planner, Router};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
 const MS: u64 = 1_000_000;
-
-fn world(name: &str) -> World {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../deploy/worlds")
-        .join(name);
-    World::from_file(&path).expect("world file")
-}
 
 /// A router, a planner and the agents of `three.toml`, under a prefix of the test's own.
 struct Scene {

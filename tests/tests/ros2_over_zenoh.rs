@@ -4,7 +4,6 @@
 //! one session on each. Every await is under a timeout, scouting is off, ports are free ones.
 
 use fleet_sim::sim::Simulator;
-use fleet_sim::world::World;
 use planner_server::server::ServerSettings;
 use proto::clock::{Clock, MonotonicClock};
 use proto::{Pose2, RobotId};
@@ -16,20 +15,12 @@ use robot_agent::ros2::graph::{self, Attachment, Distro};
 use robot_agent::ros2::link::{GraphSettings, Transport};
 use robot_agent::ros2::msgs;
 use robot_agent::ros2::tb3_sim::{run_tb3_sim, LidarModel, Tb3SimSettings, Tb3SimStats};
-use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use system_tests::{wait_for, within, Planner, Router};
+use system_tests::{wait_for, within, world, Planner, Router};
 use zenoh::Wait;
 
 const MS: u64 = 1_000_000;
-
-fn world(name: &str) -> World {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../deploy/worlds")
-        .join(name);
-    World::from_file(&path).expect("world file")
-}
 
 fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     fleet_glue::lock(m)

@@ -180,8 +180,7 @@ impl RobotPlanner {
         clock: &dyn Clock,
     ) -> PlanStep {
         let start_ns = clock.now_ns();
-        let p = world_from_robot;
-        if !(p.x_m.is_finite() && p.y_m.is_finite() && p.theta_rad.is_finite()) {
+        if !world_from_robot.is_finite() {
             return self.fault("the pose is not finite".into(), start_ns, clock);
         }
         let percept = self
