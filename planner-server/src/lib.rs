@@ -4,6 +4,7 @@
 //! `inspect` input files ([`inspect`]) and the plan-step bench ([`bench`]).
 
 pub mod bench;
+pub mod credentials;
 pub mod eval;
 pub mod inspect;
 pub mod netsim;

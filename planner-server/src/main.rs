@@ -143,6 +143,49 @@ enum Command {
     /// Run every model over the same seeded random worlds (in process, lockstep) and print
     /// success, contacts, path length, time, clearance, infeasible and fallback rates.
     Eval(EvalArgs),
+    /// Generate a fleet's credentials: a router config with access control (deny by
+    /// default), a user and password per robot, planner and operator, and with --tls
+    /// certificates for mutual TLS. Every file is written mode 0600.
+    FleetCredentials(CredentialsArgs),
+}
+
+#[derive(Args, Debug)]
+struct CredentialsArgs {
+    /// The robots' ids, comma-separated: each gets a user, a password and, with --tls, a
+    /// certificate, and may use only its own keys.
+    #[arg(long, value_delimiter = ',', required_unless_present = "rotate")]
+    robots: Vec<String>,
+    /// Output folder (made, mode 0700, if missing).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// The router's listen endpoint [default: tcp/0.0.0.0:7447, or tls/0.0.0.0:7447 with
+    /// --tls].
+    #[arg(long, value_name = "ENDPOINT")]
+    listen: Option<String>,
+    /// The endpoint clients dial, e.g. tls/192.168.1.10:7447 (repeatable) [default: --listen,
+    /// unless the router listens on every interface].
+    #[arg(long, value_name = "ENDPOINT")]
+    connect: Vec<String>,
+    /// Encrypt every link with TLS, and have the router and every client prove who they are
+    /// with a certificate of the fleet's own CA (mutual TLS).
+    #[arg(long)]
+    tls: bool,
+    /// Key prefix of the fleet.
+    #[arg(long, default_value = "fleet")]
+    prefix: String,
+    /// Where router-users.txt will be on the router's host [default: DIR, made absolute].
+    #[arg(long, value_name = "DIR")]
+    router_dir: Option<PathBuf>,
+    /// Days the certificates are valid.
+    #[arg(long, default_value_t = 825)]
+    valid_days: u32,
+    /// Overwrite the files of an earlier run (every machine then needs its new file).
+    #[arg(long)]
+    force: bool,
+    /// Give ROBOT of the fleet in DIR a new password (and certificate): rewrites only
+    /// router-users.txt and robot-ROBOT.json5; restart the router to load them.
+    #[arg(long, value_name = "ROBOT")]
+    rotate: Option<String>,
 }
 
 /// The suites `eval` runs.
@@ -546,7 +589,58 @@ fn main() -> Result<()> {
         Command::Status(args) => run_status(args),
         Command::Bench(args) => run_bench(args),
         Command::Eval(args) => run_eval(args),
+        Command::FleetCredentials(args) => run_fleet_credentials(args),
     }
+}
+
+fn run_fleet_credentials(args: CredentialsArgs) -> Result<()> {
+    use planner_server::credentials::{self as creds, FleetSpec};
+    let robots = match &args.rotate {
+        Some(robot) => vec![robot.clone()],
+        None => args.robots,
+    };
+    let robots = creds::parse_robots(&robots)?;
+    let link = if args.tls { "tls" } else { "tcp" };
+    let listen = args
+        .listen
+        .unwrap_or_else(|| format!("{link}/0.0.0.0:7447"));
+    let connect = if args.connect.is_empty() {
+        vec![creds::default_connect(&listen)?]
+    } else {
+        args.connect
+    };
+    let router_dir = match args.router_dir {
+        Some(dir) => dir,
+        None => std::path::absolute(&args.out)
+            .with_context(|| format!("--out {}", args.out.display()))?,
+    };
+    let spec = FleetSpec {
+        robots,
+        keys: Keys::new(&args.prefix)?,
+        listen,
+        connect,
+        tls: args.tls,
+        users_file_on_router: router_dir.join(creds::USERS_FILE).display().to_string(),
+        valid_days: args.valid_days,
+    };
+    let written = match &spec.robots[..] {
+        [robot] if args.rotate.is_some() => creds::rotate_into(&args.out, &spec, robot)?,
+        _ => creds::generate_into(&args.out, &spec, args.force)?,
+    };
+    println!(
+        "wrote {} files to {} (mode 0600):",
+        written.len(),
+        args.out.display()
+    );
+    for path in &written {
+        println!("  {}", path.display());
+    }
+    println!(
+        "router: `zenohd -c {}` (reads {}); planner: `serve --config planner.json5`; operator: `goal|status --config operator.json5`; robot X: `robot-agent run --robot X --config robot-X.json5`",
+        creds::ROUTER_FILE,
+        spec.users_file_on_router
+    );
+    Ok(())
 }
 
 fn run_serve(args: ServeArgs) -> Result<()> {

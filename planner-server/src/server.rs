@@ -357,6 +357,15 @@ pub async fn serve(
         .await
         .map_err(declare_error("queryable", &status_key))?;
 
+    // Declared last, once the planner can answer: agents that follow this planner let go of
+    // it as soon as the token goes, instead of waiting out their hold.
+    let planner_alive_key = keys.planner_alive(&planner_id);
+    let _planner_alive = session
+        .liveliness()
+        .declare_token(planner_alive_key.clone())
+        .await
+        .map_err(declare_error("liveliness token", &planner_alive_key))?;
+
     tracing::info!(prefix = %keys.prefix(), planner = %planner_id, model = %shared.settings.perception.model,
         deadline_ms = shared.settings.deadline_ms, "planner serving");
     shutdown.await;
@@ -527,6 +536,7 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
         let waited_ns = u64::try_from(arrived.elapsed().as_nanos()).unwrap_or(u64::MAX);
         let cmd = Command {
             robot: slot.id.clone(),
+            planner: shared.planner_id.clone(),
             epoch: scan.epoch,
             scan_seq: scan.seq,
             scan_stamp_ns: scan.stamp_ns,

@@ -6,66 +6,19 @@
 use fleet_glue::flags::open_on_free_loopback_port;
 use fleet_glue::flags::{Mode, ZenohArgs};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::path::Path;
+use std::process::Command;
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn planner_bin() -> PathBuf {
-    PathBuf::from(env!("CARGO_BIN_EXE_planner-server"))
-}
-
-/// `robot-agent` is built beside `planner-server` by `cargo test --workspace` (its own
-/// package has integration tests, so cargo builds its binary).
-fn agent_bin() -> PathBuf {
-    let path = planner_bin().with_file_name("robot-agent");
-    assert!(
-        path.exists(),
-        "{} is missing: run `cargo test --workspace` or `cargo build -p robot-agent` first",
-        path.display()
-    );
-    path
-}
-
-/// Kills the process when the test ends, however it ends.
-struct Process(Child);
-
-impl Drop for Process {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
+mod common;
+use common::{agent_bin, planner_bin, run, spawn, PAPER_AGENT};
 
 fn zenoh_flags(endpoint: &str) -> Vec<String> {
     ["-m", "client", "-e", endpoint, "--no-multicast-scouting"]
         .iter()
         .map(|s| s.to_string())
         .collect()
-}
-
-fn spawn(bin: &Path, args: &[String], log: &Path) -> Process {
-    let file = std::fs::File::create(log).expect("log file");
-    let child = Command::new(bin)
-        .args(args)
-        .current_dir(repo())
-        .stdout(Stdio::piped())
-        .stderr(file)
-        .spawn()
-        .expect("spawns");
-    Process(child)
-}
-
-fn run(bin: &Path, args: &[String]) -> Output {
-    Command::new(bin)
-        .args(args)
-        .current_dir(repo())
-        .output()
-        .expect("runs")
 }
 
 fn status_json(endpoint: &str, prefix: &str) -> Option<Value> {
@@ -111,21 +64,11 @@ fn planner_and_agent_binaries_drive_a_robot_to_its_goal_through_a_router() {
     serve_args.extend(zenoh_flags(&endpoint));
     let mut planner = spawn(&planner_bin(), &serve_args, &logs.join("serve.log"));
 
-    let mut agent_args: Vec<String> = [
-        "run",
-        "--driver",
-        "sim",
-        "--world",
-        "deploy/worlds/paper.toml",
-        "--robot",
-        "tb3_0",
-        "--prefix",
-        prefix,
-        "--json",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
+    let mut agent_args: Vec<String> = [&PAPER_AGENT[..], &["--prefix", prefix, "--json"]]
+        .concat()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
     agent_args.extend(zenoh_flags(&endpoint));
     let mut agent = spawn(&agent_bin(), &agent_args, &logs.join("agent.log"));
 

@@ -85,6 +85,22 @@ impl Keys {
         format!("{}/planner/{}/status", self.prefix, planner_id)
     }
 
+    /// The liveliness token of planner `planner_id`, which agents watch to know when the
+    /// planner they follow is gone.
+    pub fn planner_alive(&self, planner_id: &crate::PlannerId) -> String {
+        format!("{}/planner/{}/alive", self.prefix, planner_id)
+    }
+    /// Every planner's liveliness token.
+    pub fn all_planners_alive(&self) -> String {
+        format!("{}/planner/*/alive", self.prefix)
+    }
+
+    /// The planner a key `prefix/planner/<id>/alive` belongs to.
+    pub fn planner_of(&self, key: &str) -> Option<crate::PlannerId> {
+        let rest = key.strip_prefix(&self.prefix)?.strip_prefix("/planner/")?;
+        crate::PlannerId::new(rest.strip_suffix("/alive")?).ok()
+    }
+
     /// `prefix/*/leaf`: every robot's `leaf` key, for subscribing to the whole fleet.
     pub fn all(&self, leaf: &str) -> String {
         format!("{}/*/{}", self.prefix, leaf)
@@ -117,6 +133,11 @@ mod tests {
         assert_eq!(k.telemetry(&r), "fleet/tb3_0/telemetry");
         let p = crate::PlannerId::new("main").expect("valid");
         assert_eq!(k.status(&p), "fleet/planner/main/status");
+        assert_eq!(k.planner_alive(&p), "fleet/planner/main/alive");
+        assert_eq!(k.all_planners_alive(), "fleet/planner/*/alive");
+        assert_eq!(k.planner_of("fleet/planner/main/alive"), Some(p));
+        assert_eq!(k.planner_of("fleet/planner/main/status"), None);
+        assert_eq!(k.planner_of("fleet/planner/a/b/alive"), None);
         assert_eq!(k.all("scan"), "fleet/*/scan");
         assert_eq!(k.robot_of("fleet/tb3_0/scan", "scan"), Some(r));
         assert_eq!(k.robot_of("other/tb3_0/scan", "scan"), None);

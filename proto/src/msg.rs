@@ -10,7 +10,7 @@ use crate::{LaserScan, Pose2, RobotId};
 use serde::{Deserialize, Serialize};
 
 /// Bumped on any change to the encoding of any message.
-pub const PROTOCOL_VERSION: u16 = 4;
+pub const PROTOCOL_VERSION: u16 = 5;
 
 /// The largest frame accepted: a 4096-beam scan is about 16 KiB.
 pub const MAX_FRAME_BYTES: usize = 256 * 1024;
@@ -43,6 +43,8 @@ pub struct Odom {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Command {
     pub robot: RobotId,
+    /// The planner that sent it: the agent follows one planner at a time.
+    pub planner: crate::PlannerId,
     /// `epoch` of the scan this answers, echoed.
     pub epoch: u64,
     /// `seq` of the scan this answers.
@@ -289,6 +291,7 @@ mod tests {
     fn command() -> Message {
         Message::Command(Command {
             robot: id("tb3_0"),
+            planner: crate::PlannerId::new("p1").expect("valid id"),
             epoch: 7,
             scan_seq: 42,
             scan_stamp_ns: 1_000_000_000,
@@ -299,7 +302,7 @@ mod tests {
     }
 
     /// Pinned bytes: a change here is a wire-format change and must bump the version.
-    /// Worked by hand: 04 version, 02 variant Command, 05 "tb3_0", 07 epoch, 2a seq 42, varints of
+    /// Worked by hand: 05 version, 02 variant Command, 05 "tb3_0", 02 "p1", 07 epoch, 2a seq 42, varints of
     /// 1e9 and 1.15e9 ns, then 0.2 and -1.5 as little-endian f64.
     #[test]
     fn golden_command_bytes() {
@@ -307,7 +310,7 @@ mod tests {
         let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
         assert_eq!(
             hex,
-            "0402057462335f30072a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf"
+            "0502057462335f30027031072a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf"
         );
         assert_eq!(decode(&bytes), Ok(command()));
     }
@@ -404,6 +407,7 @@ mod tests {
                     |(robot, scan_seq, scan_stamp_ns, deadline_ns, v_mps, omega_radps)| {
                         Message::Command(Command {
                             epoch: scan_stamp_ns.rotate_left(9),
+                            planner: crate::PlannerId::new(robot.as_str()).expect("same rules"),
                             robot,
                             scan_seq,
                             scan_stamp_ns,

@@ -274,6 +274,8 @@ pub struct AgentStats {
     pub last_stop_ns: Option<u64>,
     /// The velocity being driven.
     pub velocity: (f64, f64),
+    /// The planner whose commands the gate takes.
+    pub following: Option<proto::PlannerId>,
     /// Scan published to its command received, robot clock, ns, for applied commands (the
     /// most recent [`LATENCY_WINDOW`]).
     pub latencies_ns: VecDeque<u64>,
@@ -286,6 +288,8 @@ pub struct AgentSummary {
     pub scans_published: u64,
     pub odom_published: u64,
     pub gate: GateStats,
+    /// The planner followed last.
+    pub following: Option<String>,
     /// Every command not applied (the gate's refusals summed).
     pub rejected: u64,
     /// Scan published to its command received, for applied commands, ms.
@@ -304,6 +308,7 @@ impl AgentStats {
             scans_published: self.scans_published,
             odom_published: self.odom_published,
             gate: self.gate,
+            following: self.following.as_ref().map(ToString::to_string),
             rejected: self.gate.rejected(),
             latency_p50_ms: p50 as f64 * 1e-6,
             latency_p99_ms: p99 as f64 * 1e-6,
@@ -366,6 +371,8 @@ pub struct RobotLink {
     pub goal: zenoh::pubsub::Publisher<'static>,
     pub commands: Inbox,
     pub goals: Inbox,
+    /// The planners' liveliness tokens: the gate lets go of a planner when its token goes.
+    pub planners: Inbox,
     _token: zenoh::liveliness::LivelinessToken,
 }
 
@@ -395,6 +402,12 @@ impl RobotLink {
         let goal = publisher(keys.goal(robot)).await?;
         let commands = subscriber(keys.cmd(robot)).await?;
         let goals = subscriber(keys.goal(robot)).await?;
+        let planners_key = keys.all_planners_alive();
+        let planners = session
+            .liveliness()
+            .declare_subscriber(planners_key.clone())
+            .await
+            .map_err(declare_error("liveliness subscriber", &planners_key))?;
         let alive_key = keys.alive(robot);
         let token = session
             .liveliness()
@@ -407,6 +420,7 @@ impl RobotLink {
             goal,
             commands,
             goals,
+            planners,
             _token: token,
         })
     }
@@ -433,7 +447,7 @@ pub async fn run_agent(
     })?;
     let link = RobotLink::declare(session, &keys, &robot).await?;
     let (scan_pub, odom_pub, goal_pub) = (&link.scan, &link.odom, &link.goal);
-    let (cmd_sub, goal_sub) = (&link.commands, &link.goals);
+    let (cmd_sub, goal_sub, planners_sub) = (&link.commands, &link.goals, &link.planners);
     tracing::info!(%robot, prefix = %settings.prefix, hold_ms = settings.hold_ms, "agent up");
 
     // A fresh epoch per run: answers to a previous run of this agent are refused.
@@ -475,6 +489,7 @@ pub async fn run_agent(
                 let Ok(sample) = sample else { break };
                 let now_ns = clock.now_ns();
                 let mut latency_ns = None;
+                let switches = gate.stats().planner_switches;
                 let verdict = match msg::decode(&sample.payload().to_bytes()) {
                     Ok(Message::Command(cmd)) => {
                         latency_ns = Some(now_ns.saturating_sub(cmd.scan_stamp_ns));
@@ -485,11 +500,14 @@ pub async fn run_agent(
                         None
                     }
                 };
+                if gate.stats().planner_switches != switches {
+                    tracing::info!(%robot, planner = ?gate.following(), "following another planner");
+                }
                 if verdict != Some(Verdict::Applied) {
                     if let Some(held_back) = reject_log.allow(now_ns) {
                         let s = gate.stats();
                         tracing::warn!(%robot, ?verdict, held_back, late = s.late, stale = s.stale,
-                            duplicate = s.duplicate, undecodable = s.undecodable,
+                            duplicate = s.duplicate, other_planner = s.other_planner, undecodable = s.undecodable,
                             "command rejected");
                     }
                 }
@@ -498,11 +516,23 @@ pub async fn run_agent(
                 let mut st = lock(&stats);
                 st.gate = gate.stats();
                 st.velocity = (v, omega);
+                st.following = gate.following().cloned();
                 if let (Some(Verdict::Applied), Some(l)) = (verdict, latency_ns) {
                     if st.latencies_ns.len() == LATENCY_WINDOW {
                         st.latencies_ns.pop_front();
                     }
                     st.latencies_ns.push_back(l);
+                }
+                false
+            }
+            sample = planners_sub.recv_async() => {
+                let Ok(sample) = sample else { break };
+                if sample.kind() == zenoh::sample::SampleKind::Delete {
+                    if let Some(planner) = keys.planner_of(sample.key_expr().as_str()) {
+                        tracing::info!(%robot, %planner, "planner gone");
+                        gate.planner_gone(&planner);
+                        lock(&stats).following = gate.following().cloned();
+                    }
                 }
                 false
             }

@@ -3,11 +3,14 @@
 //! agent has published, is young enough on the agent's own clock whatever deadline the
 //! planner wrote, arrives before its deadline and answers a newer scan than the last one
 //! applied; it is held for at most the hold time, then the robot stops until a fresh command
-//! arrives. Nothing from the network can keep a robot moving longer than that, and nothing
+//! arrives. The gate follows one planner at a time: the one whose command it last applied,
+//! until that planner's liveliness token goes or it stays silent for the hold time; commands
+//! of other planners meanwhile are counted and refused, so that two planners answering the
+//! same scans never take turns at the wheel. Nothing from the network can keep a robot moving longer than that, and nothing
 //! the network sends can lock the robot out of later real commands.
 
 use proto::msg::Command;
-use proto::RobotId;
+use proto::{PlannerId, RobotId};
 
 /// What the gate did with a command.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -31,6 +34,8 @@ pub enum Verdict {
     /// Its scan is older than the agent's own limit (`max_command_age_ms`), or stamped in
     /// the agent's future, whatever deadline it carries.
     TooOld,
+    /// From another planner than the one the gate follows, while that one is live.
+    OtherPlanner,
 }
 
 /// Counts of everything the gate saw, for logs and tests.
@@ -45,6 +50,9 @@ pub struct GateStats {
     pub other_run: u64,
     pub unpublished: u64,
     pub too_old: u64,
+    pub other_planner: u64,
+    /// Times the gate began to follow another planner than the one it followed.
+    pub planner_switches: u64,
     /// Frames that did not decode as a command.
     pub undecodable: u64,
     /// Times the hold ran out and the robot was stopped.
@@ -62,6 +70,7 @@ impl GateStats {
             + self.other_run
             + self.unpublished
             + self.too_old
+            + self.other_planner
             + self.undecodable
     }
 }
@@ -72,6 +81,16 @@ struct Held {
     v_mps: f64,
     omega_radps: f64,
     until_ns: u64,
+}
+
+/// The planner the gate follows (or last followed), and when it last applied one of its
+/// commands.
+#[derive(Clone, Debug, PartialEq)]
+struct Followed {
+    planner: PlannerId,
+    applied_ns: u64,
+    /// False once its liveliness token has gone.
+    live: bool,
 }
 
 /// The command gate of one robot.
@@ -85,6 +104,7 @@ pub struct CommandGate {
     last_published_seq: Option<u64>,
     last_applied_seq: Option<u64>,
     held: Option<Held>,
+    followed: Option<Followed>,
     /// Robot-clock time the last watchdog stop took effect.
     last_stop_ns: Option<u64>,
     stats: GateStats,
@@ -102,6 +122,7 @@ impl CommandGate {
             last_published_seq: None,
             last_applied_seq: None,
             held: None,
+            followed: None,
             last_stop_ns: None,
             stats: GateStats::default(),
         }
@@ -126,6 +147,10 @@ impl CommandGate {
             Verdict::TooOld
         } else if now_ns > cmd.deadline_ns {
             Verdict::Late
+        } else if self.followed.as_ref().is_some_and(|f| {
+            f.live && f.planner != cmd.planner && now_ns < f.applied_ns.saturating_add(self.hold_ns)
+        }) {
+            Verdict::OtherPlanner
         } else {
             match self.last_applied_seq {
                 Some(seq) if cmd.scan_seq == seq => Verdict::Duplicate,
@@ -143,9 +168,22 @@ impl CommandGate {
             Verdict::OtherRun => &mut self.stats.other_run,
             Verdict::Unpublished => &mut self.stats.unpublished,
             Verdict::TooOld => &mut self.stats.too_old,
+            Verdict::OtherPlanner => &mut self.stats.other_planner,
         };
         *counter += 1;
         if verdict == Verdict::Applied {
+            if self
+                .followed
+                .as_ref()
+                .is_some_and(|f| f.planner != cmd.planner)
+            {
+                self.stats.planner_switches += 1;
+            }
+            self.followed = Some(Followed {
+                planner: cmd.planner.clone(),
+                applied_ns: now_ns,
+                live: true,
+            });
             self.last_applied_seq = Some(cmd.scan_seq);
             self.held = Some(Held {
                 scan_seq: cmd.scan_seq,
@@ -155,6 +193,22 @@ impl CommandGate {
             });
         }
         verdict
+    }
+
+    /// The planner `planner` is gone (its liveliness token was dropped): if the gate follows
+    /// it, the next live planner's command is taken at once instead of after the hold.
+    pub fn planner_gone(&mut self, planner: &PlannerId) {
+        if let Some(f) = self.followed.as_mut().filter(|f| &f.planner == planner) {
+            f.live = false;
+        }
+    }
+
+    /// The planner the gate follows, if any (one whose token has gone is followed no more).
+    pub fn following(&self) -> Option<&PlannerId> {
+        self.followed
+            .as_ref()
+            .filter(|f| f.live)
+            .map(|f| &f.planner)
     }
 
     /// Counts a frame on the command key that was not a command.
@@ -200,6 +254,10 @@ mod tests {
 
     const EPOCH: u64 = 0x5eed;
 
+    fn planner(id: &str) -> PlannerId {
+        PlannerId::new(id).expect("valid id")
+    }
+
     /// A gate whose run has published scans 0 to 1000 and that sets no age limit of its own:
     /// for the rules that do not depend on those.
     fn gate(hold_ns: u64) -> CommandGate {
@@ -211,6 +269,7 @@ mod tests {
     fn cmd(seq: u64, deadline_ns: u64, v: f64) -> Command {
         Command {
             robot: robot(),
+            planner: planner("p1"),
             epoch: EPOCH,
             scan_seq: seq,
             scan_stamp_ns: 0,
@@ -315,6 +374,35 @@ mod tests {
             (1, 3, 2, 1)
         );
         assert_eq!(s.rejected(), 6);
+    }
+
+    #[test]
+    fn follows_one_planner_until_it_is_gone_or_silent() {
+        let mut g = gate(300 * MS);
+        let from = |p: &str, seq: u64| Command {
+            planner: planner(p),
+            ..cmd(seq, u64::MAX, if p == "p1" { 0.1 } else { 0.2 })
+        };
+        assert_eq!(g.offer(&from("p1", 1), 0), Verdict::Applied);
+        // A second planner answering the same and newer scans is refused while p1 is live.
+        assert_eq!(g.offer(&from("p2", 1), MS), Verdict::OtherPlanner);
+        assert_eq!(g.offer(&from("p2", 2), 2 * MS), Verdict::OtherPlanner);
+        assert_eq!(g.offer(&from("p1", 2), 3 * MS), Verdict::Applied);
+        assert_eq!(g.velocity(4 * MS), (0.1, 0.5), "p1's command is driven");
+        // p1 silent for the hold: p2 is taken.
+        assert_eq!(g.offer(&from("p2", 3), 302 * MS), Verdict::OtherPlanner);
+        assert_eq!(g.offer(&from("p2", 4), 303 * MS), Verdict::Applied);
+        assert_eq!(g.following(), Some(&planner("p2")));
+        assert_eq!(g.velocity(304 * MS), (0.2, 0.5));
+        // p2's token goes: p1 is taken at once, no hold to wait out.
+        g.planner_gone(&planner("p1"));
+        assert_eq!(g.offer(&from("p1", 5), 310 * MS), Verdict::OtherPlanner);
+        g.planner_gone(&planner("p2"));
+        assert_eq!(g.following(), None);
+        assert_eq!(g.offer(&from("p1", 6), 311 * MS), Verdict::Applied);
+        let s = g.stats();
+        assert_eq!((s.other_planner, s.planner_switches, s.applied), (4, 2, 4));
+        assert_eq!(s.rejected(), 4);
     }
 
     proptest! {

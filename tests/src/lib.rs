@@ -1,6 +1,6 @@
 //! Whole-system tests live in `tests/tests/`; this library holds what several of them need:
-//! timeouts on every await, an in-process Zenoh router on loopback, and a planner on a
-//! session of its own.
+//! timeouts on every await, an in-process Zenoh router on loopback, a planner on a session
+//! of its own, and a fleet's generated credentials.
 
 use fleet_glue::flags::{open_on_free_loopback_port, Mode, ZenohArgs};
 use fleet_sim::world::World;
@@ -45,7 +45,12 @@ pub struct Router {
 
 impl Router {
     pub async fn start() -> Self {
-        let args = ZenohArgs::loopback(Mode::Router, &[], &[]);
+        Self::start_with(ZenohArgs::loopback(Mode::Router, &[], &[])).await
+    }
+
+    /// A router as `args` say, on a free loopback port of the link protocol of their first
+    /// listen endpoint.
+    pub async fn start_with(args: ZenohArgs) -> Self {
         let (session, endpoint) = within(
             Duration::from_secs(30),
             "router",
@@ -70,6 +75,79 @@ impl Router {
     }
 }
 
+/// A fleet's credentials as `planner-server fleet-credentials` writes them, in a folder of
+/// their own that goes with the value.
+#[derive(Debug)]
+pub struct Credentials {
+    pub dir: PathBuf,
+    pub tls: bool,
+}
+
+impl Credentials {
+    /// Generates the files of a fleet of `robots` under `prefix`, with or without TLS. The
+    /// endpoints written in them are placeholders: [`Self::router`] and [`Self::role`]
+    /// replace them with the test router's.
+    pub fn generate(robots: &[&str], prefix: &str, tls: bool) -> Self {
+        use planner_server::credentials::{self, FleetSpec};
+        static COUNT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+        let n = COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let dir = std::env::temp_dir().join(format!("fleet-creds-{}-{n}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let link = if tls { "tls" } else { "tcp" };
+        let robots: Vec<String> = robots.iter().map(|r| r.to_string()).collect();
+        let spec = FleetSpec {
+            robots: credentials::parse_robots(&robots).expect("robot ids"),
+            keys: proto::keys::Keys::new(prefix).expect("prefix"),
+            listen: format!("{link}/127.0.0.1:7447"),
+            connect: vec![format!("{link}/127.0.0.1:7447")],
+            tls,
+            users_file_on_router: dir.join(credentials::USERS_FILE).display().to_string(),
+            valid_days: 1,
+        };
+        credentials::generate_into(&dir, &spec, false).expect("credentials");
+        Self { dir, tls }
+    }
+
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.dir.join(name)
+    }
+
+    /// The router, loaded from the generated `router.json5`.
+    pub async fn router(&self) -> Router {
+        let link = if self.tls { "tls" } else { "tcp" };
+        Router::start_with(ZenohArgs {
+            config: Some(self.file("router.json5")),
+            listen: vec![format!("{link}/127.0.0.1:0")],
+            no_multicast_scouting: true,
+            ..ZenohArgs::default()
+        })
+        .await
+    }
+
+    /// The session flags of the role whose config is `file` (`planner.json5`,
+    /// `robot-tb3_0.json5`, ...), dialling `router`.
+    pub fn role(&self, file: &str, router: &Router) -> ZenohArgs {
+        self.config_args(self.file(file), router)
+    }
+
+    /// The session flags of a config file `config` (which may be an edited copy of a
+    /// generated one), dialling `router`.
+    pub fn config_args(&self, config: PathBuf, router: &Router) -> ZenohArgs {
+        ZenohArgs {
+            config: Some(config),
+            connect: vec![router.endpoint.clone()],
+            no_multicast_scouting: true,
+            ..ZenohArgs::default()
+        }
+    }
+}
+
+impl Drop for Credentials {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
 /// A planner served on its own client session.
 #[derive(Debug)]
 pub struct Planner {
@@ -79,13 +157,14 @@ pub struct Planner {
 
 impl Planner {
     pub async fn start(router: &Router, settings: &ServerSettings) -> Self {
-        let session = within(
-            Duration::from_secs(10),
-            "planner session",
-            router.client().open(),
-        )
-        .await
-        .expect("planner session");
+        Self::start_with(&router.client(), settings).await
+    }
+
+    /// A planner on a session opened with `args` (a generated `planner.json5`, say).
+    pub async fn start_with(args: &ZenohArgs, settings: &ServerSettings) -> Self {
+        let session = within(Duration::from_secs(10), "planner session", args.open())
+            .await
+            .expect("planner session");
         let task = tokio::spawn(serve(
             session.clone(),
             settings.clone(),

@@ -234,6 +234,94 @@ async fn planner_death_stops_every_robot_and_a_restart_resumes_them() {
     scene.end().await;
 }
 
+/// Two planners serve one fleet: each robot follows one of them and refuses (and counts) the
+/// other's answers; when the planner it follows goes, its token goes, and the robot takes
+/// the other's commands at once: no watchdog stop, no pause.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn with_two_planners_each_robot_follows_one_and_changes_over_when_it_goes() {
+    let router = Router::start().await;
+    let client = router.client();
+    let scene = Scene::start(router, "fleet_g", &[], |_| client.clone()).await;
+    let second = Planner::start(
+        &scene.router,
+        &ServerSettings {
+            planner_id: "second".into(),
+            ..settings_with_prefix("fleet_g")
+        },
+    )
+    .await;
+    let (main, other) = (
+        proto::PlannerId::new("main").expect("id"),
+        proto::PlannerId::new("second").expect("id"),
+    );
+    let fleet = &scene.fleet;
+    wait_for(
+        Duration::from_secs(60),
+        "robots under way, one planner refused",
+        || {
+            (0..3).all(|i| {
+                let s = fleet.stats(i);
+                s.following.is_some()
+                    && s.gate.other_planner >= 5
+                    && fleet.world.lock().expect("world").robots[i].path_length_m > 0.2
+            })
+        },
+    )
+    .await;
+    let before: Vec<_> = (0..3).map(|i| fleet.stats(i)).collect();
+    for (i, s) in before.iter().enumerate() {
+        eprintln!(
+            "{}: follows {:?}, {} applied, {} of the other planner refused",
+            fleet.ids[i], s.following, s.gate.applied, s.gate.other_planner
+        );
+    }
+    // Whoever each robot follows, "main" goes: its robots change over.
+    let killed_ns = fleet.clock.now_ns();
+    let paths: Vec<f64> = (0..3)
+        .map(|i| fleet.world.lock().expect("world").robots[i].path_length_m)
+        .collect();
+    scene.planner.kill().await;
+    wait_for(
+        Duration::from_secs(5),
+        "every robot follows the second planner",
+        || (0..3).all(|i| fleet.stats(i).following.as_ref() == Some(&other)),
+    )
+    .await;
+    tokio::time::sleep(Duration::from_millis(1000)).await;
+    for (i, b) in before.iter().enumerate() {
+        let s = fleet.stats(i);
+        let id = &fleet.ids[i];
+        assert!(
+            s.last_stop_ns.is_none_or(|t| t < killed_ns),
+            "{id}: stopped by its watchdog {:.0} ms after the planner went",
+            s.last_stop_ns.map_or(0, |t| t - killed_ns) as f64 * 1e-6
+        );
+        if b.following.as_ref() == Some(&main) {
+            assert!(
+                s.gate.planner_switches > b.gate.planner_switches,
+                "{id}: {:?}",
+                s.gate
+            );
+        }
+        let moved = fleet.world.lock().expect("world").robots[i].path_length_m - paths[i];
+        let at_goal = fleet.distance_to_goal_m(i) < 0.06;
+        assert!(
+            moved > 0.05 || at_goal,
+            "{id}: moved only {moved:.3} m in the second after"
+        );
+    }
+    wait_for(
+        Duration::from_secs(90),
+        "goals reached on the second planner",
+        || (0..3).all(|i| fleet.distance_to_goal_m(i) < 0.06),
+    )
+    .await;
+    let collided = (0..3).any(|i| fleet.world.lock().expect("world").robots[i].collided);
+    assert!(!collided, "no contact");
+    second.kill().await;
+    scene.end().await;
+}
+
 /// Forwards TCP between `listener`'s clients and `upstream`, delaying everything that flows
 /// towards the client (router to robot) by `delay`.
 async fn delay_proxy(listener: tokio::net::TcpListener, upstream: SocketAddr, delay: Duration) {

@@ -175,20 +175,24 @@ impl ZenohArgs {
 const FREE_PORT_ATTEMPTS: usize = 8;
 
 /// Opens a session as `args` say but listening on a free loopback port (their `listen` is
-/// replaced), and returns it with the endpoint it listens on: what tests and single-machine
-/// runs need to reach it. Zenoh cannot report a port it chose itself, so a port is found by
+/// replaced; its link protocol, `tls/` or by default `tcp/`, is kept), and returns it with the
+/// endpoint it listens on: what tests and single-machine runs need to reach it. Zenoh cannot report a port it chose itself, so a port is found by
 /// binding port 0 and releasing it; should another process take it before Zenoh binds it, the
 /// open fails and another port is tried.
 pub async fn open_on_free_loopback_port(
     args: &ZenohArgs,
 ) -> Result<(zenoh::Session, String), TransportError> {
+    let link = match args.listen.first() {
+        Some(e) if e.starts_with("tls/") => "tls",
+        _ => "tcp",
+    };
     let mut last = None;
     for _ in 0..FREE_PORT_ATTEMPTS {
         let port = std::net::TcpListener::bind("127.0.0.1:0")
             .and_then(|l| l.local_addr())
             .map_err(|e| TransportError::Open(format!("no free loopback port: {e}")))?
             .port();
-        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let endpoint = format!("{link}/127.0.0.1:{port}");
         let attempt = ZenohArgs {
             listen: vec![endpoint.clone()],
             ..args.clone()
