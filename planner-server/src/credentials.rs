@@ -296,9 +296,9 @@ pub fn access_control(keys: &Keys, robots: &[RobotId], tls: bool) -> Value {
     subjects.push(subject("fleet-users", every_user));
     policies.push(json!({ "rules": [decl], "subjects": ["fleet-users"] }));
 
-    let status = format!("{p}/planner/*/status");
-    let planner_alive = format!("{p}/planner/*/alive");
-    let all = |leaf: &str| format!("{p}/*/{leaf}");
+    let status = keys.all_statuses();
+    let planner_alive = keys.all_planners_alive();
+    let all = |leaf: &str| keys.all(leaf);
 
     let planner_rules = vec![
         grant(
@@ -381,28 +381,27 @@ pub fn access_control(keys: &Keys, robots: &[RobotId], tls: bool) -> Value {
     policies.push(json!({ "rules": operator_rules, "subjects": ["operator"] }));
 
     for r in robots {
-        let own = |leaf: &str| keys_leaf(keys, r, leaf);
         let robot_rules = vec![
             grant(
                 &mut rules,
                 format!("robot-{r}-puts"),
                 "ingress",
                 &["put"],
-                vec![own("scan"), own("odom"), own("goal")],
+                vec![keys.scan(r), keys.odom(r), keys.goal(r)],
             ),
             grant(
                 &mut rules,
                 format!("robot-{r}-token"),
                 "ingress",
                 &["liveliness_token"],
-                vec![own("alive")],
+                vec![keys.alive(r)],
             ),
             grant(
                 &mut rules,
                 format!("robot-{r}-receives"),
                 "egress",
                 &["put"],
-                vec![own("cmd"), own("goal")],
+                vec![keys.cmd(r), keys.goal(r)],
             ),
             grant(
                 &mut rules,
@@ -423,18 +422,6 @@ pub fn access_control(keys: &Keys, robots: &[RobotId], tls: bool) -> Value {
         "subjects": subjects,
         "policies": policies,
     })
-}
-
-/// Robot `r`'s key `leaf`, as the wire contract names it.
-fn keys_leaf(keys: &Keys, r: &RobotId, leaf: &str) -> String {
-    match leaf {
-        "scan" => keys.scan(r),
-        "odom" => keys.odom(r),
-        "goal" => keys.goal(r),
-        "cmd" => keys.cmd(r),
-        "alive" => keys.alive(r),
-        other => format!("{}/{r}/{other}", keys.prefix()),
-    }
 }
 
 /// Sets `path` (`a/b/c`) in `tree` to `value`, making the objects on the way.
@@ -805,16 +792,43 @@ pub fn generate_into(
     write_files(dir, &files, force, &[])
 }
 
+/// The JSON of a generated config (its `//` comment lines dropped).
+fn generated_json(text: &str) -> Option<Value> {
+    let body: Vec<&str> = text
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("//"))
+        .collect();
+    serde_json::from_str(&body.join("\n")).ok()
+}
+
 /// Rotates `robot`'s credentials in the fleet `dir` holds (see [`rotate`]): rewrites only
-/// the dictionary and the robot's config.
+/// the dictionary and the robot's config, whose endpoints and TLS it keeps.
 pub fn rotate_into(
     dir: &Path,
-    spec: &FleetSpec,
+    keys: &Keys,
     robot: &RobotId,
+    valid_days: u32,
 ) -> Result<Vec<PathBuf>, CredentialsError> {
     let read = |name: &str| {
         let path = dir.join(name);
         std::fs::read_to_string(&path).map_err(|source| CredentialsError::Io { path, source })
+    };
+    let own = Role::Robot(robot.clone()).config_file();
+    let old = generated_json(&read(&own)?).ok_or_else(|| CredentialsError::Rotate {
+        robot: robot.to_string(),
+        reason: format!("{own} is not a file this command wrote"),
+    })?;
+    let connect: Vec<String> =
+        serde_json::from_value(old["connect"]["endpoints"].clone()).unwrap_or_default();
+    let spec = FleetSpec {
+        robots: vec![robot.clone()],
+        keys: keys.clone(),
+        // Only the clients' side is rewritten: the router's endpoint is what they dial.
+        listen: connect.first().cloned().unwrap_or_default(),
+        tls: old["transport"]["link"]["tls"].is_object(),
+        connect,
+        users_file_on_router: String::new(),
+        valid_days,
     };
     let users = read(USERS_FILE)?;
     let ca = if spec.tls {
@@ -825,7 +839,7 @@ pub fn rotate_into(
     } else {
         None
     };
-    let files = rotate(spec, robot, &users, ca, &mut rand::rng())?;
+    let files = rotate(&spec, robot, &users, ca, &mut rand::rng())?;
     let names: Vec<&str> = files.iter().map(|f| f.name.as_str()).collect();
     write_files(dir, &files, false, &names)
 }

@@ -183,7 +183,8 @@ struct CredentialsArgs {
     #[arg(long)]
     force: bool,
     /// Give ROBOT of the fleet in DIR a new password (and certificate): rewrites only
-    /// router-users.txt and robot-ROBOT.json5; restart the router to load them.
+    /// router-users.txt and robot-ROBOT.json5, keeping that file's endpoints and TLS;
+    /// restart the router to load the new dictionary.
     #[arg(long, value_name = "ROBOT")]
     rotate: Option<String>,
 }
@@ -595,11 +596,15 @@ fn main() -> Result<()> {
 
 fn run_fleet_credentials(args: CredentialsArgs) -> Result<()> {
     use planner_server::credentials::{self as creds, FleetSpec};
-    let robots = match &args.rotate {
-        Some(robot) => vec![robot.clone()],
-        None => args.robots,
-    };
-    let robots = creds::parse_robots(&robots)?;
+    let keys = Keys::new(&args.prefix)?;
+    if let Some(robot) = &args.rotate {
+        let robot = &creds::parse_robots(std::slice::from_ref(robot))?[0];
+        let written = creds::rotate_into(&args.out, &keys, robot, args.valid_days)?;
+        print_fleet_files(&args.out, &written);
+        println!("copy robot-{robot}.json5 to {robot}, router-users.txt to the router's host, and restart the router");
+        return Ok(());
+    }
+    let robots = creds::parse_robots(&args.robots)?;
     let link = if args.tls { "tls" } else { "tcp" };
     let listen = args
         .listen
@@ -616,31 +621,32 @@ fn run_fleet_credentials(args: CredentialsArgs) -> Result<()> {
     };
     let spec = FleetSpec {
         robots,
-        keys: Keys::new(&args.prefix)?,
+        keys,
         listen,
         connect,
         tls: args.tls,
         users_file_on_router: router_dir.join(creds::USERS_FILE).display().to_string(),
         valid_days: args.valid_days,
     };
-    let written = match &spec.robots[..] {
-        [robot] if args.rotate.is_some() => creds::rotate_into(&args.out, &spec, robot)?,
-        _ => creds::generate_into(&args.out, &spec, args.force)?,
-    };
+    let written = creds::generate_into(&args.out, &spec, args.force)?;
+    print_fleet_files(&args.out, &written);
     println!(
-        "wrote {} files to {} (mode 0600):",
-        written.len(),
-        args.out.display()
-    );
-    for path in &written {
-        println!("  {}", path.display());
-    }
-    println!(
-        "router: `zenohd -c {}` (reads {}); planner: `serve --config planner.json5`; operator: `goal|status --config operator.json5`; robot X: `robot-agent run --robot X --config robot-X.json5`",
+        "router: `zenohd -c {}` (it reads {}); planner: `serve --config planner.json5`; operator: `goal|status --config operator.json5`; robot X: `robot-agent run --robot X --config robot-X.json5`",
         creds::ROUTER_FILE,
         spec.users_file_on_router
     );
     Ok(())
+}
+
+fn print_fleet_files(dir: &Path, written: &[PathBuf]) {
+    println!(
+        "wrote {} files to {} (mode 0600):",
+        written.len(),
+        dir.display()
+    );
+    for path in written {
+        println!("  {}", path.display());
+    }
 }
 
 fn run_serve(args: ServeArgs) -> Result<()> {

@@ -604,7 +604,7 @@ pub async fn query_status(
     keys: &Keys,
     timeout: Duration,
 ) -> Result<Vec<Status>, TransportError> {
-    let selector = format!("{}/planner/*/status", keys.prefix());
+    let selector = keys.all_statuses();
     let replies = session
         .get(selector.as_str())
         .timeout(timeout)

@@ -83,15 +83,7 @@ fn writes_private_files_refuses_to_overwrite_them_and_rotates_one_robot() {
     // Rotation: tb3_1 gets a new password; everything else stays.
     let rotate = run(
         &planner_bin(),
-        &[
-            "fleet-credentials",
-            "--rotate",
-            "tb3_1",
-            "--out",
-            d,
-            "--listen",
-            "tcp/127.0.0.1:7447",
-        ],
+        &["fleet-credentials", "--rotate", "tb3_1", "--out", d],
     );
     assert!(rotate.status.success(), "{}", stderr(&rotate));
     for (i, name) in names.iter().enumerate() {
@@ -135,10 +127,7 @@ fn bad_requests_name_the_flag_and_write_nothing() {
             vec!["--robots", "tb3_0", "--listen", "udp/127.0.0.1:7447"],
             "--listen",
         ),
-        (
-            vec!["--rotate", "tb3_9", "--listen", "tcp/127.0.0.1:7447"],
-            "router-users.txt",
-        ),
+        (vec!["--rotate", "tb3_9"], "robot-tb3_9.json5"),
     ] {
         let out = run(
             &planner_bin(),

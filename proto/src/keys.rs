@@ -85,6 +85,11 @@ impl Keys {
         format!("{}/planner/{}/status", self.prefix, planner_id)
     }
 
+    /// Every planner's status queryable.
+    pub fn all_statuses(&self) -> String {
+        format!("{}/planner/*/status", self.prefix)
+    }
+
     /// The liveliness token of planner `planner_id`, which agents watch to know when the
     /// planner they follow is gone.
     pub fn planner_alive(&self, planner_id: &crate::PlannerId) -> String {
@@ -135,6 +140,7 @@ mod tests {
         assert_eq!(k.status(&p), "fleet/planner/main/status");
         assert_eq!(k.planner_alive(&p), "fleet/planner/main/alive");
         assert_eq!(k.all_planners_alive(), "fleet/planner/*/alive");
+        assert_eq!(k.all_statuses(), "fleet/planner/*/status");
         assert_eq!(k.planner_of("fleet/planner/main/alive"), Some(p));
         assert_eq!(k.planner_of("fleet/planner/main/status"), None);
         assert_eq!(k.planner_of("fleet/planner/a/b/alive"), None);

@@ -298,6 +298,14 @@ fn run(args: RunArgs) -> Result<()> {
     let settings = agent_settings(args.settings.as_deref(), &args)?;
     let robot = proto::RobotId::new(args.robot.clone())
         .with_context(|| format!("--robot `{}`", args.robot))?;
+    // A robot's credentials let it use only its own keys: under another robot's, every frame
+    // would be dropped at the router without a word.
+    if let Some(user) = args.zenoh.user()? {
+        anyhow::ensure!(
+            user == robot.as_str(),
+            "--config authenticates as `{user}` but --robot is `{robot}`: the router would drop all of this robot's traffic; use robot-{robot}.json5"
+        );
+    }
     let world = match &args.world {
         Some(path) => Some(World::from_file(path)?),
         None => None,

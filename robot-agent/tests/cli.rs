@@ -87,4 +87,24 @@ fn run_refuses_bad_settings_before_opening_a_session() {
         err.contains("agent.toml") && err.contains("hold_msec"),
         "{err}"
     );
+    // Another robot's credentials: refused before anything is opened.
+    let config = dir.join("robot-tb3_1.json5");
+    std::fs::write(
+        &config,
+        r#"{ mode: "client", transport: { auth: { usrpwd: { user: "tb3_1", password: "pw" } } } }"#,
+    )
+    .expect("config file");
+    let err = stderr_of(&[
+        "run",
+        "--world",
+        world,
+        "--robot",
+        "tb3_0",
+        "--config",
+        config.to_str().expect("utf-8 path"),
+    ]);
+    assert!(
+        err.contains("`tb3_1`") && err.contains("robot-tb3_0.json5"),
+        "{err}"
+    );
 }

@@ -165,6 +165,11 @@ impl Planner {
         let session = within(Duration::from_secs(10), "planner session", args.open())
             .await
             .expect("planner session");
+        Self::on(session, settings)
+    }
+
+    /// A planner on `session` (a router's own, say: the planner is then the router).
+    pub fn on(session: zenoh::Session, settings: &ServerSettings) -> Self {
         let task = tokio::spawn(serve(
             session.clone(),
             settings.clone(),

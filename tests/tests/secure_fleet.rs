@@ -405,6 +405,7 @@ async fn refused(args: &ZenohArgs, what: &str) {
 
 async fn secrets_are_checked(tls: bool) {
     let creds = Credentials::generate(&["tb3_0", "tb3_1"], "fleet", tls);
+    rotation_locks_out_the_old_file(&creds).await;
     let router = creds.router().await;
     let wrong_password = edited(&creds, "robot-tb3_0.json5", "wrong.json5", |t| {
         t["transport"]["auth"]["usrpwd"]["password"] = "not-the-password".into();
@@ -489,6 +490,27 @@ async fn secrets_are_checked(tls: bool) {
     router.session.close().await.expect("router closes");
 }
 
+/// After `--rotate tb3_1` and a router restart, tb3_1's old file is refused and its new one
+/// accepted; tb3_0's file still works.
+async fn rotation_locks_out_the_old_file(creds: &Credentials) {
+    let old = creds.file("old-robot-tb3_1.json5");
+    std::fs::copy(creds.file("robot-tb3_1.json5"), &old).expect("copy");
+    let robot = RobotId::new("tb3_1").expect("id");
+    planner_server::credentials::rotate_into(&creds.dir, &Keys::default(), &robot, 1)
+        .expect("rotates");
+    let router = creds.router().await;
+    refused(
+        &creds.config_args(old, &router),
+        "tb3_1's file before rotation",
+    )
+    .await;
+    for file in ["robot-tb3_1.json5", "robot-tb3_0.json5"] {
+        let s = open(&creds.role(file, &router), file).await;
+        let _ = s.close().await;
+    }
+    router.session.close().await.expect("router closes");
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn wrong_and_missing_secrets_are_refused_over_tcp() {
     secrets_are_checked(false).await;
@@ -501,16 +523,23 @@ async fn wrong_missing_and_borrowed_secrets_are_refused_over_tls() {
 
 /// The whole fleet on the generated files: a planner, three agents, the operator's goals and
 /// status.
-async fn the_fleet_drives_on_its_generated_files(tls: bool) {
+///
+/// With `planner_is_router` the planner serves on the router's own session (`planner-server
+/// serve --config router.json5`): its own traffic is local, the robots' passes the ACL.
+async fn the_fleet_drives_on_its_generated_files(tls: bool, planner_is_router: bool) {
     let ids = ["tb3_0", "tb3_1", "tb3_2"];
     let creds = Credentials::generate(&ids, "fleet", tls);
     let router = creds.router().await;
     let w = world("three.toml");
-    let planner = Planner::start_with(
-        &creds.role("planner.json5", &router),
-        &ServerSettings::default(),
-    )
-    .await;
+    let planner = if planner_is_router {
+        Planner::on(router.session.clone(), &ServerSettings::default())
+    } else {
+        Planner::start_with(
+            &creds.role("planner.json5", &router),
+            &ServerSettings::default(),
+        )
+        .await
+    };
     let sim = Arc::new(Mutex::new(Simulator::new(w.clone(), 0, 0.01)));
     let agents = AgentSettings::default();
     let mut fleet = AgentFleet::start(
@@ -582,10 +611,15 @@ async fn the_fleet_drives_on_its_generated_files(tls: bool) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn the_fleet_drives_on_its_generated_files_over_tcp() {
-    the_fleet_drives_on_its_generated_files(false).await;
+    the_fleet_drives_on_its_generated_files(false, false).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn the_fleet_drives_on_its_generated_files_over_tls() {
-    the_fleet_drives_on_its_generated_files(true).await;
+    the_fleet_drives_on_its_generated_files(true, false).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn the_fleet_drives_over_tls_with_the_planner_as_its_router() {
+    the_fleet_drives_on_its_generated_files(true, true).await;
 }

@@ -159,15 +159,34 @@ impl ZenohArgs {
         self.open_with(&[]).await
     }
 
+    /// The user name the session authenticates with (`transport/auth/usrpwd/user` of the
+    /// config), if any: a robot's generated config names the robot.
+    pub fn user(&self) -> Result<Option<String>, TransportError> {
+        let config = self.to_config()?;
+        let user = config
+            .get_json("transport/auth/usrpwd/user")
+            .ok()
+            .and_then(|json| serde_json::from_str::<Option<String>>(&json).ok())
+            .flatten();
+        Ok(user)
+    }
+
     /// Opens a session with these flags over `defaults` (see [`ZenohArgs::to_config_with`]).
     pub async fn open_with(
         &self,
         defaults: &[(&'static str, &str)],
     ) -> Result<zenoh::Session, TransportError> {
         let config = self.to_config_with(defaults)?;
+        // A router refuses a wrong password or certificate by closing the link, which zenoh
+        // reports as any other failure to connect: say what to check.
+        let hint = if self.user()?.is_some() {
+            " (if the router is up: is this file's password the one in its router-users.txt, and with tls/ its certificate from the same fleet-credentials run?)"
+        } else {
+            ""
+        };
         zenoh::open(config)
             .await
-            .map_err(|e| TransportError::Open(e.to_string()))
+            .map_err(|e| TransportError::Open(format!("{e}{hint}")))
     }
 }
 

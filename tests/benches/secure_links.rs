@@ -1,0 +1,116 @@
+//! What TLS costs a fleet: scan-to-command latency (on the robots' clocks) through a router
+//! loaded from generated credentials, with and without `--tls`, in alternating rounds of one
+//! run so that both see the same machine. Each round: a router, a planner and the three
+//! agents of `three.toml` in real time, every one on its generated config, in this process.
+//!
+//!     cargo bench -p system-tests --bench secure_links [-- --rounds N --seconds S]
+
+use fleet_sim::sim::Simulator;
+use planner_server::netsim::AgentFleet;
+use planner_server::server::ServerSettings;
+use proto::clock::MonotonicClock;
+use robot_agent::agent::AgentSettings;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+use system_tests::{within, world, Credentials, Planner};
+
+const IDS: [&str; 3] = ["tb3_0", "tb3_1", "tb3_2"];
+
+/// One round on one kind of link: the latencies of every command applied in `seconds`.
+async fn round(tls: bool, seconds: f64) -> Vec<u64> {
+    let creds = Credentials::generate(&IDS, "fleet", tls);
+    let router = creds.router().await;
+    let planner = Planner::start_with(
+        &creds.role("planner.json5", &router),
+        &ServerSettings::default(),
+    )
+    .await;
+    let w = world("three.toml");
+    let sim = Arc::new(Mutex::new(Simulator::new(w, 0, 0.01)));
+    let mut fleet = AgentFleet::start(
+        sim,
+        MonotonicClock::starting_now(),
+        &AgentSettings::default(),
+        |i| creds.role(&format!("robot-{}.json5", IDS[i]), &router),
+        &[],
+    )
+    .await
+    .expect("agents start");
+    tokio::time::sleep(Duration::from_secs_f64(seconds)).await;
+    let latencies: Vec<u64> = (0..IDS.len())
+        .flat_map(|i| fleet.stats(i).latencies_ns)
+        .collect();
+    within(Duration::from_secs(30), "agents stop", fleet.stop())
+        .await
+        .expect("agents stop");
+    planner.kill().await;
+    router.session.close().await.expect("router closes");
+    latencies
+}
+
+fn flag(args: &[String], name: &str, default: f64) -> f64 {
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1))
+        .map(|v| {
+            v.parse()
+                .unwrap_or_else(|_| panic!("{name} {v}: not a number"))
+        })
+        .unwrap_or(default)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let rounds = flag(&args, "--rounds", 3.0) as usize;
+    let seconds = flag(&args, "--seconds", 20.0);
+    // As many workers as the system tests use: the router, the planner and three agents
+    // share them.
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(4)
+        .enable_all()
+        .build()
+        .expect("runtime");
+    let mut tcp = Vec::new();
+    let mut tls = Vec::new();
+    for r in 0..rounds {
+        for on_tls in [false, true] {
+            let lat = runtime.block_on(round(on_tls, seconds));
+            let (p50, p99, _) = proto::stats::p50_p99_max(lat.iter().copied());
+            eprintln!(
+                "round {}/{rounds} {}: {} commands, p50 {:.2} ms, p99 {:.2} ms",
+                r + 1,
+                if on_tls { "tls" } else { "tcp" },
+                lat.len(),
+                p50 as f64 * 1e-6,
+                p99 as f64 * 1e-6
+            );
+            if on_tls { &mut tls } else { &mut tcp }.extend(lat);
+        }
+    }
+    println!("scan to command through the router, {rounds} rounds of {seconds} s per link, 3 robots at 5 Hz:");
+    println!("| link | commands | p50 ms | p99 ms | max ms |");
+    println!("|---|---|---|---|---|");
+    let mut p = [(0.0, 0.0); 2];
+    for (i, (name, lat)) in [
+        ("tcp + user/password + ACL", &tcp),
+        ("tls + mTLS + user/password + ACL", &tls),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let (p50, p99, max) = proto::stats::p50_p99_max(lat.iter().copied());
+        p[i] = (p50 as f64 * 1e-6, p99 as f64 * 1e-6);
+        println!(
+            "| {name} | {} | {:.2} | {:.2} | {:.2} |",
+            lat.len(),
+            p[i].0,
+            p[i].1,
+            max as f64 * 1e-6
+        );
+    }
+    println!(
+        "tls / tcp: p50 x{:.2}, p99 x{:.2}",
+        p[1].0 / p[0].0,
+        p[1].1 / p[0].1
+    );
+}
