@@ -10,7 +10,7 @@
 //! | role | may put | may receive |
 //! |---|---|---|
 //! | robot X | `P/X/{scan,odom,goal}`, token `P/X/alive` | `P/X/{cmd,goal}`, planner tokens |
-//! | planner | `P/*/{cmd,telemetry}`, status replies, token `P/planner/*/alive` | every robot's scan, odom, goal, token; status queries |
+//! | planner | `P/*/{cmd,telemetry}`, status replies and queries, token `P/planner/*/alive` | every robot's scan, odom, goal, token; the other planners' tokens; status queries and replies |
 //! | operator | `P/*/goal`, status queries | `P/*/telemetry`, status replies |
 //!
 //! Declarations (subscribers, queryables, liveliness subscribers and queries) pass for every
@@ -331,16 +331,32 @@ pub fn access_control(keys: &Keys, robots: &[RobotId], tls: bool) -> Value {
         ),
         grant(
             &mut rules,
-            "planner-sees-robots".into(),
+            "planner-sees-the-fleet".into(),
             "egress",
             &["liveliness_token"],
-            vec![all("alive")],
+            // The robots' tokens, and the other planners' (they share the robots).
+            vec![all("alive"), planner_alive.clone()],
         ),
         grant(
             &mut rules,
             "planner-answers".into(),
             "egress",
             &["query"],
+            vec![status.clone()],
+        ),
+        // A joining planner asks the others for the robots' goals.
+        grant(
+            &mut rules,
+            "planner-asks".into(),
+            "ingress",
+            &["query"],
+            vec![status.clone()],
+        ),
+        grant(
+            &mut rules,
+            "planner-hears".into(),
+            "egress",
+            &["reply"],
             vec![status.clone()],
         ),
     ];

@@ -414,10 +414,11 @@ pub fn status_json(statuses: &[proto::msg::Status]) -> String {
     serde_json::to_string_pretty(statuses).unwrap_or_else(|_| "[]".into())
 }
 
-/// Planner status replies as a Markdown table, one row per robot.
+/// Planner status replies as a Markdown table, one row per robot and planner ("plans it":
+/// the planner that plans the robot, of the fleet's live planners).
 pub fn status_table(statuses: &[proto::msg::Status]) -> String {
     let mut out = String::from(
-        "| planner | robot | scan age (ms) | scans | commands | skipped | solve median (us) | solve p99 (us) | deadline misses | fallbacks | infeasible | sensor faults | rejected | goal | at goal | pose (x, y, theta) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| planner | robot | plans it | scan age (ms) | scans | commands | skipped | solve median (us) | solve p99 (us) | deadline misses | fallbacks | infeasible | sensor faults | rejected | goal | at goal | pose (x, y, theta) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for s in statuses {
         for r in &s.robots {
@@ -434,9 +435,10 @@ pub fn status_table(statuses: &[proto::msg::Status]) -> String {
             });
             let _ = writeln!(
                 out,
-                "| {} | {} | {age} | {} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {} | {goal} | {} | {pose} |",
+                "| {} | {} | {} | {age} | {} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {} | {goal} | {} | {pose} |",
                 s.planner,
                 r.robot,
+                if r.planning { "yes" } else { "no" },
                 r.scans_received,
                 r.commands_sent,
                 r.scans_skipped,

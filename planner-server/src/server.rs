@@ -16,7 +16,7 @@ use proto::msg::{self, Command, Message, Odom, RobotStatus, Scan, Status, Teleme
 use proto::stats::quantile_sorted;
 use proto::{PlannerId, Pose2, RobotId};
 use serde::Deserialize;
-use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
 use std::future::Future;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -148,11 +148,18 @@ struct Shared {
     /// Operator goals by robot, kept across the robot's comings and goings: `(seq, xy)`.
     goals: Mutex<HashMap<RobotId, (u64, [f64; 2])>>,
     rejected_unattributed: AtomicU64,
+    /// The live planners of the fleet (their tokens), this one included.
+    planners: Mutex<BTreeSet<PlannerId>>,
     session: zenoh::Session,
     observer: Option<Arc<dyn PlanObserver>>,
 }
 
 impl Shared {
+    /// Whether this planner plans `robot`: the one the live planners' rendezvous gives it to.
+    fn owns(&self, robot: &RobotId) -> bool {
+        proto::share::owner(lock(&self.planners).iter(), robot) == Some(&self.planner_id)
+    }
+
     fn slot(&self, robot: &RobotId) -> Option<Arc<RobotSlot>> {
         lock(&self.robots).get(robot).map(|(s, _)| s.clone())
     }
@@ -200,8 +207,10 @@ impl Shared {
                     sensor_faults: st.counters.sensor_faults,
                     last_sensor_fault: st.last_sensor_fault.clone(),
                     goal: goals.get(&slot.id).map(|g| g.1),
+                    goal_seq: goals.get(&slot.id).map_or(0, |g| g.0),
                     at_goal: st.at_goal,
                     pose: st.odom.back().map(|o| o.pose),
+                    planning: self.owns(&slot.id),
                 }
             })
             .collect();
@@ -238,12 +247,39 @@ pub async fn serve(
         robots: Mutex::new(HashMap::new()),
         goals: Mutex::new(HashMap::new()),
         rejected_unattributed: AtomicU64::new(0),
+        planners: Mutex::new(BTreeSet::from([planner_id.clone()])),
         session: session.clone(),
         observer,
     });
     // However serve ends (shutdown, error, or its task aborted), the planning tasks end too.
     let _workers = AbortWorkersOnDrop(shared.clone());
     let runtime = tokio::runtime::Handle::current();
+
+    // The other planners: each robot is planned by one of the live ones.
+    let planners_key = keys.all_planners_alive();
+    let s = shared.clone();
+    let _planners = session
+        .liveliness()
+        .declare_subscriber(planners_key.clone())
+        .history(true)
+        .callback(move |sample| {
+            let Some(planner) = s.keys.planner_of(sample.key_expr().as_str()) else {
+                return;
+            };
+            if planner == s.planner_id {
+                return;
+            }
+            let mut planners = lock(&s.planners);
+            let changed = match sample.kind() {
+                SampleKind::Put => planners.insert(planner.clone()),
+                SampleKind::Delete => planners.remove(&planner),
+            };
+            if changed {
+                tracing::info!(%planner, live = planners.len(), kind = ?sample.kind(), "planners changed");
+            }
+        })
+        .await
+        .map_err(declare_error("liveliness subscriber", &planners_key))?;
 
     let alive_key = keys.all("alive");
     let s = shared.clone();
@@ -340,14 +376,17 @@ pub async fn serve(
 
     let status_key = keys.status(&planner_id);
     let s = shared.clone();
+    let reply_key = status_key.clone();
     let _status = session
         .declare_queryable(status_key.clone())
         .callback(move |query| {
             let status = s.status();
             match msg::encode(&Message::Status(status)) {
                 Ok(bytes) => {
-                    let key = query.key_expr().clone();
-                    if let Err(e) = zenoh::Wait::wait(query.reply(key, bytes)) {
+                    // On this planner's own key, not the query's: replies on one key are
+                    // consolidated into one, and with several planners all but one would
+                    // be lost.
+                    if let Err(e) = zenoh::Wait::wait(query.reply(reply_key.as_str(), bytes)) {
                         tracing::warn!(error = %e, "status reply failed");
                     }
                 }
@@ -357,8 +396,37 @@ pub async fn serve(
         .await
         .map_err(declare_error("queryable", &status_key))?;
 
+    // A planner joining a running fleet takes the robots' goals from the planners already
+    // there (their status), so that it can plan the robots it is given at once instead of
+    // waiting for their next announcement. In the background: alone, it would wait for
+    // nobody.
+    let (s, q) = (shared.clone(), session.clone());
+    let seed_goals = tokio::spawn(async move {
+        let start = Instant::now();
+        let mut statuses = Vec::new();
+        // Its own queryable answers too, and first: wait for another's.
+        while statuses.is_empty() && start.elapsed() < JOIN_GOALS_WAIT {
+            let Ok(mut answers) = query_status(&q, &s.keys, JOIN_GOALS_ROUND).await else {
+                return;
+            };
+            answers.retain(|st| st.planner != s.planner_id);
+            statuses = answers;
+        }
+        let mut goals = lock(&s.goals);
+        for r in statuses.iter().flat_map(|st| &st.robots) {
+            if let Some(xy) = r.goal {
+                let newer = goals.get(&r.robot).is_none_or(|(seq, _)| r.goal_seq > *seq);
+                if newer {
+                    goals.insert(r.robot.clone(), (r.goal_seq, xy));
+                }
+            }
+        }
+        tracing::debug!(known = goals.len(), "goals taken from the other planners");
+    });
+
     // Declared last, once the planner can answer: agents that follow this planner let go of
-    // it as soon as the token goes, instead of waiting out their hold.
+    // it as soon as the token goes, instead of waiting out their hold; the other planners
+    // hand it its robots when it appears.
     let planner_alive_key = keys.planner_alive(&planner_id);
     let _planner_alive = session
         .liveliness()
@@ -369,6 +437,7 @@ pub async fn serve(
     tracing::info!(prefix = %keys.prefix(), planner = %planner_id, model = %shared.settings.perception.model,
         deadline_ms = shared.settings.deadline_ms, "planner serving");
     shutdown.await;
+    seed_goals.abort();
     tracing::info!("planner stopped");
     Ok(())
 }
@@ -494,6 +563,10 @@ fn neighbours_of(shared: &Shared, robot: &RobotId, scan_arrived: Instant) -> Vec
         .collect()
 }
 
+/// How long a starting planner asks the others for the robots' goals, and each round.
+const JOIN_GOALS_WAIT: Duration = Duration::from_secs(1);
+const JOIN_GOALS_ROUND: Duration = Duration::from_millis(250);
+
 /// One robot's planning task: wakes on each new scan, plans on the newest, publishes.
 async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
     let settings = &shared.settings;
@@ -508,6 +581,10 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
     let deadline_ns = settings.deadline_ms * 1_000_000;
     let cmd_key = shared.keys.cmd(&slot.id);
     let telemetry_key = shared.keys.telemetry(&slot.id);
+    // Whether this planner planned the robot's last scan: when the robot passes to another
+    // planner, it gets one more command from this one, marked as the last, so that its
+    // agent takes the next planner's at once instead of waiting out its hold.
+    let mut planning = false;
     loop {
         slot.wake.notified().await;
         let (scan, arrived) = {
@@ -521,6 +598,15 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
             }
             (scan, arrived)
         };
+        let mine = shared.owns(&slot.id);
+        if !mine && !planning {
+            continue;
+        }
+        let release = planning && !mine;
+        planning = mine;
+        if release {
+            tracing::info!(robot = %slot.id, "handing the robot over to another planner");
+        }
         let odom = odom_for(&slot, scan.stamp_ns, odom_wait).await;
         let goal = lock(&shared.goals).get(&slot.id).map(|g| g.1);
         // Without a pose or a goal there is nothing to command: the robot's own watchdog
@@ -543,6 +629,7 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
             deadline_ns: scan.stamp_ns.saturating_add(deadline_ns),
             v_mps: step.command.v_mps,
             omega_radps: step.command.omega_radps,
+            release,
         };
         // The robot's clock has run at least `waited` since the stamp: past the deadline,
         // the command can only be refused, so it is not sent.

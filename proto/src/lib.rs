@@ -4,13 +4,14 @@
 //! that the same types serve the Zenoh codec, the JSON files users write by hand, and the
 //! simulator. Beside them, what every crate of the fleet shares: the one [`clock::Clock`]
 //! trait (algorithms are handed time, they never read it), quantiles computed one way
-//! ([`stats`]), and the TurtleBot3 Burger's dimensions and limits ([`burger`]).
+//! ([`stats`]), how planners share a fleet ([`share`]), and the TurtleBot3 Burger's dimensions and limits ([`burger`]).
 
 pub mod burger;
 pub mod clock;
 pub mod keys;
 pub mod msg;
 pub mod scan_file;
+pub mod share;
 pub mod stats;
 
 use serde::{Deserialize, Serialize};

@@ -10,7 +10,7 @@ use crate::{LaserScan, Pose2, RobotId};
 use serde::{Deserialize, Serialize};
 
 /// Bumped on any change to the encoding of any message.
-pub const PROTOCOL_VERSION: u16 = 5;
+pub const PROTOCOL_VERSION: u16 = 6;
 
 /// The largest frame accepted: a 4096-beam scan is about 16 KiB.
 pub const MAX_FRAME_BYTES: usize = 256 * 1024;
@@ -55,6 +55,9 @@ pub struct Command {
     pub deadline_ns: u64,
     pub v_mps: f64,
     pub omega_radps: f64,
+    /// The planner's last command to this robot: another planner now plans it (the fleet's
+    /// planners changed), and the agent may follow that one from the next command on.
+    pub release: bool,
 }
 
 /// Where an operator wants a robot to go.
@@ -142,10 +145,15 @@ pub struct RobotStatus {
     /// Why the newest such scan was refused, if any was.
     pub last_sensor_fault: Option<String>,
     pub goal: Option<[f64; 2]>,
+    /// The goal's seq (0 without one): a planner joining the fleet takes goals from the
+    /// others' status, newest seq first.
+    pub goal_seq: u64,
     /// The last plan found the robot at its goal.
     pub at_goal: bool,
     /// From the newest odometry.
     pub pose: Option<Pose2>,
+    /// This planner plans the robot (with several planners, each robot has one).
+    pub planning: bool,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -298,19 +306,20 @@ mod tests {
             deadline_ns: 1_150_000_000,
             v_mps: 0.2,
             omega_radps: -1.5,
+            release: false,
         })
     }
 
     /// Pinned bytes: a change here is a wire-format change and must bump the version.
-    /// Worked by hand: 05 version, 02 variant Command, 05 "tb3_0", 02 "p1", 07 epoch, 2a seq 42, varints of
-    /// 1e9 and 1.15e9 ns, then 0.2 and -1.5 as little-endian f64.
+    /// Worked by hand: 06 version, 02 variant Command, 05 "tb3_0", 02 "p1", 07 epoch, 2a seq 42, varints of
+    /// 1e9 and 1.15e9 ns, then 0.2 and -1.5 as little-endian f64, 00 release false.
     #[test]
     fn golden_command_bytes() {
         let bytes = encode(&command()).expect("encodes");
         let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
         assert_eq!(
             hex,
-            "0502057462335f30027031072a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf"
+            "0602057462335f30027031072a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf00"
         );
         assert_eq!(decode(&bytes), Ok(command()));
     }
@@ -414,6 +423,7 @@ mod tests {
                             deadline_ns,
                             v_mps,
                             omega_radps,
+                            release: deadline_ns % 2 == 0,
                         })
                     }
                 ),
@@ -473,8 +483,10 @@ mod tests {
                             sensor_faults: n % 7,
                             last_sensor_fault: None,
                             goal: (n % 2 == 0).then_some([n as f64 * 1e-3, -1.5]),
+                            goal_seq: n / 9,
                             at_goal: n % 2 == 1,
                             pose: (n % 3 == 0).then_some(Pose2::new(1.0, 2.0, 0.5)),
+                            planning: n % 4 == 0,
                         })
                         .collect(),
                     rejected_unattributed: 4,

@@ -179,10 +179,12 @@ impl CommandGate {
             {
                 self.stats.planner_switches += 1;
             }
+            // A planner's last command (it handed the robot over) is driven like any other,
+            // and the next planner's is taken at once.
             self.followed = Some(Followed {
                 planner: cmd.planner.clone(),
                 applied_ns: now_ns,
-                live: true,
+                live: !cmd.release,
             });
             self.last_applied_seq = Some(cmd.scan_seq);
             self.held = Some(Held {
@@ -276,6 +278,7 @@ mod tests {
             deadline_ns,
             v_mps: v,
             omega_radps: 0.5,
+            release: false,
         }
     }
 
@@ -403,6 +406,16 @@ mod tests {
         let s = g.stats();
         assert_eq!((s.other_planner, s.planner_switches, s.applied), (4, 2, 4));
         assert_eq!(s.rejected(), 4);
+        // p1 hands the robot over: its last command is driven, p2's next is taken at once.
+        let last = Command {
+            release: true,
+            ..from("p1", 7)
+        };
+        assert_eq!(g.offer(&last, 320 * MS), Verdict::Applied);
+        assert_eq!(g.velocity(321 * MS), (0.1, 0.5));
+        assert_eq!(g.following(), None);
+        assert_eq!(g.offer(&from("p2", 8), 330 * MS), Verdict::Applied);
+        assert_eq!(g.following(), Some(&planner("p2")));
     }
 
     proptest! {

@@ -234,11 +234,12 @@ async fn planner_death_stops_every_robot_and_a_restart_resumes_them() {
     scene.end().await;
 }
 
-/// Two planners serve one fleet: each robot follows one of them and refuses (and counts) the
-/// other's answers; when the planner it follows goes, its token goes, and the robot takes
-/// the other's commands at once: no watchdog stop, no pause.
+/// Two planners share one fleet: each robot is planned by one of them (rendezvous of the
+/// robot's id over the live planners' ids: here tb3_0 and tb3_2 by "main", tb3_1 by
+/// "second") and follows it; when "main" goes, its token goes, "second" takes its robots and
+/// they follow it at once: no watchdog stop, no pause, no contact.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn with_two_planners_each_robot_follows_one_and_changes_over_when_it_goes() {
+async fn two_planners_share_the_fleet_and_one_takes_over_when_the_other_goes() {
     let router = Router::start().await;
     let client = router.client();
     let scene = Scene::start(router, "fleet_g", &[], |_| client.clone()).await;
@@ -255,27 +256,19 @@ async fn with_two_planners_each_robot_follows_one_and_changes_over_when_it_goes(
         proto::PlannerId::new("second").expect("id"),
     );
     let fleet = &scene.fleet;
+    let shares = [&main, &other, &main];
     wait_for(
         Duration::from_secs(60),
-        "robots under way, one planner refused",
+        "robots under way, each with its planner",
         || {
             (0..3).all(|i| {
-                let s = fleet.stats(i);
-                s.following.is_some()
-                    && s.gate.other_planner >= 5
+                fleet.stats(i).following.as_ref() == Some(shares[i])
                     && fleet.world.lock().expect("world").robots[i].path_length_m > 0.2
             })
         },
     )
     .await;
     let before: Vec<_> = (0..3).map(|i| fleet.stats(i)).collect();
-    for (i, s) in before.iter().enumerate() {
-        eprintln!(
-            "{}: follows {:?}, {} applied, {} of the other planner refused",
-            fleet.ids[i], s.following, s.gate.applied, s.gate.other_planner
-        );
-    }
-    // Whoever each robot follows, "main" goes: its robots change over.
     let killed_ns = fleet.clock.now_ns();
     let paths: Vec<f64> = (0..3)
         .map(|i| fleet.world.lock().expect("world").robots[i].path_length_m)
@@ -291,6 +284,10 @@ async fn with_two_planners_each_robot_follows_one_and_changes_over_when_it_goes(
     for (i, b) in before.iter().enumerate() {
         let s = fleet.stats(i);
         let id = &fleet.ids[i];
+        eprintln!(
+            "{id}: followed {:?}, now {:?}; {} switches, {} refused from another planner",
+            b.following, s.following, s.gate.planner_switches, s.gate.other_planner
+        );
         assert!(
             s.last_stop_ns.is_none_or(|t| t < killed_ns),
             "{id}: stopped by its watchdog {:.0} ms after the planner went",

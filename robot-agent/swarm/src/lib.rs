@@ -76,12 +76,45 @@ pub struct SwarmReport {
     /// The same, one scan period apart.
     pub raw_rtt_paced_p50_ms: f64,
     pub raw_rtt_paced_p99_ms: f64,
+    /// Second and later answers to one scan (several planners answering one robot).
+    pub duplicate_commands: u64,
+    /// The longest any robot went between two commands (or from its last command to the end
+    /// of the window), of the scans sent in the window.
+    pub max_command_gap_ms: f64,
+    /// Commands by the planner that sent them.
+    pub commands_by_planner: std::collections::BTreeMap<String, u64>,
 }
 
 #[derive(Debug, Default)]
 struct Tally {
     latencies_ns: Vec<u64>,
     late: u64,
+    duplicates: u64,
+    by_planner: std::collections::BTreeMap<String, u64>,
+}
+
+/// One robot's answers: which of its recent scans were answered, when the last command
+/// came, and the longest wait between two.
+#[derive(Debug, Default)]
+struct RobotTally {
+    answered: std::collections::BTreeSet<u64>,
+    last_ns: Option<u64>,
+    max_gap_ns: u64,
+}
+
+/// Answered seqs a robot remembers for spotting a second answer: a planner answers within a
+/// few periods or never, so older ones are forgotten and memory stays flat on long runs.
+const ANSWERS_KEPT: usize = 256;
+
+impl RobotTally {
+    /// Records an answer to `seq`; false if that scan was answered before.
+    fn answer(&mut self, seq: u64) -> bool {
+        let first = self.answered.insert(seq);
+        if self.answered.len() > ANSWERS_KEPT {
+            self.answered.pop_first();
+        }
+        first
+    }
 }
 
 /// The epoch of every virtual robot's scans: the swarm measures answers, it gates nothing.
@@ -117,6 +150,7 @@ pub async fn run_swarm(
     let window_start_ns = Arc::new(AtomicU64::new(u64::MAX));
     let mut ids = Vec::new();
     let mut keep = Vec::new();
+    let mut robot_tallies = Vec::new();
     for n in 0..settings.robots {
         let id = RobotId::new(format!("{}_{n}", settings.id_prefix)).map_err(|e| {
             TransportError::Setting {
@@ -128,15 +162,30 @@ pub async fn run_swarm(
         let session = &sessions[n % sessions.len()];
         let cmd_key = keys.cmd(&id);
         let (t, w) = (tally.clone(), window_start_ns.clone());
+        let mine = Arc::new(Mutex::new(RobotTally::default()));
+        robot_tallies.push(mine.clone());
         let sub = session
             .declare_subscriber(cmd_key.clone())
             .callback(move |sample| {
                 let now_ns = clock.now_ns();
                 if let Ok(Message::Command(c)) = msg::decode(&sample.payload().to_bytes()) {
                     if c.scan_stamp_ns >= w.load(Ordering::Relaxed) {
+                        let first = {
+                            let mut r = lock(&mine);
+                            if let Some(last) = r.last_ns {
+                                r.max_gap_ns = r.max_gap_ns.max(now_ns.saturating_sub(last));
+                            }
+                            r.last_ns = Some(now_ns);
+                            r.answer(c.scan_seq)
+                        };
                         let mut t = lock(&t);
-                        t.latencies_ns.push(now_ns.saturating_sub(c.scan_stamp_ns));
-                        t.late += u64::from(now_ns > c.deadline_ns);
+                        *t.by_planner.entry(c.planner.to_string()).or_insert(0) += 1;
+                        if first {
+                            t.latencies_ns.push(now_ns.saturating_sub(c.scan_stamp_ns));
+                            t.late += u64::from(now_ns > c.deadline_ns);
+                        } else {
+                            t.duplicates += 1;
+                        }
                     }
                 }
             })
@@ -220,9 +269,21 @@ pub async fn run_swarm(
             window_sent += u64::from(elapsed >= warmup);
         }
     }
+    let window_end_ns = clock.now_ns();
     // Stragglers.
     tokio::time::sleep(Duration::from_millis(500)).await;
     let mut t = std::mem::take(&mut *lock(&tally));
+    let window_start = window_start_ns.load(Ordering::Relaxed);
+    let max_gap_ns = robot_tallies
+        .iter()
+        .map(|r| {
+            let r = lock(r);
+            // A robot that went quiet before the end waited at least until then.
+            let tail = window_end_ns.saturating_sub(r.last_ns.unwrap_or(window_start));
+            r.max_gap_ns.max(tail)
+        })
+        .max()
+        .unwrap_or(0);
     drop(keep);
     t.latencies_ns.sort_unstable();
     let received = t.latencies_ns.len() as u64;
@@ -264,6 +325,9 @@ pub async fn run_swarm(
         raw_rtt_p99_ms: quantile_ms(&rtt, 0.99),
         raw_rtt_paced_p50_ms: quantile_ms(&paced_rtt, 0.5),
         raw_rtt_paced_p99_ms: quantile_ms(&paced_rtt, 0.99),
+        duplicate_commands: t.duplicates,
+        max_command_gap_ms: max_gap_ns as f64 * 1e-6,
+        commands_by_planner: t.by_planner,
     })
 }
 

@@ -98,6 +98,17 @@ fn swarm(args: SwarmArgs) -> Result<()> {
             report.commands_received, report.latency_p50_ms, report.latency_p99_ms,
             report.latency_max_ms, report.deadline_misses, report.unanswered
         );
+        let planners: Vec<String> = report
+            .commands_by_planner
+            .iter()
+            .map(|(p, n)| format!("{p} {n}"))
+            .collect();
+        println!(
+            "{} duplicate commands; longest a robot went without a command {:.1} ms; commands by planner: {}",
+            report.duplicate_commands,
+            report.max_command_gap_ms,
+            planners.join(", ")
+        );
         println!(
             "raw zenoh round trip, {}-byte frame: back to back p50 {:.2} ms, p99 {:.2} ms; one scan period apart p50 {:.2} ms, p99 {:.2} ms",
             report.frame_bytes, report.raw_rtt_p50_ms, report.raw_rtt_p99_ms,
