@@ -162,13 +162,7 @@ impl ZenohArgs {
     /// The user name the session authenticates with (`transport/auth/usrpwd/user` of the
     /// config), if any: a robot's generated config names the robot.
     pub fn user(&self) -> Result<Option<String>, TransportError> {
-        let config = self.to_config()?;
-        let user = config
-            .get_json("transport/auth/usrpwd/user")
-            .ok()
-            .and_then(|json| serde_json::from_str::<Option<String>>(&json).ok())
-            .flatten();
-        Ok(user)
+        Ok(usrpwd_user(&self.to_config()?))
     }
 
     /// Opens a session with these flags over `defaults` (see [`ZenohArgs::to_config_with`]).
@@ -179,7 +173,7 @@ impl ZenohArgs {
         let config = self.to_config_with(defaults)?;
         // A router refuses a wrong password or certificate by closing the link, which zenoh
         // reports as any other failure to connect: say what to check.
-        let hint = if self.user()?.is_some() {
+        let hint = if usrpwd_user(&config).is_some() {
             " (if the router is up: is this file's password the one in its router-users.txt, and with tls/ its certificate from the same fleet-credentials run?)"
         } else {
             ""
@@ -188,6 +182,15 @@ impl ZenohArgs {
             .await
             .map_err(|e| TransportError::Open(format!("{e}{hint}")))
     }
+}
+
+/// The user name `config` authenticates with (`transport/auth/usrpwd/user`), if any.
+fn usrpwd_user(config: &zenoh::Config) -> Option<String> {
+    config
+        .get_json("transport/auth/usrpwd/user")
+        .ok()
+        .and_then(|json| serde_json::from_str::<Option<String>>(&json).ok())
+        .flatten()
 }
 
 /// How many ports [`open_on_free_loopback_port`] tries.
