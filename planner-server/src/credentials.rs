@@ -109,6 +109,16 @@ pub struct FleetSpec {
     pub valid_days: u32,
 }
 
+/// How a client reaches the router, as a rotation keeps it.
+#[derive(Clone, Debug)]
+pub struct ClientLink {
+    /// The endpoints clients dial.
+    pub connect: Vec<String>,
+    pub tls: bool,
+    /// A new certificate is valid from now for this many days.
+    pub valid_days: u32,
+}
+
 /// One file of the output, all of which hold secrets and are written mode 0600.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct FleetFile {
@@ -184,23 +194,7 @@ impl FleetSpec {
                 },
             });
         }
-        if self.connect.is_empty() {
-            return Err(CredentialsError::Missing {
-                flag: "--connect",
-                reason: "no endpoint: clients must be told where the router is".into(),
-            });
-        }
-        for c in &self.connect {
-            let (proto, _) = endpoint_parts("--connect", c)?;
-            if proto != link {
-                return Err(CredentialsError::Endpoint {
-                    flag: "--connect",
-                    endpoint: c.clone(),
-                    reason: format!("the router listens on {link}/"),
-                });
-            }
-        }
-        Ok(())
+        validate_connect(&self.connect, self.tls)
     }
 
     /// Every role: the planner, the operator, then the robots in the order given.
@@ -209,6 +203,29 @@ impl FleetSpec {
         roles.extend(self.robots.iter().cloned().map(Role::Robot));
         roles
     }
+}
+
+/// Checks the endpoints clients dial: at least one, each on the router's link (`tls/` with
+/// TLS, `tcp/` without).
+fn validate_connect(connect: &[String], tls: bool) -> Result<(), CredentialsError> {
+    let link = if tls { "tls" } else { "tcp" };
+    if connect.is_empty() {
+        return Err(CredentialsError::Missing {
+            flag: "--connect",
+            reason: "no endpoint: clients must be told where the router is".into(),
+        });
+    }
+    for c in connect {
+        let (proto, _) = endpoint_parts("--connect", c)?;
+        if proto != link {
+            return Err(CredentialsError::Endpoint {
+                flag: "--connect",
+                endpoint: c.clone(),
+                reason: format!("the router listens on {link}/"),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Where clients dial when none is given: the listen endpoint itself, unless it listens on
@@ -577,17 +594,17 @@ fn json5(comment: &str, tree: &Value) -> String {
     format!("{HEADER}// {comment}\n{body}\n")
 }
 
-/// The client config of `role`: dial the router, no scouting, the role's password and, with
-/// TLS, the CA and the role's certificate.
+/// The client config of `role`: dial the router at `connect`, no scouting, the role's
+/// password and, with TLS, the CA and the role's certificate.
 pub fn client_config(
-    spec: &FleetSpec,
+    connect: &[String],
     role: &Role,
     password: &str,
     tls: Option<(&Pem, &Pem)>,
 ) -> FleetFile {
     let mut tree = json!({
         "mode": "client",
-        "connect": { "endpoints": spec.connect },
+        "connect": { "endpoints": connect },
         "scouting": { "multicast": { "enabled": false } },
         "transport": { "auth": { "usrpwd": { "user": role.user(), "password": password } } },
     });
@@ -689,7 +706,12 @@ pub fn generate(spec: &FleetSpec, rng: &mut impl Rng) -> Result<Vec<FleetFile>, 
             None => None,
         };
         let tls = authority.as_ref().map(|a| a.pem()).zip(own.as_ref());
-        files.push(client_config(spec, role, &passwords[role.user()], tls));
+        files.push(client_config(
+            &spec.connect,
+            role,
+            &passwords[role.user()],
+            tls,
+        ));
     }
     if let Some(ca) = &authority {
         files.push(FleetFile {
@@ -707,15 +729,15 @@ pub fn generate(spec: &FleetSpec, rng: &mut impl Rng) -> Result<Vec<FleetFile>, 
 /// New credentials for one robot of an existing fleet: a new password (and with TLS a new
 /// certificate from the fleet's CA). Returns the new dictionary and the robot's new config;
 /// the router must be restarted to read the dictionary. `users` and `ca` are what an
-/// earlier run wrote.
+/// earlier run wrote; the robot keeps dialing `link`.
 pub fn rotate(
-    spec: &FleetSpec,
+    link: &ClientLink,
     robot: &RobotId,
     users: &str,
     ca: Option<Pem>,
     rng: &mut impl Rng,
 ) -> Result<Vec<FleetFile>, CredentialsError> {
-    spec.validate()?;
+    validate_connect(&link.connect, link.tls)?;
     let err = |reason: String| CredentialsError::Rotate {
         robot: robot.to_string(),
         reason,
@@ -728,7 +750,7 @@ pub fn rotate(
     }
     let new = password(rng);
     passwords.insert(robot.to_string(), new.clone());
-    let authority = match (spec.tls, ca) {
+    let authority = match (link.tls, ca) {
         (true, Some(pem)) => Some(Authority::load(pem)?),
         (true, None) => {
             return Err(err(format!(
@@ -738,7 +760,7 @@ pub fn rotate(
         (false, _) => None,
     };
     let own = match &authority {
-        Some(ca) => Some(ca.issue(robot.as_str(), &[], spec.valid_days)?),
+        Some(ca) => Some(ca.issue(robot.as_str(), &[], link.valid_days)?),
         None => None,
     };
     let tls = authority.as_ref().map(|a| a.pem()).zip(own.as_ref());
@@ -747,7 +769,7 @@ pub fn rotate(
             name: USERS_FILE.into(),
             text: users_text(&passwords),
         },
-        client_config(spec, &Role::Robot(robot.clone()), &new, tls),
+        client_config(&link.connect, &Role::Robot(robot.clone()), &new, tls),
     ])
 }
 
@@ -809,7 +831,7 @@ pub fn generate_into(
 }
 
 /// The JSON of a generated config (its `//` comment lines dropped).
-fn generated_json(text: &str) -> Option<Value> {
+pub fn generated_json(text: &str) -> Option<Value> {
     let body: Vec<&str> = text
         .lines()
         .filter(|l| !l.trim_start().starts_with("//"))
@@ -821,7 +843,6 @@ fn generated_json(text: &str) -> Option<Value> {
 /// the dictionary and the robot's config, whose endpoints and TLS it keeps.
 pub fn rotate_into(
     dir: &Path,
-    keys: &Keys,
     robot: &RobotId,
     valid_days: u32,
 ) -> Result<Vec<PathBuf>, CredentialsError> {
@@ -834,20 +855,13 @@ pub fn rotate_into(
         robot: robot.to_string(),
         reason: format!("{own} is not a file this command wrote"),
     })?;
-    let connect: Vec<String> =
-        serde_json::from_value(old["connect"]["endpoints"].clone()).unwrap_or_default();
-    let spec = FleetSpec {
-        robots: vec![robot.clone()],
-        keys: keys.clone(),
-        // Only the clients' side is rewritten: the router's endpoint is what they dial.
-        listen: connect.first().cloned().unwrap_or_default(),
+    let link = ClientLink {
+        connect: serde_json::from_value(old["connect"]["endpoints"].clone()).unwrap_or_default(),
         tls: old["transport"]["link"]["tls"].is_object(),
-        connect,
-        users_file_on_router: String::new(),
         valid_days,
     };
     let users = read(USERS_FILE)?;
-    let ca = if spec.tls {
+    let ca = if link.tls {
         Some(Pem {
             cert: read(CA_FILE)?,
             key: read(CA_KEY_FILE)?,
@@ -855,7 +869,7 @@ pub fn rotate_into(
     } else {
         None
     };
-    let files = rotate(&spec, robot, &users, ca, &mut rand::rng())?;
+    let files = rotate(&link, robot, &users, ca, &mut rand::rng())?;
     let names: Vec<&str> = files.iter().map(|f| f.name.as_str()).collect();
     write_files(dir, &files, false, &names)
 }
@@ -1020,7 +1034,13 @@ mod tests {
         };
         let robot = RobotId::new("tb3_1").expect("id");
         let mut other_rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
-        let out = rotate(&s, &robot, &find(USERS_FILE), Some(ca), &mut other_rng).expect("rotates");
+        let link = ClientLink {
+            connect: s.connect.clone(),
+            tls: s.tls,
+            valid_days: s.valid_days,
+        };
+        let out =
+            rotate(&link, &robot, &find(USERS_FILE), Some(ca), &mut other_rng).expect("rotates");
         let (before, after) = (parse_users(&find(USERS_FILE)), parse_users(&out[0].text));
         assert_ne!(before["tb3_1"], after["tb3_1"]);
         for u in ["tb3_0", "planner", "operator"] {
@@ -1029,7 +1049,8 @@ mod tests {
         assert_eq!(out[1].name, "robot-tb3_1.json5");
         assert!(out[1].text.contains(&after["tb3_1"]));
         let ghost = RobotId::new("tb3_9").expect("id");
-        let e = rotate(&s, &ghost, &find(USERS_FILE), None, &mut other_rng).expect_err("unknown");
+        let e =
+            rotate(&link, &ghost, &find(USERS_FILE), None, &mut other_rng).expect_err("unknown");
         assert!(e.to_string().contains("--force"), "{e}");
     }
 

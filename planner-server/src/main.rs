@@ -596,14 +596,14 @@ fn main() -> Result<()> {
 
 fn run_fleet_credentials(args: CredentialsArgs) -> Result<()> {
     use planner_server::credentials::{self as creds, FleetSpec};
-    let keys = Keys::new(&args.prefix)?;
     if let Some(robot) = &args.rotate {
         let robot = &creds::parse_robots(std::slice::from_ref(robot))?[0];
-        let written = creds::rotate_into(&args.out, &keys, robot, args.valid_days)?;
+        let written = creds::rotate_into(&args.out, robot, args.valid_days)?;
         print_fleet_files(&args.out, &written);
         println!("copy robot-{robot}.json5 to {robot}, router-users.txt to the router's host, and restart the router");
         return Ok(());
     }
+    let keys = Keys::new(&args.prefix)?;
     let robots = creds::parse_robots(&args.robots)?;
     let link = if args.tls { "tls" } else { "tcp" };
     let listen = args

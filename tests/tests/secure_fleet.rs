@@ -377,13 +377,8 @@ fn edited(
     edit: impl FnOnce(&mut serde_json::Value),
 ) -> PathBuf {
     let text = std::fs::read_to_string(creds.file(from)).expect("config");
-    let body: String = text
-        .lines()
-        .filter(|l| !l.starts_with("//"))
-        .collect::<Vec<_>>()
-        .join("\n");
-    let mut tree: serde_json::Value =
-        serde_json::from_str(&body).expect("generated configs are JSON");
+    let mut tree =
+        planner_server::credentials::generated_json(&text).expect("generated configs are JSON");
     edit(&mut tree);
     let path = creds.file(name);
     std::fs::write(&path, serde_json::to_string_pretty(&tree).expect("json")).expect("write");
@@ -496,8 +491,7 @@ async fn rotation_locks_out_the_old_file(creds: &Credentials) {
     let old = creds.file("old-robot-tb3_1.json5");
     std::fs::copy(creds.file("robot-tb3_1.json5"), &old).expect("copy");
     let robot = RobotId::new("tb3_1").expect("id");
-    planner_server::credentials::rotate_into(&creds.dir, &Keys::default(), &robot, 1)
-        .expect("rotates");
+    planner_server::credentials::rotate_into(&creds.dir, &robot, 1).expect("rotates");
     let router = creds.router().await;
     refused(
         &creds.config_args(old, &router),
