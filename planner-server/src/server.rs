@@ -567,6 +567,47 @@ fn neighbours_of(shared: &Shared, robot: &RobotId, scan_arrived: Instant) -> Vec
 const JOIN_GOALS_WAIT: Duration = Duration::from_secs(1);
 const JOIN_GOALS_ROUND: Duration = Duration::from_millis(250);
 
+/// How many of a robot's scans a planner that no longer owns it spends on trying to send
+/// its last (`release`) command, which needs a pose, a goal and a scan on time.
+const RELEASE_ATTEMPTS: u32 = 5;
+
+/// Whether a planner commands one robot, and owes it a last command. When the robot passes
+/// to another planner, the one that was commanding it sends one more command marked
+/// `release`, so that the robot's agent takes the next planner's at once instead of waiting
+/// out its hold; that command is owed until one is actually sent (a scan without a pose or
+/// goal, or too late, sends nothing), for at most [`RELEASE_ATTEMPTS`] scans.
+#[derive(Debug, Default)]
+struct Handover {
+    commanding: bool,
+    release_attempts_left: u32,
+}
+
+impl Handover {
+    /// For a new scan of the robot, whether this planner `owns` it now: `None` to leave the
+    /// scan, `Some(release)` to plan it, with `release` set on the command.
+    fn on_scan(&mut self, owns: bool) -> Option<bool> {
+        if owns {
+            self.commanding = true;
+            self.release_attempts_left = RELEASE_ATTEMPTS;
+            return Some(false);
+        }
+        if !self.commanding {
+            return None;
+        }
+        if self.release_attempts_left == 0 {
+            self.commanding = false;
+            return None;
+        }
+        self.release_attempts_left -= 1;
+        Some(true)
+    }
+
+    /// The `release` command went out: the robot is no longer this planner's.
+    fn released(&mut self) {
+        self.commanding = false;
+    }
+}
+
 /// One robot's planning task: wakes on each new scan, plans on the newest, publishes.
 async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
     let settings = &shared.settings;
@@ -581,10 +622,7 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
     let deadline_ns = settings.deadline_ms * 1_000_000;
     let cmd_key = shared.keys.cmd(&slot.id);
     let telemetry_key = shared.keys.telemetry(&slot.id);
-    // Whether this planner planned the robot's last scan: when the robot passes to another
-    // planner, it gets one more command from this one, marked as the last, so that its
-    // agent takes the next planner's at once instead of waiting out its hold.
-    let mut planning = false;
+    let mut handover = Handover::default();
     loop {
         slot.wake.notified().await;
         let (scan, arrived) = {
@@ -598,12 +636,9 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
             }
             (scan, arrived)
         };
-        let mine = shared.owns(&slot.id);
-        if !mine && !planning {
+        let Some(release) = handover.on_scan(shared.owns(&slot.id)) else {
             continue;
-        }
-        let release = planning && !mine;
-        planning = mine;
+        };
         if release {
             tracing::info!(robot = %slot.id, "handing the robot over to another planner");
         }
@@ -634,6 +669,7 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
         // The robot's clock has run at least `waited` since the stamp: past the deadline,
         // the command can only be refused, so it is not sent.
         let late = waited_ns > deadline_ns;
+        let mut sent = false;
         if !late {
             if let Ok(bytes) = msg::encode(&Message::Command(cmd)) {
                 // Express: sent at once rather than batched, at the highest data priority;
@@ -645,10 +681,14 @@ async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
                     .put(cmd_key.as_str(), bytes)
                     .express(true)
                     .priority(zenoh::qos::Priority::RealTime);
-                if let Err(e) = put.await {
-                    tracing::warn!(robot = %slot.id, error = %e, "command put failed");
+                match put.await {
+                    Ok(()) => sent = true,
+                    Err(e) => tracing::warn!(robot = %slot.id, error = %e, "command put failed"),
                 }
             }
+        }
+        if sent && release {
+            handover.released();
         }
         if settings.telemetry {
             let t = Telemetry {
@@ -783,6 +823,25 @@ pub async fn query_status_until_answered(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_release_is_owed_until_one_is_sent() {
+        let mut h = Handover::default();
+        assert_eq!(h.on_scan(false), None, "never ours: left alone");
+        assert_eq!(h.on_scan(true), Some(false));
+        // Passed on: the next scans carry the release until one goes out.
+        assert_eq!(h.on_scan(false), Some(true));
+        assert_eq!(h.on_scan(false), Some(true), "the first was not sent");
+        h.released();
+        assert_eq!(h.on_scan(false), None, "released: no more commands");
+        // A release that can never be sent is given up after its attempts.
+        assert_eq!(h.on_scan(true), Some(false));
+        let tries = (0..10).filter(|_| h.on_scan(false).is_some()).count();
+        assert_eq!(tries, RELEASE_ATTEMPTS as usize);
+        // Coming back ends the release.
+        assert_eq!(h.on_scan(true), Some(false));
+        assert_eq!(h.on_scan(true), Some(false));
+    }
 
     #[test]
     fn a_scan_is_planned_from_the_pose_of_its_instant() {
