@@ -418,7 +418,7 @@ pub fn status_json(statuses: &[proto::msg::Status]) -> String {
 /// the planner that plans the robot, of the fleet's live planners).
 pub fn status_table(statuses: &[proto::msg::Status]) -> String {
     let mut out = String::from(
-        "| planner | robot | plans it | scan age (ms) | scans | commands | skipped | solve median (us) | solve p99 (us) | deadline misses | fallbacks | infeasible | sensor faults | rejected | goal | at goal | pose (x, y, theta) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| planner | robot | plans it | scan age (ms) | scans | commands | skipped | shed | solve median (us) | solve p99 (us) | deadline misses | fallbacks | infeasible | sensor faults | rejected | goal | at goal | pose (x, y, theta) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for s in statuses {
         for r in &s.robots {
@@ -435,13 +435,14 @@ pub fn status_table(statuses: &[proto::msg::Status]) -> String {
             });
             let _ = writeln!(
                 out,
-                "| {} | {} | {} | {age} | {} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {} | {goal} | {} | {pose} |",
+                "| {} | {} | {} | {age} | {} | {} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {} | {goal} | {} | {pose} |",
                 s.planner,
                 r.robot,
                 if r.planning { "yes" } else { "no" },
                 r.scans_received,
                 r.commands_sent,
                 r.scans_skipped,
+                r.scans_shed,
                 r.solve_median_ns as f64 * 1e-3,
                 r.solve_p99_ns as f64 * 1e-3,
                 r.deadline_misses,

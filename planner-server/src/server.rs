@@ -1,15 +1,22 @@
 //! The planner as a Zenoh service for a fleet: robots are found through their liveliness
-//! tokens and forgotten when the token goes; each keeps a ring of one scan (the newest) and a
-//! task of its own that plans on it, so different robots plan in parallel on the runtime's
-//! threads and no robot ever works through a backlog.
+//! tokens and forgotten when the token goes; each keeps a ring of one scan (the newest), and
+//! a robot with a scan waits in one queue for the planning threads (one per core by default),
+//! so that no robot ever works through a backlog and the threads stay awake while there is
+//! work. Past capacity, scans are shed at the door: one that would wait in the queue longer
+//! than `queue_wait_ms`, or that was held up on its way for its whole budget, is dropped
+//! (and counted) when it arrives, so that answered scans stay fresh and the queue never
+//! holds more than the fleet.
 //!
 //! The plan step itself is [`RobotPlanner`], shared with the in-process simulator.
 
-use fleet_glue::flags::{declare_error, TransportError};
+use crate::neighbours::FleetPoses;
+use crate::ready::ReadyQueue;
+use crate::transit::ArrivalDelay;
+use fleet_glue::flags::{declare_error, declared_key, TransportError};
 use fleet_glue::lock;
 use planner_core::perception::PerceptionSettings;
 use planner_core::planner::{wire_status, PlanError, PlanStep, RobotPlanner};
-use planner_core::safety::{Neighbour, QpStatus, SafetySettings};
+use planner_core::safety::{QpStatus, SafetySettings};
 use proto::clock::MonotonicClock;
 use proto::keys::Keys;
 use proto::msg::{self, Command, Message, Odom, RobotStatus, Scan, Status, Telemetry};
@@ -21,7 +28,6 @@ use std::future::Future;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use tokio::sync::Notify;
 use zenoh::sample::SampleKind;
 
 /// Settings of `planner-server serve` (`planner.toml`); every field has a default.
@@ -36,8 +42,13 @@ pub struct ServerSettings {
     /// clock. Default 150: the LiDAR period (200 ms at 5 Hz) less a margin, so that a
     /// robot never drives on an answer to a scan older than its newest.
     pub deadline_ms: u64,
-    /// A scan that waited longer than this before planning is skipped, ms. Default 100.
+    /// A scan that waited longer than this for a planning thread is shed when a thread gets
+    /// to it, ms. Default 100.
     pub scan_budget_ms: u64,
+    /// A scan is shed at the door when the queue ahead of it would take longer than this to
+    /// plan, ms: past capacity, answered scans wait at most about this long, and the others
+    /// cost only their reception. At most `scan_budget_ms`. Default 20.
+    pub queue_wait_ms: u64,
     /// How long a scan waits for the odometry of its own instant when it overtook it on
     /// the way, ms; then the newest pose is used. Default 20.
     pub odom_wait_ms: u64,
@@ -45,6 +56,9 @@ pub struct ServerSettings {
     pub telemetry: bool,
     /// Plan steps kept per robot for the status figures. Default 1000.
     pub solve_window: usize,
+    /// Threads that plan, each taking the next robot with a scan. Default 0: one per core
+    /// this process may run on.
+    pub planning_threads: usize,
     pub perception: PerceptionSettings,
     pub safety: SafetySettings,
 }
@@ -56,9 +70,11 @@ impl Default for ServerSettings {
             planner_id: "main".into(),
             deadline_ms: 150,
             scan_budget_ms: 100,
+            queue_wait_ms: 20,
             odom_wait_ms: 20,
             telemetry: true,
             solve_window: 1000,
+            planning_threads: 0,
             perception: PerceptionSettings::default(),
             safety: SafetySettings::default(),
         }
@@ -85,6 +101,15 @@ impl ServerSettings {
         if self.scan_budget_ms == 0 {
             return Err(bad("scan_budget_ms", "must be positive".into()));
         }
+        if self.queue_wait_ms == 0 || self.queue_wait_ms > self.scan_budget_ms {
+            return Err(bad(
+                "queue_wait_ms",
+                format!(
+                    "{} ms: must be positive and at most scan_budget_ms ({} ms)",
+                    self.queue_wait_ms, self.scan_budget_ms
+                ),
+            ));
+        }
         if self.solve_window == 0 {
             return Err(bad("solve_window", "must be positive".into()));
         }
@@ -107,6 +132,7 @@ struct Counters {
     scans_received: u64,
     commands_sent: u64,
     scans_skipped: u64,
+    scans_shed: u64,
     deadline_misses: u64,
     fallbacks: u64,
     qp_infeasible: u64,
@@ -116,38 +142,63 @@ struct Counters {
 
 #[derive(Debug, Default)]
 struct RobotState {
-    /// The ring of one: the newest scan and when it arrived.
-    newest_scan: Option<(Scan, Instant)>,
+    /// The ring of one: the newest scan, when it arrived, and how long it was held up on
+    /// its way (see [`ArrivalDelay`]).
+    newest_scan: Option<(Scan, Instant, Duration)>,
+    arrival: ArrivalDelay,
     last_scan_at: Option<Instant>,
     /// Recent odometry, oldest first: a scan is planned from the pose of its own instant.
     odom: VecDeque<Odom>,
-    /// When the newest odometry frame arrived, on the planner's clock: the other robots'
-    /// planners judge its age by it (robots' clocks are not synchronised).
-    odom_arrived: Option<Instant>,
     at_goal: bool,
     last_sensor_fault: Option<String>,
     solve_ns: VecDeque<u64>,
     counters: Counters,
+    /// In the planners' queue (at most once).
+    queued: bool,
 }
 
 #[derive(Debug)]
 struct RobotSlot {
     id: RobotId,
     state: Mutex<RobotState>,
-    wake: Notify,
+    /// What planning the robot keeps from scan to scan; taken by one planning thread at a
+    /// time (the robot is queued at most once).
+    work: Mutex<Option<RobotWork>>,
+    /// The robot's token went: a scan still queued is not planned.
+    gone: std::sync::atomic::AtomicBool,
 }
 
-/// A live robot: its slot and the task planning for it.
-type Worker = (Arc<RobotSlot>, tokio::task::JoinHandle<()>);
+/// A robot's planner (its solver and workspaces), handover state and publishers.
+#[derive(Debug)]
+struct RobotWork {
+    planner: RobotPlanner,
+    handover: Handover,
+    cmd_out: zenoh::pubsub::Publisher<'static>,
+    telemetry_out: zenoh::pubsub::Publisher<'static>,
+    /// Whether anyone subscribes to the robot's telemetry (zenoh's matching status, kept by
+    /// a listener): without a subscriber it is neither built nor sent.
+    telemetry_wanted: Arc<std::sync::atomic::AtomicBool>,
+}
 
 struct Shared {
     keys: Keys,
     settings: ServerSettings,
     planner_id: PlannerId,
-    robots: Mutex<HashMap<RobotId, Worker>>,
+    robots: Mutex<HashMap<RobotId, Arc<RobotSlot>>>,
+    /// Robots with a scan to plan.
+    ready: ReadyQueue<Arc<RobotSlot>>,
+    /// Planning threads.
+    threads: usize,
+    /// The planner's clock for arrival times, ns.
+    clock: MonotonicClock,
+    /// A smoothed wall time of planning one scan (plan step, publishing), ns: with the
+    /// queue's length, what a new scan would wait.
+    work_ns: AtomicU64,
     /// Operator goals by robot, kept across the robot's comings and goings: `(seq, xy)`.
     goals: Mutex<HashMap<RobotId, (u64, [f64; 2])>>,
     rejected_unattributed: AtomicU64,
+    /// The robots' newest poses, for each one's neighbours.
+    poses: Mutex<FleetPoses>,
     /// The live planners of the fleet (their tokens), this one included.
     planners: Mutex<BTreeSet<PlannerId>>,
     session: zenoh::Session,
@@ -161,7 +212,7 @@ impl Shared {
     }
 
     fn slot(&self, robot: &RobotId) -> Option<Arc<RobotSlot>> {
-        lock(&self.robots).get(robot).map(|(s, _)| s.clone())
+        lock(&self.robots).get(robot).cloned()
     }
 
     fn reject(&self, robot: Option<&RobotId>, key: &str, why: &str) {
@@ -180,7 +231,7 @@ impl Shared {
         let goals = lock(&self.goals).clone();
         let slots: BTreeMap<String, Arc<RobotSlot>> = lock(&self.robots)
             .iter()
-            .map(|(id, (slot, _))| (id.to_string(), slot.clone()))
+            .map(|(id, slot)| (id.to_string(), slot.clone()))
             .collect();
         let robots = slots
             .values()
@@ -203,6 +254,7 @@ impl Shared {
                     scans_received: st.counters.scans_received,
                     commands_sent: st.counters.commands_sent,
                     scans_skipped: st.counters.scans_skipped,
+                    scans_shed: st.counters.scans_shed,
                     qp_infeasible: st.counters.qp_infeasible,
                     sensor_faults: st.counters.sensor_faults,
                     last_sensor_fault: st.last_sensor_fault.clone(),
@@ -222,8 +274,8 @@ impl Shared {
     }
 }
 
-/// Serves the fleet on `session` until `shutdown` resolves. Must run on a multi-threaded
-/// tokio runtime: robots plan on its worker threads.
+/// Serves the fleet on `session` until `shutdown` resolves. Robots are planned on threads
+/// of its own ([`ServerSettings::planning_threads`]).
 pub async fn serve(
     session: zenoh::Session,
     settings: ServerSettings,
@@ -240,20 +292,44 @@ pub async fn serve(
             field: "planner_id",
             reason: e.to_string(),
         })?;
+    let poses = FleetPoses::new(
+        settings.safety.fleet_range_m,
+        settings.safety.footprint_radius_m,
+    );
+    let threads = match settings.planning_threads {
+        0 => std::thread::available_parallelism().map_or(1, usize::from),
+        n => n,
+    };
     let shared = Arc::new(Shared {
         keys: keys.clone(),
         settings,
         planner_id: planner_id.clone(),
         robots: Mutex::new(HashMap::new()),
+        ready: ReadyQueue::default(),
+        threads,
+        clock: MonotonicClock::starting_now(),
+        work_ns: AtomicU64::new(0),
         goals: Mutex::new(HashMap::new()),
         rejected_unattributed: AtomicU64::new(0),
+        poses: Mutex::new(poses),
         planners: Mutex::new(BTreeSet::from([planner_id.clone()])),
         session: session.clone(),
         observer,
     });
-    // However serve ends (shutdown, error, or its task aborted), the planning tasks end too.
-    let _workers = AbortWorkersOnDrop(shared.clone());
-    let runtime = tokio::runtime::Handle::current();
+    // However serve ends (shutdown, error, or its task aborted), the planning threads end
+    // too.
+    let mut planning = PlanningThreads(shared.clone(), Vec::new());
+    for n in 0..threads {
+        let s = shared.clone();
+        let thread = std::thread::Builder::new()
+            .name(format!("planner-{n}"))
+            .spawn(move || plan_thread(&s))
+            .map_err(|e| ServerError::Setting {
+                field: "planning_threads",
+                reason: format!("cannot start a planning thread: {e}"),
+            })?;
+        planning.1.push(thread);
+    }
 
     // The other planners: each robot is planned by one of the live ones.
     let planners_key = keys.all_planners_alive();
@@ -283,7 +359,6 @@ pub async fn serve(
 
     let alive_key = keys.all("alive");
     let s = shared.clone();
-    let rt = runtime.clone();
     let _alive = session
         .liveliness()
         .declare_subscriber(alive_key.clone())
@@ -294,7 +369,7 @@ pub async fn serve(
                 return;
             };
             match sample.kind() {
-                SampleKind::Put => join(&s, &rt, robot),
+                SampleKind::Put => join(&s, robot),
                 SampleKind::Delete => leave(&s, &robot),
             }
         })
@@ -310,16 +385,37 @@ pub async fn serve(
                 let slot = s
                     .slot(&scan.robot)
                     .ok_or("scan from a robot without a live token")?;
-                {
+                let now = Instant::now();
+                let queue = {
                     let mut st = lock(&slot.state);
                     st.counters.scans_received += 1;
-                    let now = Instant::now();
                     st.last_scan_at = Some(now);
-                    if st.newest_scan.replace((scan, now)).is_some() {
-                        st.counters.scans_skipped += 1;
+                    let held = Duration::from_nanos(st.arrival.observe(
+                        scan.epoch,
+                        scan.stamp_ns,
+                        s.clock.at(now),
+                    ));
+                    let wait = s.expected_wait();
+                    if st.queued {
+                        // Its older scan is still waiting: this one takes its place.
+                        st.counters.scans_skipped +=
+                            u64::from(st.newest_scan.replace((scan, now, held)).is_some());
+                        false
+                    } else if wait > Duration::from_millis(s.settings.queue_wait_ms)
+                        || held + wait > s.budget()
+                    {
+                        // The queue is full, or the scan spent its budget on the way.
+                        st.counters.scans_shed += 1;
+                        false
+                    } else {
+                        st.newest_scan = Some((scan, now, held));
+                        st.queued = true;
+                        true
                     }
+                };
+                if queue {
+                    s.ready.push(slot);
                 }
-                slot.wake.notify_one();
                 Ok(())
             }
             _ => Err("not this robot's scan"),
@@ -346,8 +442,15 @@ pub async fn serve(
                     if st.odom.len() == ODOM_HISTORY {
                         st.odom.pop_front();
                     }
+                    let now = Instant::now();
+                    lock(&s.poses).update(
+                        &odom.robot,
+                        odom.pose,
+                        odom.v_mps,
+                        odom.omega_radps,
+                        now,
+                    );
                     st.odom.push_back(odom);
-                    st.odom_arrived = Some(Instant::now());
                 }
                 Ok(())
             }
@@ -476,18 +579,22 @@ where
         .map_err(declare_error("subscriber", &key_expr))
 }
 
-struct AbortWorkersOnDrop(Arc<Shared>);
+/// The planning threads, stopped and joined when dropped (each finishes the scan in hand).
+struct PlanningThreads(Arc<Shared>, Vec<std::thread::JoinHandle<()>>);
 
-impl Drop for AbortWorkersOnDrop {
+impl Drop for PlanningThreads {
     fn drop(&mut self) {
-        let workers: Vec<_> = lock(&self.0.robots).drain().map(|(_, (_, h))| h).collect();
-        for h in workers {
-            h.abort();
+        self.0.ready.close();
+        for t in self.1.drain(..) {
+            if t.join().is_err() {
+                tracing::error!("a planning thread panicked");
+            }
         }
+        lock(&self.0.robots).clear();
     }
 }
 
-fn join(shared: &Arc<Shared>, runtime: &tokio::runtime::Handle, robot: RobotId) {
+fn join(shared: &Arc<Shared>, robot: RobotId) {
     let mut robots = lock(&shared.robots);
     if robots.contains_key(&robot) {
         return;
@@ -496,15 +603,16 @@ fn join(shared: &Arc<Shared>, runtime: &tokio::runtime::Handle, robot: RobotId) 
     let slot = Arc::new(RobotSlot {
         id: robot.clone(),
         state: Mutex::new(RobotState::default()),
-        wake: Notify::new(),
+        work: Mutex::new(None),
+        gone: std::sync::atomic::AtomicBool::new(false),
     });
-    let worker = runtime.spawn(plan_loop(shared.clone(), slot.clone()));
-    robots.insert(robot, (slot, worker));
+    robots.insert(robot, slot);
 }
 
 fn leave(shared: &Shared, robot: &RobotId) {
-    if let Some((_, worker)) = lock(&shared.robots).remove(robot) {
-        worker.abort();
+    if let Some(slot) = lock(&shared.robots).remove(robot) {
+        slot.gone.store(true, Ordering::Relaxed);
+        lock(&shared.poses).remove(robot);
         tracing::info!(%robot, "robot left");
     }
 }
@@ -520,47 +628,6 @@ fn pose_at(history: &VecDeque<Odom>, stamp_ns: u64) -> Option<&Odom> {
         .rev()
         .find(|o| o.stamp_ns <= stamp_ns)
         .or_else(|| history.front())
-}
-
-/// The odometry to plan a scan stamped `stamp_ns` from. Frames on different keys may
-/// arrive out of order, so a scan newer than every pose waits up to `wait` for its own.
-async fn odom_for(slot: &RobotSlot, stamp_ns: u64, wait: Duration) -> Option<Odom> {
-    let give_up = Instant::now() + wait;
-    loop {
-        {
-            let st = lock(&slot.state);
-            let caught_up = st.odom.back().is_some_and(|o| o.stamp_ns >= stamp_ns);
-            if caught_up || Instant::now() >= give_up {
-                return pose_at(&st.odom, stamp_ns).cloned();
-            }
-        }
-        tokio::time::sleep(Duration::from_millis(1)).await;
-    }
-}
-
-/// The fleet's other live robots as `robot`'s planner sees them for a scan that arrived at
-/// `scan_arrived`: each one's newest pose and velocity, aged by the time between the two
-/// arrivals.
-fn neighbours_of(shared: &Shared, robot: &RobotId, scan_arrived: Instant) -> Vec<Neighbour> {
-    let slots: Vec<Arc<RobotSlot>> = lock(&shared.robots)
-        .iter()
-        .filter(|(id, _)| *id != robot)
-        .map(|(_, (slot, _))| slot.clone())
-        .collect();
-    slots
-        .iter()
-        .filter_map(|slot| {
-            let st = lock(&slot.state);
-            let (odom, at) = (st.odom.back()?, st.odom_arrived?);
-            let age = scan_arrived.saturating_duration_since(at);
-            Some(Neighbour {
-                pose: odom.pose,
-                v_mps: odom.v_mps,
-                omega_radps: odom.omega_radps,
-                age_s: age.as_secs_f64(),
-            })
-        })
-        .collect()
 }
 
 /// How long a starting planner asks the others for the robots' goals, and each round.
@@ -608,121 +675,239 @@ impl Handover {
     }
 }
 
-/// One robot's planning task: wakes on each new scan, plans on the newest, publishes.
-async fn plan_loop(shared: Arc<Shared>, slot: Arc<RobotSlot>) {
+/// A robot's planner, handover state and publishers (on declared keys). Commands are
+/// express (sent at once rather than batched) at the highest data priority; under
+/// congestion a command waits at most the session's wait_before_drop (`BUSY_LINK_DEFAULTS`
+/// without --config) and is then dropped, never queued into staleness.
+fn robot_work(shared: &Shared, robot: &RobotId) -> Result<RobotWork, String> {
     let settings = &shared.settings;
     // The settings were validated when the server started.
-    let Ok(mut planner) = RobotPlanner::new(settings.perception, settings.safety) else {
-        tracing::error!(robot = %slot.id, "planner settings refused");
-        return;
-    };
-    let clock = MonotonicClock::default();
-    let budget = Duration::from_millis(settings.scan_budget_ms);
-    let odom_wait = Duration::from_millis(settings.odom_wait_ms);
-    let deadline_ns = settings.deadline_ms * 1_000_000;
-    let cmd_key = shared.keys.cmd(&slot.id);
-    let telemetry_key = shared.keys.telemetry(&slot.id);
-    let mut handover = Handover::default();
-    loop {
-        slot.wake.notified().await;
-        let (scan, arrived) = {
-            let mut st = lock(&slot.state);
-            let Some((scan, arrived)) = st.newest_scan.take() else {
-                continue;
-            };
-            if arrived.elapsed() > budget {
-                st.counters.scans_skipped += 1;
-                continue;
-            }
-            (scan, arrived)
-        };
-        let Some(release) = handover.on_scan(shared.owns(&slot.id)) else {
-            continue;
-        };
-        if release {
-            tracing::info!(robot = %slot.id, "handing the robot over to another planner");
-        }
-        let odom = odom_for(&slot, scan.stamp_ns, odom_wait).await;
-        let goal = lock(&shared.goals).get(&slot.id).map(|g| g.1);
-        // Without a pose or a goal there is nothing to command: the robot's own watchdog
-        // keeps it stopped.
-        let (Some(odom), Some(goal)) = (odom, goal) else {
-            continue;
-        };
-        let neighbours = neighbours_of(&shared, &slot.id, arrived);
-        let step = planner.plan(&scan.scan, &odom.pose, goal, &neighbours, &clock);
-        if let Some(observer) = &shared.observer {
-            observer.on_plan(&slot.id, &scan, &odom.pose, &step);
-        }
-        let waited_ns = u64::try_from(arrived.elapsed().as_nanos()).unwrap_or(u64::MAX);
-        let cmd = Command {
-            robot: slot.id.clone(),
-            planner: shared.planner_id.clone(),
-            epoch: scan.epoch,
-            scan_seq: scan.seq,
-            scan_stamp_ns: scan.stamp_ns,
-            deadline_ns: scan.stamp_ns.saturating_add(deadline_ns),
-            v_mps: step.command.v_mps,
-            omega_radps: step.command.omega_radps,
-            release,
-        };
-        // The robot's clock has run at least `waited` since the stamp: past the deadline,
-        // the command can only be refused, so it is not sent.
-        let late = waited_ns > deadline_ns;
-        let mut sent = false;
-        if !late {
-            if let Ok(bytes) = msg::encode(&Message::Command(cmd)) {
-                // Express: sent at once rather than batched, at the highest data priority;
-                // under congestion a command waits at most the session's wait_before_drop
-                // (`BUSY_LINK_DEFAULTS` without --config) and is then dropped, never queued
-                // into staleness.
-                let put = shared
-                    .session
-                    .put(cmd_key.as_str(), bytes)
-                    .express(true)
-                    .priority(zenoh::qos::Priority::RealTime);
-                match put.await {
-                    Ok(()) => sent = true,
-                    Err(e) => tracing::warn!(robot = %slot.id, error = %e, "command put failed"),
-                }
-            }
-        }
-        if sent && release {
-            handover.released();
-        }
-        if settings.telemetry {
-            let t = Telemetry {
-                robot: slot.id.clone(),
-                scan_seq: scan.seq,
-                models: step.model_telemetry(&odom.pose, planner.safety()),
-                solve_ns: step.plan_ns,
-                status: wire_status(&step.command.status),
-                fallback: step.command.fallback,
-            };
-            if let Ok(bytes) = msg::encode(&Message::Telemetry(t)) {
-                if let Err(e) = shared.session.put(telemetry_key.as_str(), bytes).await {
-                    tracing::debug!(robot = %slot.id, error = %e, "telemetry put failed");
-                }
-            }
-        }
-        let mut st = lock(&slot.state);
-        if late {
-            st.counters.deadline_misses += 1;
+    let planner = RobotPlanner::new(settings.perception, settings.safety)
+        .map_err(|e| format!("planner settings refused: {e}"))?;
+    let session = &shared.session;
+    let declare = |key: String, command: bool| {
+        let declared = declared_key(session, &key)?;
+        let publisher = session.declare_publisher(declared);
+        let publisher = if command {
+            publisher
+                .express(true)
+                .priority(zenoh::qos::Priority::RealTime)
         } else {
-            st.counters.commands_sent += 1;
+            publisher
+        };
+        zenoh::Wait::wait(publisher).map_err(declare_error("publisher", &key))
+    };
+    let publishers = (|| {
+        Ok::<_, TransportError>((
+            declare(shared.keys.cmd(robot), true)?,
+            declare(shared.keys.telemetry(robot), false)?,
+        ))
+    })();
+    let (cmd_out, telemetry_out) = publishers.map_err(|e| e.to_string())?;
+    let telemetry_wanted = Arc::new(std::sync::atomic::AtomicBool::new(true));
+    let wanted = telemetry_wanted.clone();
+    // The listener first, then the status: a change in between is not missed.
+    let listener = telemetry_out
+        .matching_listener()
+        .callback(move |m| wanted.store(m.matching(), Ordering::Relaxed))
+        .background();
+    match zenoh::Wait::wait(listener) {
+        Ok(()) => {
+            if let Ok(status) = zenoh::Wait::wait(telemetry_out.matching_status()) {
+                telemetry_wanted.store(status.matching(), Ordering::Relaxed);
+            }
         }
-        st.counters.fallbacks += u64::from(step.command.fallback);
-        st.counters.qp_infeasible += u64::from(step.command.status == QpStatus::Infeasible);
-        if let QpStatus::SensorFault(reason) = &step.command.status {
-            st.counters.sensor_faults += 1;
-            st.last_sensor_fault = Some(reason.clone());
-        }
-        st.at_goal = step.command.status == QpStatus::AtGoal;
-        if st.solve_ns.len() == settings.solve_window {
-            st.solve_ns.pop_front();
-        }
-        st.solve_ns.push_back(step.plan_ns);
+        // Then telemetry always goes out, as it did before the listener.
+        Err(e) => tracing::debug!(%robot, error = %e, "no telemetry matching listener"),
     }
+    Ok(RobotWork {
+        planner,
+        handover: Handover::default(),
+        cmd_out,
+        telemetry_out,
+        telemetry_wanted,
+    })
+}
+
+impl Shared {
+    fn budget(&self) -> Duration {
+        Duration::from_millis(self.settings.scan_budget_ms)
+    }
+
+    /// What a scan queued now would wait before a planning thread takes it: the robots
+    /// ahead of it, shared over the threads, at the smoothed time per scan.
+    fn expected_wait(&self) -> Duration {
+        let ahead = self.ready.ready_len() as u64;
+        let per_scan_ns = self.work_ns.load(Ordering::Relaxed);
+        Duration::from_nanos(ahead.saturating_mul(per_scan_ns) / self.threads.max(1) as u64)
+    }
+
+    /// Folds one scan's wall time into [`Shared::work_ns`] (weight 1/16: a few dozen scans).
+    fn record_work(&self, took: Duration) {
+        let took_ns = u64::try_from(took.as_nanos()).unwrap_or(u64::MAX);
+        let old = self.work_ns.load(Ordering::Relaxed);
+        let new = if old == 0 {
+            took_ns
+        } else {
+            old - old / 16 + took_ns / 16
+        };
+        self.work_ns.store(new, Ordering::Relaxed);
+    }
+}
+
+/// A planning thread: takes the next robot with a scan, plans it, until the queue closes.
+fn plan_thread(shared: &Shared) {
+    let clock = MonotonicClock::default();
+    while let Some(slot) = shared.ready.pop() {
+        if slot.gone.load(Ordering::Relaxed) {
+            continue;
+        }
+        let started = Instant::now();
+        let planned = {
+            let mut work = lock(&slot.work);
+            if work.is_none() {
+                match robot_work(shared, &slot.id) {
+                    Ok(w) => *work = Some(w),
+                    Err(e) => {
+                        tracing::error!(robot = %slot.id, error = %e, "cannot plan the robot")
+                    }
+                }
+            }
+            match work.as_mut() {
+                Some(work) => plan_scan(shared, &slot, work, &clock),
+                None => {
+                    lock(&slot.state).queued = false;
+                    continue;
+                }
+            }
+        };
+        match planned {
+            Planned::Done => shared.record_work(started.elapsed()),
+            Planned::WaitOdometry => shared.ready.defer(slot, Instant::now() + ODOM_RETRY),
+        }
+    }
+}
+
+/// How often a scan that overtook its odometry looks again.
+const ODOM_RETRY: Duration = Duration::from_millis(1);
+
+enum Planned {
+    Done,
+    /// The scan is newer than every pose and may wait a little more for its own: queue the
+    /// robot again shortly (its scan is kept).
+    WaitOdometry,
+}
+
+/// Plans the robot's newest scan and publishes the command: the work of one queue entry.
+fn plan_scan(
+    shared: &Shared,
+    slot: &RobotSlot,
+    work: &mut RobotWork,
+    clock: &MonotonicClock,
+) -> Planned {
+    let settings = &shared.settings;
+    let deadline_ns = settings.deadline_ms * 1_000_000;
+    let (scan, arrived, held, odom) = {
+        let mut st = lock(&slot.state);
+        let Some((scan, arrived, held)) = st.newest_scan.take() else {
+            st.queued = false;
+            return Planned::Done;
+        };
+        if held + arrived.elapsed() > shared.budget() {
+            st.counters.scans_shed += 1;
+            st.queued = false;
+            return Planned::Done;
+        }
+        // Frames on different keys may arrive out of order: a scan newer than every pose
+        // waits up to odom_wait_ms for its own, then takes the newest.
+        let caught_up = st.odom.back().is_some_and(|o| o.stamp_ns >= scan.stamp_ns);
+        if !caught_up && arrived.elapsed() < Duration::from_millis(settings.odom_wait_ms) {
+            st.newest_scan = Some((scan, arrived, held));
+            return Planned::WaitOdometry;
+        }
+        st.queued = false;
+        let odom = pose_at(&st.odom, scan.stamp_ns).cloned();
+        (scan, arrived, held, odom)
+    };
+    let Some(release) = work.handover.on_scan(shared.owns(&slot.id)) else {
+        return Planned::Done;
+    };
+    if release {
+        tracing::info!(robot = %slot.id, "handing the robot over to another planner");
+    }
+    let goal = lock(&shared.goals).get(&slot.id).map(|g| g.1);
+    // Without a pose or a goal there is nothing to command: the robot's own watchdog keeps
+    // it stopped.
+    let (Some(odom), Some(goal)) = (odom, goal) else {
+        return Planned::Done;
+    };
+    let neighbours = lock(&shared.poses).near(&slot.id, &odom.pose, arrived);
+    let planner = &mut work.planner;
+    let step = planner.plan(&scan.scan, &odom.pose, goal, &neighbours, clock);
+    if let Some(observer) = &shared.observer {
+        observer.on_plan(&slot.id, &scan, &odom.pose, &step);
+    }
+    let waited_ns = u64::try_from((held + arrived.elapsed()).as_nanos()).unwrap_or(u64::MAX);
+    let cmd = Command {
+        robot: slot.id.clone(),
+        planner: shared.planner_id.clone(),
+        epoch: scan.epoch,
+        scan_seq: scan.seq,
+        scan_stamp_ns: scan.stamp_ns,
+        deadline_ns: scan.stamp_ns.saturating_add(deadline_ns),
+        v_mps: step.command.v_mps,
+        omega_radps: step.command.omega_radps,
+        release,
+    };
+    // The robot's clock has run at least `waited` since the stamp (the time held up on the
+    // way and the time here): past the deadline, the command can only be refused, so it is
+    // not sent.
+    let late = waited_ns > deadline_ns;
+    let mut sent = false;
+    if !late {
+        if let Ok(bytes) = msg::encode(&Message::Command(cmd)) {
+            match zenoh::Wait::wait(work.cmd_out.put(bytes)) {
+                Ok(()) => sent = true,
+                Err(e) => tracing::warn!(robot = %slot.id, error = %e, "command put failed"),
+            }
+        }
+    }
+    if sent && release {
+        work.handover.released();
+    }
+    if settings.telemetry && work.telemetry_wanted.load(Ordering::Relaxed) {
+        let t = Telemetry {
+            robot: slot.id.clone(),
+            scan_seq: scan.seq,
+            models: step.model_telemetry(&odom.pose, planner.safety()),
+            solve_ns: step.plan_ns,
+            status: wire_status(&step.command.status),
+            fallback: step.command.fallback,
+        };
+        if let Ok(bytes) = msg::encode(&Message::Telemetry(t)) {
+            if let Err(e) = zenoh::Wait::wait(work.telemetry_out.put(bytes)) {
+                tracing::debug!(robot = %slot.id, error = %e, "telemetry put failed");
+            }
+        }
+    }
+    let mut st = lock(&slot.state);
+    if late {
+        st.counters.deadline_misses += 1;
+    } else {
+        st.counters.commands_sent += 1;
+    }
+    st.counters.fallbacks += u64::from(step.command.fallback);
+    st.counters.qp_infeasible += u64::from(step.command.status == QpStatus::Infeasible);
+    if let QpStatus::SensorFault(reason) = &step.command.status {
+        st.counters.sensor_faults += 1;
+        st.last_sensor_fault = Some(reason.clone());
+    }
+    st.at_goal = step.command.status == QpStatus::AtGoal;
+    if st.solve_ns.len() == settings.solve_window {
+        st.solve_ns.pop_front();
+    }
+    st.solve_ns.push_back(step.plan_ns);
+    Planned::Done
 }
 
 /// Asks every planner under `keys` for its status. Waits at most `timeout`.
@@ -880,5 +1065,11 @@ mod tests {
         };
         let err = bad.validate().expect_err("refused");
         assert!(err.to_string().contains("scan_budget_ms"), "{err}");
+        let bad = ServerSettings {
+            queue_wait_ms: 150,
+            ..Default::default()
+        };
+        let err = bad.validate().expect_err("refused");
+        assert!(err.to_string().contains("queue_wait_ms"), "{err}");
     }
 }

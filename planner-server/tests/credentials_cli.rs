@@ -226,7 +226,8 @@ fn the_binaries_drive_a_robot_on_the_generated_tls_files_as_written() {
         }
         assert!(
             start.elapsed() < Duration::from_secs(90),
-            "tb3_0 did not reach its goal over TLS; logs in {}",
+            "tb3_0 did not reach its goal over TLS; its status {robot:?} (frames rejected: is {} older than this build?); logs in {}",
+            agent_bin().display(),
             dir.display()
         );
         std::thread::sleep(Duration::from_millis(500));

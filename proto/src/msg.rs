@@ -10,7 +10,7 @@ use crate::{LaserScan, Pose2, RobotId};
 use serde::{Deserialize, Serialize};
 
 /// Bumped on any change to the encoding of any message.
-pub const PROTOCOL_VERSION: u16 = 6;
+pub const PROTOCOL_VERSION: u16 = 7;
 
 /// The largest frame accepted: a 4096-beam scan is about 16 KiB.
 pub const MAX_FRAME_BYTES: usize = 256 * 1024;
@@ -136,8 +136,12 @@ pub struct RobotStatus {
     pub rejected: u64,
     pub scans_received: u64,
     pub commands_sent: u64,
-    /// Scans dropped for a newer one, or for waiting past the budget.
+    /// Scans dropped for a newer one of the same robot before they were planned.
     pub scans_skipped: u64,
+    /// Scans dropped because the planner could not plan them in time: at the door (the
+    /// planners' queue already holds more than they can plan within the scan budget), or
+    /// found past the budget when a planner got to them.
+    pub scans_shed: u64,
     pub qp_infeasible: u64,
     /// Scans that could not be trusted (too few valid returns, inconsistent geometry): each
     /// was answered with a stop.
@@ -311,7 +315,7 @@ mod tests {
     }
 
     /// Pinned bytes: a change here is a wire-format change and must bump the version.
-    /// Worked by hand: 06 version, 02 variant Command, 05 "tb3_0", 02 "p1", 07 epoch, 2a seq 42, varints of
+    /// Worked by hand: 07 version, 02 variant Command, 05 "tb3_0", 02 "p1", 07 epoch, 2a seq 42, varints of
     /// 1e9 and 1.15e9 ns, then 0.2 and -1.5 as little-endian f64, 00 release false.
     #[test]
     fn golden_command_bytes() {
@@ -319,7 +323,7 @@ mod tests {
         let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
         assert_eq!(
             hex,
-            "0602057462335f30027031072a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf00"
+            "0702057462335f30027031072a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf00"
         );
         assert_eq!(decode(&bytes), Ok(command()));
     }
@@ -479,6 +483,7 @@ mod tests {
                             scans_received: n / 5,
                             commands_sent: n / 6,
                             scans_skipped: n % 11,
+                            scans_shed: n % 5,
                             qp_infeasible: n % 13,
                             sensor_faults: n % 7,
                             last_sensor_fault: None,

@@ -7,7 +7,7 @@
 use crate::base::BaseSettings;
 use crate::gate::{CommandGate, GateStats, Verdict};
 use crate::ros2::link::GraphSettings;
-use fleet_glue::{declare_error, lock, TransportError};
+use fleet_glue::{declare_error, declared_key, lock, TransportError};
 use fleet_sim::sim::Simulator;
 use fleet_sim::world::World;
 use proto::clock::Clock;
@@ -385,8 +385,9 @@ impl RobotLink {
         // Express: each frame goes out at once instead of waiting to fill a batch; the
         // rates are low and the planner's latency is what matters.
         let publisher = |key: String| async move {
+            let declared = declared_key(session, &key)?;
             session
-                .declare_publisher(key.clone())
+                .declare_publisher(declared)
                 .express(true)
                 .await
                 .map_err(declare_error("publisher", &key))

@@ -239,6 +239,21 @@ pub fn declare_error<'k>(
     }
 }
 
+/// `key` declared to the network, for the publishers of a busy key. Zenoh sends a key
+/// declared this way as a number, and a router keeps the route of a declared key; a key sent
+/// as a string is matched against every declared resource again on each message, which at a
+/// few hundred robots was most of what the planner's process did (a router's
+/// `Resource::get_matches` in the profile).
+/// Synchronous (a local declaration; it waits for nothing), so that planning threads can
+/// call it.
+pub fn declared_key(
+    session: &zenoh::Session,
+    key: &str,
+) -> Result<zenoh::key_expr::KeyExpr<'static>, TransportError> {
+    zenoh::Wait::wait(session.declare_keyexpr(key.to_string()))
+        .map_err(declare_error("key expression", key))
+}
+
 /// Parses `N` comma-separated finite numbers, as `X,Y` or `X,Y,THETA` flags are written;
 /// the error names `what` was expected.
 pub fn parse_numbers<const N: usize>(s: &str, what: &str) -> Result<[f64; N], String> {

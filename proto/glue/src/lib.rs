@@ -4,7 +4,7 @@
 
 pub mod flags;
 
-pub use flags::{declare_error, Mode, TransportError, ZenohArgs};
+pub use flags::{declare_error, declared_key, Mode, TransportError, ZenohArgs};
 
 use serde::de::DeserializeOwned;
 use std::path::Path;

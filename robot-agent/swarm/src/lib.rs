@@ -2,7 +2,7 @@
 //! liveliness token, replaying one recorded scan to a real planner, measuring what comes
 //! back; then the raw Zenoh round trip of a frame of the same size, as the floor.
 
-use fleet_glue::{declare_error, lock, TransportError, ZenohArgs};
+use fleet_glue::{declare_error, declared_key, lock, TransportError, ZenohArgs};
 use proto::clock::{Clock, MonotonicClock};
 use proto::keys::Keys;
 use proto::msg::{self, Goal, Message, Odom, Scan};
@@ -34,6 +34,12 @@ pub struct SwarmSettings {
     /// come: an idle machine parks its threads between them, and waking them is part of the
     /// round trip a robot at `rate_hz` sees.
     pub paced_pings: usize,
+    /// The planner's process, whose CPU and memory over the window are reported.
+    pub planner_pid: Option<u32>,
+    /// The robots stand on a square grid this far apart, m (see [`place`]): a fleet spreads
+    /// over its site, and each robot's planner sees the ones near it. 0 stacks them all on
+    /// one pose, where each sees all the others.
+    pub spacing_m: f64,
 }
 
 impl Default for SwarmSettings {
@@ -48,6 +54,8 @@ impl Default for SwarmSettings {
             sessions: 4,
             pings: 500,
             paced_pings: 30,
+            planner_pid: None,
+            spacing_m: 10.0,
         }
     }
 }
@@ -83,6 +91,10 @@ pub struct SwarmReport {
     pub max_command_gap_ms: f64,
     /// Commands by the planner that sent them.
     pub commands_by_planner: std::collections::BTreeMap<String, u64>,
+    /// The planner's use over the window (with `planner_pid`).
+    pub planner: Option<WindowUsage>,
+    /// The generator's own.
+    pub generator: Option<WindowUsage>,
 }
 
 #[derive(Debug, Default)]
@@ -117,6 +129,25 @@ impl RobotTally {
     }
 }
 
+/// Where robot `n` of `count` stands: on a square grid `spacing_m` apart with `origin` at
+/// its first corner, all facing as `origin` does (at 0, all on `origin`).
+pub fn place(origin: Pose2, n: usize, count: usize, spacing_m: f64) -> Pose2 {
+    let columns = (count as f64).sqrt().ceil().max(1.0) as usize;
+    let (row, column) = (n / columns, n % columns);
+    Pose2::new(
+        origin.x_m + spacing_m * column as f64,
+        origin.y_m + spacing_m * row as f64,
+        origin.theta_rad,
+    )
+}
+
+/// One virtual robot's publishers.
+struct RobotPublishers {
+    scan: zenoh::pubsub::Publisher<'static>,
+    odom: zenoh::pubsub::Publisher<'static>,
+    goal: zenoh::pubsub::Publisher<'static>,
+}
+
 /// The epoch of every virtual robot's scans: the swarm measures answers, it gates nothing.
 const SWARM_EPOCH: u64 = 1;
 
@@ -125,7 +156,7 @@ fn quantile_ms(sorted_ns: &[u64], q: f64) -> f64 {
 }
 
 /// Runs the swarm against whatever planner serves `settings.prefix` on the network `args`
-/// reaches. `scan` is replayed at `pose` by every robot.
+/// reaches. Every robot replays `scan`, at `pose` moved to its place on the grid.
 pub async fn run_swarm(
     args: &ZenohArgs,
     settings: &SwarmSettings,
@@ -151,6 +182,7 @@ pub async fn run_swarm(
     let mut ids = Vec::new();
     let mut keep = Vec::new();
     let mut robot_tallies = Vec::new();
+    let mut publishers = Vec::new();
     for n in 0..settings.robots {
         let id = RobotId::new(format!("{}_{n}", settings.id_prefix)).map_err(|e| {
             TransportError::Setting {
@@ -197,24 +229,45 @@ pub async fn run_swarm(
             .declare_token(alive_key.clone())
             .await
             .map_err(declare_error("liveliness token", &alive_key))?;
+        // Publishers on declared keys, express, as the agent's own.
+        let publisher = |key: String| {
+            let session = session.clone();
+            async move {
+                let declared = declared_key(&session, &key)?;
+                session
+                    .declare_publisher(declared)
+                    .express(true)
+                    .await
+                    .map_err(declare_error("publisher", &key))
+            }
+        };
+        publishers.push(RobotPublishers {
+            scan: publisher(keys.scan(&id)).await?,
+            odom: publisher(keys.odom(&id)).await?,
+            goal: publisher(keys.goal(&id)).await?,
+        });
         keep.push((sub, token));
         ids.push(id);
     }
-    let goal_of = |id: &RobotId| {
+    let poses: Vec<Pose2> = (0..ids.len())
+        .map(|n| place(pose, n, ids.len(), settings.spacing_m))
+        .collect();
+    let goal_of = |n: usize| {
         Message::Goal(Goal {
-            robot: id.clone(),
+            robot: ids[n].clone(),
             seq: 0,
             // Far ahead: the robots never arrive, so every scan gets a moving command.
-            x_m: pose.x_m + 100.0,
-            y_m: pose.y_m,
+            x_m: poses[n].x_m + 100.0,
+            y_m: poses[n].y_m,
         })
     };
-    let frame_of = |id: &RobotId, seq: u64, stamp_ns: u64| {
+    let frame_of = |n: usize, seq: u64, stamp_ns: u64| {
+        let id = &ids[n];
         let odom = Message::Odom(Odom {
             robot: id.clone(),
             seq,
             stamp_ns,
-            pose,
+            pose: poses[n],
             v_mps: 0.0,
             omega_radps: 0.0,
         });
@@ -227,7 +280,7 @@ pub async fn run_swarm(
         });
         (msg::encode(&odom).ok(), msg::encode(&scan).ok())
     };
-    let frame_bytes = frame_of(&ids[0], 0, 0).1.map_or(0, |f| f.len());
+    let frame_bytes = frame_of(0, 0, 0).1.map_or(0, |f| f.len());
 
     // Scans go out round robin, spread evenly over each period.
     let period = Duration::from_secs_f64(1.0 / settings.rate_hz);
@@ -240,36 +293,47 @@ pub async fn run_swarm(
     let mut seq = vec![0u64; ids.len()];
     let (mut sent, mut next, mut next_goal) = (0u64, 0usize, Duration::ZERO);
     let mut window_sent = 0u64;
+    let mut usage_at_start = (None, None);
     while start.elapsed() < end {
         tick.tick().await;
         let elapsed = start.elapsed();
         if elapsed >= next_goal {
-            for (n, id) in ids.iter().enumerate() {
-                if let Ok(bytes) = msg::encode(&goal_of(id)) {
-                    let s = &sessions[n % sessions.len()];
-                    let _ = s.put(keys.goal(id).as_str(), bytes).await;
+            for (n, p) in publishers.iter().enumerate() {
+                if let Ok(bytes) = msg::encode(&goal_of(n)) {
+                    let _ = p.goal.put(bytes).await;
                 }
             }
             next_goal = elapsed + Duration::from_millis(500);
         }
         if elapsed >= warmup && window_start_ns.load(Ordering::Relaxed) == u64::MAX {
             window_start_ns.store(clock.now_ns(), Ordering::Relaxed);
+            usage_at_start = (
+                settings.planner_pid.and_then(|p| proc_usage(Some(p))),
+                proc_usage(None),
+            );
         }
         let n = next;
         next = (next + 1) % ids.len().max(1);
-        let id = &ids[n];
-        let s = &sessions[n % sessions.len()];
-        let (odom, scan) = frame_of(id, seq[n], clock.now_ns());
+        let (odom, scan) = frame_of(n, seq[n], clock.now_ns());
         seq[n] += 1;
         if let (Some(odom), Some(scan)) = (odom, scan) {
-            // Express, as the agent's own publishers are.
-            let _ = s.put(keys.odom(id).as_str(), odom).express(true).await;
-            let _ = s.put(keys.scan(id).as_str(), scan).express(true).await;
+            let _ = publishers[n].odom.put(odom).await;
+            let _ = publishers[n].scan.put(scan).await;
             sent += 1;
             window_sent += u64::from(elapsed >= warmup);
         }
     }
     let window_end_ns = clock.now_ns();
+    let window_s =
+        window_end_ns.saturating_sub(window_start_ns.load(Ordering::Relaxed)) as f64 * 1e-9;
+    let usage = |at_start: Option<ProcUsage>, pid: Option<u32>| {
+        let end = proc_usage(pid)?;
+        Some(WindowUsage::between(at_start?, end, window_s, window_sent))
+    };
+    let planner_usage = settings
+        .planner_pid
+        .and_then(|p| usage(usage_at_start.0, Some(p)));
+    let generator_usage = usage(usage_at_start.1, None);
     // Stragglers.
     tokio::time::sleep(Duration::from_millis(500)).await;
     let mut t = std::mem::take(&mut *lock(&tally));
@@ -285,6 +349,7 @@ pub async fn run_swarm(
         .max()
         .unwrap_or(0);
     drop(keep);
+    drop(publishers);
     t.latencies_ns.sort_unstable();
     let received = t.latencies_ns.len() as u64;
     let unanswered = window_sent.saturating_sub(received);
@@ -328,6 +393,8 @@ pub async fn run_swarm(
         duplicate_commands: t.duplicates,
         max_command_gap_ms: max_gap_ns as f64 * 1e-6,
         commands_by_planner: t.by_planner,
+        planner: planner_usage,
+        generator: generator_usage,
     })
 }
 
@@ -379,19 +446,61 @@ async fn raw_round_trip(
     Ok(out)
 }
 
-/// CPU seconds (user + system) and peak resident memory (KiB) of process `pid`, from /proc.
-pub fn proc_usage(pid: u32) -> Option<(f64, u64)> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+/// What a process has used, from /proc.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProcUsage {
+    /// CPU seconds, user and system.
+    pub cpu_s: f64,
+    pub rss_kib: u64,
+    pub peak_rss_kib: u64,
+}
+
+/// What process `pid` (or this process, with `None`) has used, from /proc.
+pub fn proc_usage(pid: Option<u32>) -> Option<ProcUsage> {
+    let dir = pid.map_or_else(|| "/proc/self".to_string(), |p| format!("/proc/{p}"));
+    let stat = std::fs::read_to_string(format!("{dir}/stat")).ok()?;
     // Fields after the command name, which is in parentheses and may hold spaces.
     let rest = &stat[stat.rfind(')')? + 2..];
     let fields: Vec<&str> = rest.split_whitespace().collect();
     let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    let hwm_kib = status
-        .lines()
-        .find_map(|l| l.strip_prefix("VmHWM:"))
-        .and_then(|v| v.split_whitespace().next())
-        .and_then(|v| v.parse().ok())?;
-    // USER_HZ is 100 on every Linux this runs on.
-    Some((ticks / 100.0, hwm_kib))
+    let status = std::fs::read_to_string(format!("{dir}/status")).ok()?;
+    let kib = |field: &str| {
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix(field))
+            .and_then(|v| v.split_whitespace().next())
+            .and_then(|v| v.parse().ok())
+    };
+    Some(ProcUsage {
+        // USER_HZ is 100 on every Linux this runs on.
+        cpu_s: ticks / 100.0,
+        rss_kib: kib("VmRSS:")?,
+        peak_rss_kib: kib("VmHWM:")?,
+    })
+}
+
+/// What a process used over the measured window.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct WindowUsage {
+    /// CPU over the window, percent of one core.
+    pub cpu_percent: f64,
+    /// CPU per scan sent in the window, microseconds.
+    pub cpu_us_per_scan: f64,
+    /// Resident memory at the window's start and end, and the peak since the process began.
+    pub rss_start_kib: u64,
+    pub rss_end_kib: u64,
+    pub peak_rss_kib: u64,
+}
+
+impl WindowUsage {
+    fn between(start: ProcUsage, end: ProcUsage, window_s: f64, scans: u64) -> Self {
+        let cpu_s = (end.cpu_s - start.cpu_s).max(0.0);
+        Self {
+            cpu_percent: 100.0 * cpu_s / window_s.max(f64::MIN_POSITIVE),
+            cpu_us_per_scan: 1e6 * cpu_s / scans.max(1) as f64,
+            rss_start_kib: start.rss_kib,
+            rss_end_kib: end.rss_kib,
+            peak_rss_kib: end.peak_rss_kib,
+        }
+    }
 }

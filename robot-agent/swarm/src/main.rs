@@ -5,7 +5,6 @@ use clap::Parser;
 use fleet_glue::ZenohArgs;
 use proto::scan_file::ScanFile;
 use std::path::PathBuf;
-use std::time::Instant;
 
 /// Load generator: N light virtual robots replaying a recorded scan to a running planner;
 /// reports scans/s, scan-to-command latency, deadline misses and the raw Zenoh round trip of
@@ -38,6 +37,11 @@ struct SwarmArgs {
     /// Zenoh sessions the robots are spread over.
     #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..))]
     sessions: u32,
+    /// The robots stand on a square grid this far apart, metres, from the scan file's pose:
+    /// with the default each is out of the others' range; 0 puts them all on one spot, where
+    /// each one's planner sees every other.
+    #[arg(long, default_value_t = 10.0)]
+    spacing: f64,
     /// The planner's process id: its CPU use and peak memory are read from /proc.
     #[arg(long)]
     planner_pid: Option<u32>,
@@ -51,6 +55,12 @@ struct SwarmArgs {
 fn swarm(args: SwarmArgs) -> Result<()> {
     proto::positive("--rate (scans per second)", args.rate)?;
     proto::positive("--duration (seconds)", args.duration)?;
+    if !(args.spacing.is_finite() && args.spacing >= 0.0) {
+        anyhow::bail!(
+            "--spacing: {} is not a distance of 0 m or more",
+            args.spacing
+        );
+    }
     let text = std::fs::read_to_string(&args.scan)
         .with_context(|| format!("reading {}", args.scan.display()))?;
     let file: ScanFile =
@@ -64,33 +74,22 @@ fn swarm(args: SwarmArgs) -> Result<()> {
         duration_s: args.duration,
         prefix: args.prefix.clone(),
         sessions: args.sessions as usize,
+        planner_pid: args.planner_pid,
+        spacing_m: args.spacing,
         ..Default::default()
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()?;
-    let before = args.planner_pid.and_then(fleet_swarm::proc_usage);
-    let started = Instant::now();
     let report = runtime.block_on(fleet_swarm::run_swarm(
         &args.zenoh,
         &settings,
         record.scan,
         record.world_from_robot,
     ))?;
-    let wall_s = started.elapsed().as_secs_f64();
-    let after = args.planner_pid.and_then(fleet_swarm::proc_usage);
-    let planner = match (before, after) {
-        (Some((cpu0, _)), Some((cpu1, hwm))) => Some((100.0 * (cpu1 - cpu0) / wall_s, hwm)),
-        _ => None,
-    };
     if args.json {
-        let mut v = serde_json::to_value(&report)?;
-        if let (Some((cpu, hwm)), Some(o)) = (planner, v.as_object_mut()) {
-            o.insert("planner_cpu_percent".into(), cpu.into());
-            o.insert("planner_peak_rss_kib".into(), hwm.into());
-        }
-        println!("{v}");
+        println!("{}", serde_json::to_value(&report)?);
     } else {
         println!(
             "{} robots at {} Hz for {} s: {} scans ({:.0}/s), {} commands; scan to command p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms; {} deadline misses ({} unanswered)",
@@ -114,11 +113,14 @@ fn swarm(args: SwarmArgs) -> Result<()> {
             report.frame_bytes, report.raw_rtt_p50_ms, report.raw_rtt_p99_ms,
             report.raw_rtt_paced_p50_ms, report.raw_rtt_paced_p99_ms
         );
-        if let Some((cpu, hwm)) = planner {
-            println!(
-                "planner: {cpu:.1}% of one core over the run, peak RSS {:.1} MiB",
-                hwm as f64 / 1024.0
-            );
+        let mib = |kib: u64| kib as f64 / 1024.0;
+        for (who, usage) in [("planner", report.planner), ("generator", report.generator)] {
+            if let Some(u) = usage {
+                println!(
+                    "{who}: {:.1}% of one core over the window, {:.1} us of CPU per scan; RSS {:.1} MiB at the start, {:.1} at the end, peak {:.1}",
+                    u.cpu_percent, u.cpu_us_per_scan, mib(u.rss_start_kib), mib(u.rss_end_kib), mib(u.peak_rss_kib)
+                );
+            }
         }
     }
     Ok(())
