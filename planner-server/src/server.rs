@@ -395,15 +395,12 @@ pub async fn serve(
                         scan.stamp_ns,
                         s.clock.at(now),
                     ));
-                    let wait = s.expected_wait();
                     if st.queued {
                         // Its older scan is still waiting: this one takes its place.
                         st.counters.scans_skipped +=
                             u64::from(st.newest_scan.replace((scan, now, held)).is_some());
                         false
-                    } else if wait > Duration::from_millis(s.settings.queue_wait_ms)
-                        || held + wait > s.budget()
-                    {
+                    } else if s.shed_at_door(held) {
                         // The queue is full, or the scan spent its budget on the way.
                         st.counters.scans_shed += 1;
                         false
@@ -742,6 +739,14 @@ impl Shared {
         Duration::from_nanos(ahead.saturating_mul(per_scan_ns) / self.threads.max(1) as u64)
     }
 
+    /// Whether a scan held up for `held` on its way is shed on arrival: the queue ahead of
+    /// it is longer than `queue_wait_ms`, or waiting through it would spend the rest of the
+    /// scan's budget.
+    fn shed_at_door(&self, held: Duration) -> bool {
+        let wait = self.expected_wait();
+        wait > Duration::from_millis(self.settings.queue_wait_ms) || held + wait > self.budget()
+    }
+
     /// Folds one scan's wall time into [`Shared::work_ns`] (weight 1/16: a few dozen scans).
     fn record_work(&self, took: Duration) {
         let took_ns = u64::try_from(took.as_nanos()).unwrap_or(u64::MAX);
@@ -762,8 +767,7 @@ fn plan_thread(shared: &Shared) {
         if slot.gone.load(Ordering::Relaxed) {
             continue;
         }
-        let started = Instant::now();
-        let planned = {
+        let (planned, took) = {
             let mut work = lock(&slot.work);
             if work.is_none() {
                 match robot_work(shared, &slot.id) {
@@ -774,7 +778,13 @@ fn plan_thread(shared: &Shared) {
                 }
             }
             match work.as_mut() {
-                Some(work) => plan_scan(shared, &slot, work, &clock),
+                // Timed from here: a robot's first scan also sets up its planner and
+                // publishers, which is not what each scan in the queue will cost.
+                Some(work) => {
+                    let started = Instant::now();
+                    let planned = plan_scan(shared, &slot, work, &clock);
+                    (planned, started.elapsed())
+                }
                 None => {
                     lock(&slot.state).queued = false;
                     continue;
@@ -782,7 +792,7 @@ fn plan_thread(shared: &Shared) {
             }
         };
         match planned {
-            Planned::Done => shared.record_work(started.elapsed()),
+            Planned::Done => shared.record_work(took),
             Planned::WaitOdometry => shared.ready.defer(slot, Instant::now() + ODOM_RETRY),
         }
     }
