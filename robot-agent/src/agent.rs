@@ -179,6 +179,8 @@ pub struct AgentSettings {
     pub base: BaseSettings,
     /// The robot's ROS 2 graph, for the `ros2` driver (`[ros2]`).
     pub ros2: GraphSettings,
+    /// A bare TurtleBot3's serial ports, for the `tb3` driver (`[tb3]`).
+    pub tb3: crate::tb3::Tb3Settings,
 }
 
 impl Default for AgentSettings {
@@ -193,6 +195,7 @@ impl Default for AgentSettings {
             max_command_age_ms: 200,
             base: BaseSettings::default(),
             ros2: GraphSettings::default(),
+            tb3: crate::tb3::Tb3Settings::default(),
         }
     }
 }
@@ -230,6 +233,10 @@ impl AgentSettings {
         self.ros2.validate().map_err(|e| SettingError {
             field: "ros2",
             reason: e.to_string(),
+        })?;
+        self.tb3.validate().map_err(|e| SettingError {
+            field: e.field,
+            reason: format!("[tb3] {}", e.reason),
         })
     }
 

@@ -2,13 +2,55 @@
 //! its LiDAR sit, its velocity limits, and when a velocity command is (re)sent. Settings are
 //! the `[base]` table of `agent.toml`. Pure.
 
-use proto::{burger, Pose2};
+use crate::agent::OdomReading;
+use proto::{burger, wrap_angle, LaserScan, Pose2};
 use serde::Deserialize;
+use std::f64::consts::TAU;
 
 /// Where the LiDAR sits on the robot: the pose of its frame in the robot's (`base_footprint`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LidarMount {
     pub robot_from_sensor: Pose2,
+}
+
+impl LidarMount {
+    /// `scan`, taken from this mount, as seen from the Burger's `base_scan`: a mount that only
+    /// turns is exact (the angles shift); a mount that moves re-projects each return to the
+    /// beam nearest its bearing from `base_scan`, keeping the nearer return when two land on
+    /// one beam and leaving beams without one empty (NaN).
+    pub fn reexpress(&self, scan: LaserScan) -> LaserScan {
+        let nominal = burger::ROBOT_FROM_SENSOR;
+        let actual = self.robot_from_sensor;
+        let yaw_rad = wrap_angle(actual.theta_rad - nominal.theta_rad);
+        let moved = (actual.x_m - nominal.x_m).hypot(actual.y_m - nominal.y_m) > 1e-6;
+        if !moved {
+            return LaserScan {
+                angle_min_rad: scan.angle_min_rad + yaw_rad,
+                ..scan
+            };
+        }
+        let nominal_from_actual = nominal.inverse().compose(&actual);
+        let n = scan.ranges_m.len();
+        let mut ranges_m = vec![f32::NAN; n];
+        for (beam, &range_m) in scan.ranges_m.iter().enumerate() {
+            if !(range_m.is_finite() && range_m > 0.0) {
+                continue;
+            }
+            let a = scan.beam_angle_rad(beam);
+            let r = f64::from(range_m);
+            let (x, y) = nominal_from_actual.transform_point(r * a.cos(), r * a.sin());
+            let bearing = (y.atan2(x) - scan.angle_min_rad).rem_euclid(TAU);
+            let slot = (bearing / scan.angle_increment_rad).round() as usize;
+            let Some(cell) = ranges_m.get_mut(slot % n.max(1)) else {
+                continue;
+            };
+            let new_range = x.hypot(y) as f32;
+            if cell.is_nan() || new_range < *cell {
+                *cell = new_range;
+            }
+        }
+        LaserScan { ranges_m, ..scan }
+    }
 }
 
 impl Default for LidarMount {
@@ -93,6 +135,47 @@ impl CmdVelSchedule {
             self.last_sent_ns = now_ns;
         }
         send
+    }
+}
+
+/// The newest odometry of a hardware driver, and whether a scan may be passed on: only while
+/// odometry arrived within `max_odom_age_ns`, so that no scan is planned from a stale pose.
+#[derive(Debug, Clone)]
+pub struct FreshOdometry {
+    reading: OdomReading,
+    taken_ns: Option<u64>,
+    max_age_ns: u64,
+}
+
+impl FreshOdometry {
+    /// Until the first reading: `world_from_odom`, at rest, and no scan passes.
+    pub fn new(world_from_odom: Pose2, max_age_ns: u64) -> Self {
+        Self {
+            reading: OdomReading {
+                pose: world_from_odom,
+                v_mps: 0.0,
+                omega_radps: 0.0,
+            },
+            taken_ns: None,
+            max_age_ns,
+        }
+    }
+
+    /// A reading taken at `now_ns`.
+    pub fn update(&mut self, reading: OdomReading, now_ns: u64) {
+        self.reading = reading;
+        self.taken_ns = Some(now_ns);
+    }
+
+    pub fn reading(&self) -> OdomReading {
+        self.reading
+    }
+
+    /// `scan` if the odometry is fresh at `now_ns`; otherwise `None`, the caller counts it.
+    pub fn admit(&self, scan: LaserScan, now_ns: u64) -> Option<LaserScan> {
+        self.taken_ns
+            .is_some_and(|t| now_ns.saturating_sub(t) <= self.max_age_ns)
+            .then_some(scan)
     }
 }
 
@@ -197,6 +280,13 @@ impl BaseSettings {
             max_linear_mps: self.max_linear_mps,
             max_angular_radps: self.max_angular_radps,
         }
+    }
+
+    pub fn fresh_odometry(&self) -> FreshOdometry {
+        FreshOdometry::new(
+            self.world_from_odom(),
+            self.max_odom_age_ms.saturating_mul(1_000_000),
+        )
     }
 
     pub fn schedule(&self) -> CmdVelSchedule {

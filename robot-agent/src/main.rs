@@ -13,6 +13,7 @@ use robot_agent::ros2::driver::{Ros2Driver, Ros2Stats};
 use robot_agent::ros2::graph::Distro;
 use robot_agent::ros2::link::{GraphSettings, Transport};
 use robot_agent::ros2::tb3_sim::{run_tb3_sim, LidarModel, Tb3SimSettings, Tb3SimStats};
+use robot_agent::tb3::driver::{Tb3Driver, Tb3Stats};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
@@ -54,11 +55,41 @@ enum Command {
     },
     /// Run the agent: publish scans and odometry, apply fresh commands, stop the robot
     /// when they stop coming. Runs until Ctrl-C or SIGTERM.
-    Run(RunArgs),
+    Run(Box<RunArgs>),
     /// A simulated TurtleBot3 speaking ROS 2 over Zenoh as a real one does: one robot of a
     /// world file behind turtlebot3_node's `scan`, `odom` and `cmd_vel`, for trying
     /// `run --driver ros2` without hardware. Runs until Ctrl-C or SIGTERM.
     Tb3Sim(Tb3SimArgs),
+    /// A TurtleBot3 on two pseudo-terminals, for trying `run --driver tb3` without hardware:
+    /// one robot of a world file behind an emulated OpenCR board (its control table, clamps,
+    /// heartbeat watchdog, wheel ticks from the simulator's physics) and an emulated LiDAR
+    /// (packets from the simulator's ray cast). Prints the two device paths to give the
+    /// agent; runs until Ctrl-C or SIGTERM.
+    Tb3Emulate(Tb3EmulateArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct Tb3EmulateArgs {
+    /// The world file (TOML).
+    #[arg(long, value_name = "FILE.toml")]
+    world: PathBuf,
+    /// The robot of the world file to emulate; it starts at its start pose, its odometry at
+    /// zero.
+    #[arg(long)]
+    robot: String,
+    /// The LiDAR to emulate: `lds01`, `lds02` or `lds03`.
+    #[arg(long, default_value = "lds01", value_name = "MODEL")]
+    lidar_model: tb3_hw::lidar::LidarModel,
+    /// Also make DIR/opencr and DIR/lidar, symbolic links to the two devices (stable names,
+    /// as udev rules give real ones).
+    #[arg(long, value_name = "DIR")]
+    link_dir: Option<PathBuf>,
+    /// How long the emulated gyro calibration takes, ms (the firmware's is up to 5000).
+    #[arg(long, default_value_t = 5000)]
+    calibration_ms: u64,
+    /// Seed of the simulated LiDAR noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
 }
 
 /// Where the robot's ROS 2 graph is; each flag overrides the `[ros2]` table of --settings.
@@ -151,6 +182,23 @@ enum DriverKind {
     /// A robot's own ROS 2 graph over Zenoh (a TurtleBot3 with rmw_zenoh or
     /// zenoh-bridge-ros2dds): its scan and odom in, cmd_vel out.
     Ros2,
+    /// A bare TurtleBot3, no ROS: the OpenCR board and the LiDAR on their serial ports
+    /// (--opencr, --lidar, --lidar-model; the `[tb3]` table of --settings).
+    Tb3,
+}
+
+/// Where a bare TurtleBot3's devices are; each flag overrides the `[tb3]` table of --settings.
+#[derive(clap::Args, Debug, Default)]
+struct Tb3Args {
+    /// tb3 driver: the OpenCR board's serial device [default: /dev/ttyACM0].
+    #[arg(long, value_name = "PATH")]
+    opencr: Option<String>,
+    /// tb3 driver: the LiDAR's serial device [default: /dev/ttyUSB0].
+    #[arg(long, value_name = "PATH")]
+    lidar: Option<String>,
+    /// tb3 driver: `lds01`, `lds02` or `lds03` [default: lds01].
+    #[arg(long, value_name = "MODEL")]
+    lidar_model: Option<tb3_hw::lidar::LidarModel>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -181,19 +229,22 @@ struct RunArgs {
     /// Seed of the simulated LiDAR noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// ros2 driver: where the robot's odometry frame sits in the fleet's world frame, i.e.
+    /// ros2 and tb3 drivers: where the robot's odometry frame sits in the fleet's world frame, i.e.
     /// the robot's world pose when its odometry read zero, `X,Y,THETA` (m, m, rad)
     /// [default: 0,0,0].
     #[arg(long, value_name = "X,Y,THETA", value_parser = parse_pose, allow_hyphen_values = true)]
     initial_pose: Option<Pose2>,
-    /// ros2 driver: the LiDAR's pose on the robot, `X,Y,YAW` (m, m, rad) [default: the
+    /// ros2 and tb3 drivers: the LiDAR's pose on the robot, `X,Y,YAW` (m, m, rad) [default: the
     /// Burger's base_scan, -0.032,0,0].
     #[arg(long, value_name = "X,Y,YAW", value_parser = parse_pose, allow_hyphen_values = true)]
     lidar_mount: Option<Pose2>,
     #[command(flatten)]
     ros: RosArgs,
+    #[command(flatten)]
+    tb3: Tb3Args,
     /// Print the exit summary as JSON (one object: the counts, the latency, and with
-    /// --driver ros2 the ROS counters under `ros2`).
+    /// --driver ros2 the ROS counters under `ros2`, with --driver tb3 the board's and the
+    /// LiDAR's under `tb3`).
     #[arg(long)]
     json: bool,
     #[command(flatten)]
@@ -217,6 +268,15 @@ fn agent_settings(path: Option<&Path>, args: &RunArgs) -> Result<AgentSettings> 
         settings.base.lidar_mount = triple(p);
     }
     settings.ros2 = args.ros.apply(settings.ros2);
+    if let Some(p) = &args.tb3.opencr {
+        settings.tb3.opencr.clone_from(p);
+    }
+    if let Some(p) = &args.tb3.lidar {
+        settings.tb3.lidar.clone_from(p);
+    }
+    if let Some(m) = args.tb3.lidar_model {
+        settings.tb3.lidar_model = m;
+    }
     settings.validate()?;
     Ok(settings)
 }
@@ -294,6 +354,87 @@ fn tb3_sim(args: Tb3SimArgs) -> Result<()> {
     })
 }
 
+fn tb3_emulate(args: Tb3EmulateArgs) -> Result<()> {
+    let world = World::from_file(&args.world)?;
+    let index = world.robot_index(&args.robot).with_context(|| {
+        format!(
+            "{}: no robot with id `{}`",
+            args.world.display(),
+            args.robot
+        )
+    })?;
+    let start = world.robots[index].start;
+    let settings = tb3_emulator::EmulatorSettings {
+        lidar: args.lidar_model,
+        seed: args.seed,
+        calibration_ms: args.calibration_ms,
+        ..Default::default()
+    };
+    let emulator = tb3_emulator::Tb3Emulator::start(world, index, settings)?;
+    let (opencr, lidar) = (
+        emulator.opencr_path().to_owned(),
+        emulator.lidar_path().to_owned(),
+    );
+    let mut links = Vec::new();
+    if let Some(dir) = &args.link_dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("--link-dir {}", dir.display()))?;
+        for (name, target) in [("opencr", &opencr), ("lidar", &lidar)] {
+            let link = dir.join(name);
+            // A link left by an earlier run points at a terminal that is gone.
+            let _ = std::fs::remove_file(&link);
+            std::os::unix::fs::symlink(target, &link)
+                .with_context(|| format!("linking {} to {}", link.display(), target.display()))?;
+            links.push(link);
+        }
+    }
+    let (opencr_shown, lidar_shown) = match links.as_slice() {
+        [o, l] => (o.clone(), l.clone()),
+        _ => (opencr.clone(), lidar.clone()),
+    };
+    println!(
+        "{} (emulated TurtleBot3, {}): OpenCR on {}, LiDAR on {}",
+        args.robot,
+        args.lidar_model.name(),
+        opencr.display(),
+        lidar.display()
+    );
+    println!(
+        "drive it with: robot-agent run --driver tb3 --robot {} --opencr {} --lidar {} --lidar-model {} --world {} --initial-pose={},{},{}",
+        args.robot,
+        opencr_shown.display(),
+        lidar_shown.display(),
+        args.lidar_model.name(),
+        args.world.display(),
+        start.x_m,
+        start.y_m,
+        start.theta_rad
+    );
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    runtime.block_on(fleet_glue::shutdown_signal());
+    let s = emulator.stop();
+    for link in links {
+        let _ = std::fs::remove_file(link);
+    }
+    println!(
+        "{} (emulated TurtleBot3): {}; closest approach {:.3} m over {:.2} m driven in {:.1} s; {} instructions answered ({} refused, {} bad bytes from the host), {} cmd_vel writes, {} heartbeat changes, {} watchdog stops, {} LiDAR revolutions sent",
+        args.robot,
+        if s.collided { "CONTACT" } else { "no contact" },
+        s.min_clearance_m,
+        s.path_length_m,
+        s.time_s,
+        s.instructions_answered,
+        s.instructions_refused,
+        s.bad_bytes_from_host,
+        s.cmd_vel_writes,
+        s.heartbeat_changes,
+        s.watchdog_stops,
+        s.lidar_revolutions_sent
+    );
+    Ok(())
+}
+
 fn run(args: RunArgs) -> Result<()> {
     let settings = agent_settings(args.settings.as_deref(), &args)?;
     let robot = proto::RobotId::new(args.robot.clone())
@@ -320,6 +461,7 @@ fn run(args: RunArgs) -> Result<()> {
         .build()?;
     runtime.block_on(async {
         let ros_stats = Arc::new(Mutex::new(Ros2Stats::default()));
+        let tb3_stats = Arc::new(Mutex::new(Tb3Stats::default()));
         let mut ros_session = None;
         let mut driver: Box<dyn Driver> = match args.driver {
             DriverKind::Sim => {
@@ -340,6 +482,15 @@ fn run(args: RunArgs) -> Result<()> {
                 ros_session = Some(session);
                 Box::new(driver)
             }
+            DriverKind::Tb3 => {
+                let (tb3, base, stats) =
+                    (settings.tb3.clone(), settings.base.clone(), tb3_stats.clone());
+                // Opening blocks: the board's check and the gyro calibration (5 s by default).
+                let driver = tokio::task::spawn_blocking(move || Tb3Driver::open(&tb3, &base, stats))
+                    .await
+                    .context("opening the TurtleBot3")??;
+                Box::new(driver)
+            }
         };
         let session = args.zenoh.open().await?;
         let stats = Arc::new(Mutex::new(AgentStats::default()));
@@ -357,10 +508,17 @@ fn run(args: RunArgs) -> Result<()> {
         .await?;
         let summary = report.summary(&robot);
         let ros = ros_session.is_some().then(|| fleet_glue::lock(&ros_stats).clone());
+        // The tb3 driver's threads say goodbye to the hardware (zero, torque off, LiDAR
+        // stop) when it is dropped: before the summary, so that it counts them.
+        drop(driver);
+        let tb3 = (args.driver == DriverKind::Tb3).then(|| fleet_glue::lock(&tb3_stats).clone());
         if args.json {
             let mut v = serde_json::to_value(&summary)?;
             if let (Some(r), Some(o)) = (&ros, v.as_object_mut()) {
                 o.insert("ros2".into(), serde_json::to_value(r)?);
+            }
+            if let (Some(t), Some(o)) = (&tb3, v.as_object_mut()) {
+                o.insert("tb3".into(), serde_json::to_value(t)?);
             }
             println!("{v}");
         } else {
@@ -384,9 +542,20 @@ fn run(args: RunArgs) -> Result<()> {
                     r.last_problem.as_ref().map(|p| format!("; last problem: {p}")).unwrap_or_default()
                 );
             }
+            if let Some(t) = &tb3 {
+                let o = &t.opencr;
+                let l = &t.lidar;
+                println!(
+                    "{robot}: TurtleBot3: battery {:.2} V, {} sensor reads, {} heartbeats, {} cmd_vel writes; OpenCR link {} answered, {} retries, {} timeouts, {} device errors, {} bytes skipped; LiDAR {} revolutions ({} partial), {} packets, {} bad, {} bytes skipped; {} scans held back without fresh odometry{}",
+                    t.battery_v, t.sensor_reads, t.heartbeats, t.cmd_vel_writes,
+                    o.answered, o.retries, o.timeouts, o.device_errors, o.bytes_skipped,
+                    l.revolutions, l.partial_revolutions, l.packets, l.bad_packets, l.bytes_skipped,
+                    t.scans_without_odometry,
+                    t.last_problem.as_ref().map(|p| format!("; last problem: {p}")).unwrap_or_default()
+                );
+            }
         }
         if let Some(ros) = ros_session {
-            drop(driver);
             let _ = ros.close().await;
         }
         if let Err(e) = session.close().await {
@@ -423,7 +592,8 @@ fn main() -> Result<()> {
             tracing::info!(world = %w.name, robot, seed, beams = scan.ranges_m.len(), "scan captured");
             Ok(())
         }
-        Command::Run(args) => run(args),
+        Command::Run(args) => run(*args),
         Command::Tb3Sim(args) => tb3_sim(args),
+        Command::Tb3Emulate(args) => tb3_emulate(args),
     }
 }

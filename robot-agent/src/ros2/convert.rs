@@ -6,7 +6,7 @@
 use super::msgs::{self, Header, Time, Twist, TwistStamped, Vector3};
 use crate::agent::OdomReading;
 use crate::base::LidarMount;
-use proto::{burger, wrap_angle, LaserScan, Pose2};
+use proto::{LaserScan, Pose2};
 use std::f64::consts::TAU;
 
 /// Why a ROS `LaserScan` is refused.
@@ -101,42 +101,7 @@ pub fn scan_from_ros(msg: &msgs::LaserScan, mount: &LidarMount) -> Result<LaserS
         range_max_m: msg.range_max,
         ranges_m,
     };
-    Ok(reexpress(scan, mount))
-}
-
-/// `scan`, taken from `mount`, as seen from the Burger's `base_scan`.
-fn reexpress(scan: LaserScan, mount: &LidarMount) -> LaserScan {
-    let nominal = burger::ROBOT_FROM_SENSOR;
-    let actual = mount.robot_from_sensor;
-    let yaw_rad = wrap_angle(actual.theta_rad - nominal.theta_rad);
-    let moved = (actual.x_m - nominal.x_m).hypot(actual.y_m - nominal.y_m) > 1e-6;
-    if !moved {
-        return LaserScan {
-            angle_min_rad: scan.angle_min_rad + yaw_rad,
-            ..scan
-        };
-    }
-    let nominal_from_actual = nominal.inverse().compose(&actual);
-    let n = scan.ranges_m.len();
-    let mut ranges_m = vec![f32::NAN; n];
-    for (beam, &range_m) in scan.ranges_m.iter().enumerate() {
-        if !(range_m.is_finite() && range_m > 0.0) {
-            continue;
-        }
-        let a = scan.beam_angle_rad(beam);
-        let r = f64::from(range_m);
-        let (x, y) = nominal_from_actual.transform_point(r * a.cos(), r * a.sin());
-        let bearing = (y.atan2(x) - scan.angle_min_rad).rem_euclid(TAU);
-        let slot = (bearing / scan.angle_increment_rad).round() as usize;
-        let Some(cell) = ranges_m.get_mut(slot % n.max(1)) else {
-            continue;
-        };
-        let new_range = x.hypot(y) as f32;
-        if cell.is_nan() || new_range < *cell {
-            *cell = new_range;
-        }
-    }
-    LaserScan { ranges_m, ..scan }
+    Ok(mount.reexpress(scan))
 }
 
 /// Why a ROS `Odometry` is refused.
@@ -253,6 +218,7 @@ pub fn ros_time(unix_ns: i64) -> Time {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proto::burger;
     use std::f32::consts::PI as PI32;
 
     /// An LDS-01 scan as hls_lfcd_lds_driver writes it.

@@ -11,7 +11,7 @@ use super::link::{unix_now_ns, GraphSettings, Ros2Error, RosNode, RosPublisher, 
 use super::liveliness::Qos;
 use super::msgs::{self, Twist, TwistStamped};
 use crate::agent::{Driver, DriverError, OdomReading};
-use crate::base::{BaseSettings, CmdVelSchedule, LidarMount, VelocityLimits};
+use crate::base::{BaseSettings, CmdVelSchedule, FreshOdometry, LidarMount, VelocityLimits};
 use fleet_glue::lock;
 use proto::{LaserScan, Pose2};
 use std::sync::{Arc, Mutex};
@@ -74,9 +74,7 @@ pub struct Ros2Driver {
     cmd_vel: CmdVelPublisher,
     schedule: CmdVelSchedule,
     limits: VelocityLimits,
-    max_odom_age_ns: u64,
-    odom: OdomReading,
-    odom_taken_ns: Option<u64>,
+    odom: FreshOdometry,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     _node: RosNode,
 }
@@ -85,7 +83,7 @@ impl std::fmt::Debug for Ros2Driver {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Ros2Driver")
             .field("node", &self._node)
-            .field("odom", &self.odom)
+            .field("odom", &self.odom.reading())
             .finish_non_exhaustive()
     }
 }
@@ -135,13 +133,7 @@ impl Ros2Driver {
             cmd_vel,
             schedule: base.schedule(),
             limits: base.limits(),
-            max_odom_age_ns: base.max_odom_age_ms.saturating_mul(1_000_000),
-            odom: OdomReading {
-                pose: world_from_odom,
-                v_mps: 0.0,
-                omega_radps: 0.0,
-            },
-            odom_taken_ns: None,
+            odom: base.fresh_odometry(),
             _subscribers: vec![scan_sub, odom_sub],
             _node: node,
         })
@@ -211,26 +203,22 @@ impl Driver for Ros2Driver {
             (inbox.scan.take(), inbox.odom.take())
         };
         if let Some(odom) = odom {
-            self.odom = odom;
-            self.odom_taken_ns = Some(now_ns);
+            self.odom.update(odom, now_ns);
         }
         let Some(scan) = scan else { return Ok(None) };
-        let fresh = self
-            .odom_taken_ns
-            .is_some_and(|t| now_ns.saturating_sub(t) <= self.max_odom_age_ns);
-        if !fresh {
+        let admitted = self.odom.admit(scan, now_ns);
+        if admitted.is_none() {
             note_problem(
                 &self.stats,
                 "scan held back: no fresh odometry".into(),
                 |s| s.scans_without_odometry += 1,
             );
-            return Ok(None);
         }
-        Ok(Some(scan))
+        Ok(admitted)
     }
 
     fn odometry(&self) -> OdomReading {
-        self.odom
+        self.odom.reading()
     }
 
     fn set_velocity(

@@ -29,7 +29,7 @@ use std::str::FromStr;
 use thiserror::Error;
 
 /// What a decoder has seen, cumulative since it was made.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct DecoderStats {
     /// Packets accepted.
     pub packets: u64,

@@ -1,0 +1,150 @@
+//! The LiDAR's serial stream: the model's start command, bytes into its decoder, whole
+//! revolutions out as the agent's scans (counter-clockwise from the Burger's `base_scan`), and
+//! the stop command at the end.
+
+use crate::base::LidarMount;
+use proto::LaserScan;
+use std::io::{ErrorKind, Read, Write};
+use tb3_hw::lidar::{DecoderStats, LidarDecoder, LidarModel};
+
+/// One LiDAR on one port.
+#[derive(Debug)]
+pub struct LidarStream<P> {
+    port: P,
+    model: LidarModel,
+    decoder: Box<dyn LidarDecoder>,
+    mount: LidarMount,
+}
+
+impl<P: Read + Write> LidarStream<P> {
+    /// Starts the sensor (LDS-01 `b`, LDS-03 its start frame; the LDS-02 streams from power-on)
+    /// and decodes what it sends from then on.
+    pub fn start(mut port: P, model: LidarModel, mount: LidarMount) -> std::io::Result<Self> {
+        let start = model.start_command();
+        if !start.is_empty() {
+            port.write_all(start)?;
+            port.flush()?;
+        }
+        Ok(Self {
+            port,
+            model,
+            decoder: model.decoder(),
+            mount,
+        })
+    }
+
+    /// Reads what the port has (waiting at most its read timeout) and returns the newest
+    /// revolution it completed, if any. Older revolutions completed by the same read are
+    /// dropped: the planner works on the newest scan only.
+    pub fn pump(&mut self) -> std::io::Result<Option<LaserScan>> {
+        let mut buf = [0u8; 1024];
+        let n = match self.port.read(&mut buf) {
+            Ok(n) => n,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted
+                ) =>
+            {
+                return Ok(None)
+            }
+            Err(e) => return Err(e),
+        };
+        Ok(self
+            .decoder
+            .push(&buf[..n])
+            .pop()
+            .map(|scan| self.mount.reexpress(scan)))
+    }
+
+    /// Stops the sensor's motor (LDS-01, LDS-03).
+    pub fn stop(&mut self) -> std::io::Result<()> {
+        let stop = self.model.stop_command();
+        if !stop.is_empty() {
+            self.port.write_all(stop)?;
+            self.port.flush()?;
+        }
+        Ok(())
+    }
+
+    pub fn stats(&self) -> DecoderStats {
+        self.decoder.stats()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::VecDeque;
+    use tb3_hw::lidar::lds01;
+
+    #[derive(Debug, Default)]
+    struct Wire {
+        to_host: VecDeque<Vec<u8>>,
+        from_host: Vec<u8>,
+    }
+
+    impl Read for Wire {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            let Some(chunk) = self.to_host.pop_front() else {
+                return Err(ErrorKind::TimedOut.into());
+            };
+            let n = chunk.len().min(buf.len());
+            buf[..n].copy_from_slice(&chunk[..n]);
+            if n < chunk.len() {
+                self.to_host.push_front(chunk[n..].to_vec());
+            }
+            Ok(n)
+        }
+    }
+
+    impl Write for Wire {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            self.from_host.extend_from_slice(buf);
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn an_lds01_is_started_decoded_turned_and_stopped() {
+        let ranges: Vec<f32> = (0..360).map(|i| 1.0 + i as f32 * 0.001).collect();
+        let mut wire = Wire::default();
+        // A revolution and a half of noise-free packets, then the next revolution's start
+        // (the decoder emits a revolution when the next one begins).
+        for _ in 0..3 {
+            for p in lds01::encode_revolution(&ranges, 3000) {
+                wire.to_host.push_back(p.to_vec());
+            }
+        }
+        let turned = LidarMount {
+            robot_from_sensor: proto::Pose2::new(
+                proto::burger::ROBOT_FROM_SENSOR.x_m,
+                0.0,
+                std::f64::consts::FRAC_PI_2,
+            ),
+        };
+        let mut s = LidarStream::start(wire, LidarModel::Lds01, turned).expect("starts");
+        let mut scans = Vec::new();
+        for _ in 0..400 {
+            if let Some(scan) = s.pump().expect("reads") {
+                scans.push(scan);
+            }
+        }
+        assert!(!scans.is_empty(), "{:?}", s.stats());
+        let scan = &scans[0];
+        assert_eq!(scan.ranges_m.len(), 360);
+        assert!((scan.angle_min_rad - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+        for (i, r) in scan.ranges_m.iter().enumerate() {
+            assert!(
+                (r - ranges[i]).abs() < 2e-3,
+                "beam {i}: {r} vs {}",
+                ranges[i]
+            );
+        }
+        s.stop().expect("stops");
+        assert_eq!(s.port.from_host, b"be");
+    }
+}
