@@ -40,28 +40,8 @@ sleep 1
     --no-multicast-scouting >"$out/agent.log" 2>&1 &
 agent=$!
 
-# CPU ticks (user + system) of a process; USER_HZ is 100 on Linux.
-ticks() { awk '{ sub(/.*\) /, ""); print $12 + $13 }' "/proc/$1/stat"; }
-goal() {
-    "$bin/planner-server" goal tb3_0 "$1" "$2" -m client -e "tcp/127.0.0.1:$fleet_port" \
-        --no-multicast-scouting >/dev/null 2>&1 || echo "goal $1,$2 not confirmed" >&2
-}
-# The world's goal for tb3_0, and back to the start.
-read -r gx gy < <(awk '/^\[\[robots\]\]/ { r = 1 } r && /^goal/ {
-    gsub(/[\[\],]/, " "); print $3, $4; exit }' "$world")
-sleep 3
-t0=$(ticks "$agent"); s0=$(date +%s.%N)
-end=$(( $(date +%s) + seconds ))
-leg=0
-while [ "$(date +%s)" -lt "$end" ]; do
-    if [ $((leg % 2)) -eq 0 ]; then goal "$gx" "$gy"; else goal 0 0; fi
-    leg=$((leg + 1))
-    left=$(( end - $(date +%s) ))
-    sleep $(( left < 15 ? (left > 0 ? left : 0) : 15 ))
-done
-t1=$(ticks "$agent"); s1=$(date +%s.%N)
-rss=$(awk '/^VmRSS/ { print $2 }' "/proc/$agent/status")
-hwm=$(awk '/^VmHWM/ { print $2 }' "/proc/$agent/status")
+. deploy/bench/chain-lib.sh
+measure_while_driving "$agent" "$seconds"
 kill -INT "$agent"; wait "$agent" || true
 kill -INT "$tb3"; wait "$tb3" || true
 kill -INT "$planner"; wait "$planner" || true
@@ -69,6 +49,4 @@ kill -INT "$planner"; wait "$planner" || true
 echo "== $transport / $distro, ${seconds} s measured after a 3 s warm-up"
 grep -h "tb3_0" "$out/tb3.log" "$out/agent.log" | grep -v "^\s*$" | sed 's/\x1b\[[0-9;]*m//g' \
     | grep -E "scans|cmd_vel|ROS 2" || true
-awk -v t0="$t0" -v t1="$t1" -v s0="$s0" -v s1="$s1" -v rss="$rss" -v hwm="$hwm" 'BEGIN {
-    printf "agent: %.2f%% of one core, RSS %.1f MiB (peak %.1f MiB)\n",
-        100 * (t1 - t0) / 100 / (s1 - s0), rss / 1024, hwm / 1024 }'
+cat "$out/figures.txt"

@@ -266,6 +266,7 @@ impl LockstepLink {
             pose: due.pose,
             v_mps: 0.0,
             omega_radps: 0.0,
+            base: None,
         });
         publish(&self.link.odom, &odom).await;
         let scan = Message::Scan(Scan {

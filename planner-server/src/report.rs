@@ -418,7 +418,7 @@ pub fn status_json(statuses: &[proto::msg::Status]) -> String {
 /// the planner that plans the robot, of the fleet's live planners).
 pub fn status_table(statuses: &[proto::msg::Status]) -> String {
     let mut out = String::from(
-        "| planner | robot | plans it | scan age (ms) | scans | commands | skipped | shed | solve median (us) | solve p99 (us) | deadline misses | fallbacks | infeasible | sensor faults | rejected | goal | at goal | pose (x, y, theta) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| planner | robot | plans it | scan age (ms) | scans | commands | skipped | shed | solve median (us) | solve p99 (us) | deadline misses | fallbacks | infeasible | sensor faults | rejected | goal | at goal | pose (x, y, theta) | battery (V) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for s in statuses {
         for r in &s.robots {
@@ -433,9 +433,15 @@ pub fn status_table(statuses: &[proto::msg::Status]) -> String {
             let pose = r.pose.map_or("-".into(), |p| {
                 format!("({:.2}, {:.2}, {:.2})", p.x_m, p.y_m, p.theta_rad)
             });
+            // The base's own report, where its driver reads one; a status other than 0
+            // (an OpenCR's -1: motors missing) is shown beside the voltage.
+            let battery = r.base.map_or("-".into(), |b| match b.status {
+                0 => format!("{:.2}", b.battery_v),
+                st => format!("{:.2} (status {st})", b.battery_v),
+            });
             let _ = writeln!(
                 out,
-                "| {} | {} | {} | {age} | {} | {} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {} | {goal} | {} | {pose} |",
+                "| {} | {} | {} | {age} | {} | {} | {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {} | {goal} | {} | {pose} | {battery} |",
                 s.planner,
                 r.robot,
                 if r.planning { "yes" } else { "no" },

@@ -262,6 +262,7 @@ impl Shared {
                     goal_seq: goals.get(&slot.id).map_or(0, |g| g.0),
                     at_goal: st.at_goal,
                     pose: st.odom.back().map(|o| o.pose),
+                    base: st.odom.iter().rev().find_map(|o| o.base),
                     planning: self.owns(&slot.id),
                 }
             })
@@ -1048,6 +1049,7 @@ mod tests {
             pose: Pose2::new(stamp_ns as f64, 0.0, 0.0),
             v_mps: 0.0,
             omega_radps: 0.0,
+            base: None,
         };
         let history: VecDeque<Odom> = [10, 20, 30].into_iter().map(odom).collect();
         let stamp = |s: u64| pose_at(&history, s).map(|o| o.stamp_ns);

@@ -10,7 +10,7 @@ use crate::{LaserScan, Pose2, RobotId};
 use serde::{Deserialize, Serialize};
 
 /// Bumped on any change to the encoding of any message.
-pub const PROTOCOL_VERSION: u16 = 7;
+pub const PROTOCOL_VERSION: u16 = 8;
 
 /// The largest frame accepted: a 4096-beam scan is about 16 KiB.
 pub const MAX_FRAME_BYTES: usize = 256 * 1024;
@@ -37,6 +37,18 @@ pub struct Odom {
     pub pose: Pose2,
     pub v_mps: f64,
     pub omega_radps: f64,
+    /// What the robot base itself reports, when its driver reads it (the tb3 driver: the
+    /// OpenCR board's battery and status); `None` from the simulator and the ROS 2 driver.
+    pub base: Option<BaseReport>,
+}
+
+/// A robot base's own report of its health.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BaseReport {
+    /// Battery voltage, V (a Burger's motors are cut below 11.0).
+    pub battery_v: f32,
+    /// The board's status: 0 running; on an OpenCR, -1 when its motors are missing.
+    pub status: i8,
 }
 
 /// A velocity command, valid until `deadline_ns` on the robot's clock.
@@ -156,6 +168,8 @@ pub struct RobotStatus {
     pub at_goal: bool,
     /// From the newest odometry.
     pub pose: Option<Pose2>,
+    /// The base's own report, from the newest odometry that carried one.
+    pub base: Option<BaseReport>,
     /// This planner plans the robot (with several planners, each robot has one).
     pub planning: bool,
 }
@@ -264,7 +278,11 @@ fn check_finite(message: &Message) -> Result<(), DecodeError> {
         }
         Message::Odom(o) => {
             finite("odom.pose", &[o.pose.x_m, o.pose.y_m, o.pose.theta_rad])?;
-            finite("odom.v_mps/omega_radps", &[o.v_mps, o.omega_radps])
+            finite("odom.v_mps/omega_radps", &[o.v_mps, o.omega_radps])?;
+            match o.base {
+                Some(b) => finite("odom.base.battery_v", &[f64::from(b.battery_v)]),
+                None => Ok(()),
+            }
         }
         Message::Command(c) => finite("command.v_mps/omega_radps", &[c.v_mps, c.omega_radps]),
         Message::Goal(g) => finite("goal.x_m/y_m", &[g.x_m, g.y_m]),
@@ -315,7 +333,7 @@ mod tests {
     }
 
     /// Pinned bytes: a change here is a wire-format change and must bump the version.
-    /// Worked by hand: 07 version, 02 variant Command, 05 "tb3_0", 02 "p1", 07 epoch, 2a seq 42, varints of
+    /// Worked by hand: 08 version, 02 variant Command, 05 "tb3_0", 02 "p1", 07 epoch, 2a seq 42, varints of
     /// 1e9 and 1.15e9 ns, then 0.2 and -1.5 as little-endian f64, 00 release false.
     #[test]
     fn golden_command_bytes() {
@@ -323,7 +341,7 @@ mod tests {
         let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
         assert_eq!(
             hex,
-            "0702057462335f30027031072a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf00"
+            "0802057462335f30027031072a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf00"
         );
         assert_eq!(decode(&bytes), Ok(command()));
     }
@@ -407,6 +425,10 @@ mod tests {
                     pose: Pose2::new(x, y, t),
                     v_mps: x / 1e6,
                     omega_radps: y / 1e6,
+                    base: (seq % 2 == 0).then_some(BaseReport {
+                        battery_v: 11.5,
+                        status: (seq % 3) as i8 - 1,
+                    }),
                 })),
             (
                 id_strategy(),
@@ -491,6 +513,10 @@ mod tests {
                             goal_seq: n / 9,
                             at_goal: n % 2 == 1,
                             pose: (n % 3 == 0).then_some(Pose2::new(1.0, 2.0, 0.5)),
+                            base: (n % 5 == 0).then_some(BaseReport {
+                                battery_v: 12.1,
+                                status: 0,
+                            }),
                             planning: n % 4 == 0,
                         })
                         .collect(),

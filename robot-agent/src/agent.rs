@@ -12,7 +12,7 @@ use fleet_sim::sim::Simulator;
 use fleet_sim::world::World;
 use proto::clock::Clock;
 use proto::keys::Keys;
-use proto::msg::{self, Goal, Message, Odom, Scan};
+use proto::msg::{self, BaseReport, Goal, Message, Odom, Scan};
 use proto::{LaserScan, Pose2, RobotId};
 use serde::Deserialize;
 use std::collections::VecDeque;
@@ -66,6 +66,11 @@ pub trait Driver: Send {
     /// Notified when the driver has a scan ready, so that the agent passes it on at once
     /// rather than at its next loop turn. `None`: scans come only at loop turns.
     fn scan_ready(&self) -> Option<Arc<tokio::sync::Notify>> {
+        None
+    }
+    /// What the base itself reports (battery, status), when the driver reads it; it travels
+    /// with the odometry to the planner's status.
+    fn base_report(&self) -> Option<BaseReport> {
         None
     }
 }
@@ -569,7 +574,11 @@ pub async fn run_agent(
             if let Some(scan) = scan {
                 // Odometry of the scan's instant goes first, so that a planner reading
                 // the newest odometry plans from the pose the scan was taken at.
-                publish(odom_pub, &odom_message(&robot, odom_seq, now_ns, &odom)).await;
+                publish(
+                    odom_pub,
+                    &odom_message(&robot, odom_seq, now_ns, &odom, driver.base_report()),
+                )
+                .await;
                 odom_seq += 1;
                 next_odom_ns = now_ns + odom_period_ns;
                 let frame = Message::Scan(Scan {
@@ -584,7 +593,11 @@ pub async fn run_agent(
                 publish(scan_pub, &frame).await;
                 scan_seq += 1;
             } else if now_ns >= next_odom_ns {
-                publish(odom_pub, &odom_message(&robot, odom_seq, now_ns, &odom)).await;
+                publish(
+                    odom_pub,
+                    &odom_message(&robot, odom_seq, now_ns, &odom, driver.base_report()),
+                )
+                .await;
                 odom_seq += 1;
                 next_odom_ns = now_ns + odom_period_ns;
             }
@@ -622,7 +635,13 @@ pub async fn run_agent(
     Ok(st.clone())
 }
 
-fn odom_message(robot: &RobotId, seq: u64, stamp_ns: u64, odom: &OdomReading) -> Message {
+fn odom_message(
+    robot: &RobotId,
+    seq: u64,
+    stamp_ns: u64,
+    odom: &OdomReading,
+    base: Option<BaseReport>,
+) -> Message {
     Message::Odom(Odom {
         robot: robot.clone(),
         seq,
@@ -630,6 +649,7 @@ fn odom_message(robot: &RobotId, seq: u64, stamp_ns: u64, odom: &OdomReading) ->
         pose: odom.pose,
         v_mps: odom.v_mps,
         omega_radps: odom.omega_radps,
+        base,
     })
 }
 

@@ -7,8 +7,9 @@
 //! (noise, bad CRCs, corrupt LiDAR packets) on both lines.
 
 use fleet_glue::lock;
-use planner_server::server::ServerSettings;
+use planner_server::server::{query_status_until_answered, ServerSettings};
 use proto::clock::MonotonicClock;
+use proto::keys::Keys;
 use proto::RobotId;
 use robot_agent::agent::{self, AgentSettings, AgentStats};
 use robot_agent::base::BaseSettings;
@@ -206,6 +207,26 @@ async fn each_lidar_model_drives_the_serial_robot_to_its_goal_without_contact() 
         chains.iter().all(|c| c.distance_to_goal_m() < 0.06)
     })
     .await;
+    // The board's battery and status travel with the odometry to each planner's status.
+    let operator = within(Duration::from_secs(10), "operator", router.client().open())
+        .await
+        .expect("operator session");
+    for (name, ..) in cases {
+        let keys = Keys::new(&format!("tb3serial_{name}")).expect("prefix");
+        let statuses = query_status_until_answered(&operator, &keys, Duration::from_secs(5))
+            .await
+            .expect("status");
+        let base = statuses
+            .iter()
+            .flat_map(|s| &s.robots)
+            .find_map(|r| r.base)
+            .unwrap_or_else(|| panic!("{name}: no base report in {statuses:?}"));
+        assert!(
+            (base.battery_v - 12.0).abs() < 0.02 && base.status == 0,
+            "{name}: {base:?}"
+        );
+    }
+    let _ = operator.close().await;
     for chain in chains {
         let (name, state, agent, tb3) = chain.end().await;
         let (p50, p99, _) = agent.latency_p50_p99_max_ns();

@@ -348,6 +348,14 @@ impl Driver for Tb3Driver {
     fn scan_ready(&self) -> Option<Arc<tokio::sync::Notify>> {
         Some(self.scan_ready.clone())
     }
+
+    fn base_report(&self) -> Option<proto::msg::BaseReport> {
+        let st = lock(&self.shared.stats);
+        (st.sensor_reads > 0).then_some(proto::msg::BaseReport {
+            battery_v: st.battery_v as f32,
+            status: st.device_status,
+        })
+    }
 }
 
 /// The OpenCR thread: everything that goes over the board's port.

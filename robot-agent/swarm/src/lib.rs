@@ -270,6 +270,7 @@ pub async fn run_swarm(
             pose: poses[n],
             v_mps: 0.0,
             omega_radps: 0.0,
+            base: None,
         });
         let scan = Message::Scan(Scan {
             robot: id.clone(),
