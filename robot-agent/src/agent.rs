@@ -242,7 +242,29 @@ impl AgentSettings {
         self.tb3.validate().map_err(|e| SettingError {
             field: e.field,
             reason: format!("[tb3] {}", e.reason),
-        })
+        })?;
+        // Across tables: the tb3 driver's odometry must come often enough for scans to pass,
+        // and the agent's own loop must run often enough not to look silent to it.
+        if self.tb3.read_period_ms >= self.base.max_odom_age_ms {
+            return Err(SettingError {
+                field: "read_period_ms",
+                reason: format!(
+                    "[tb3] a sensor read every {} ms is not within [base] max_odom_age_ms ({} ms): every scan would be held back",
+                    self.tb3.read_period_ms, self.base.max_odom_age_ms
+                ),
+            });
+        }
+        let control_period_ms = 1000.0 / self.control_rate_hz;
+        if (self.tb3.agent_silence_ms as f64) < 2.0 * control_period_ms {
+            return Err(SettingError {
+                field: "agent_silence_ms",
+                reason: format!(
+                    "[tb3] {} ms is less than two turns of the agent's loop ({control_period_ms:.1} ms each, control_rate_hz): the driver would stop the robot between turns",
+                    self.tb3.agent_silence_ms
+                ),
+            });
+        }
+        Ok(())
     }
 
     pub fn hold_ns(&self) -> u64 {

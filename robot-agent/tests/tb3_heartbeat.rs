@@ -62,7 +62,7 @@ struct Rig {
     emulator: Tb3Emulator,
     router: zenoh::Session,
     endpoint: String,
-    _planner: zenoh::pubsub::Subscriber<()>,
+    planner: Option<zenoh::pubsub::Subscriber<()>>,
     settings: tempfile_path::TempToml,
 }
 
@@ -119,7 +119,7 @@ impl Rig {
             emulator,
             router,
             endpoint,
-            _planner: planner,
+            planner: Some(planner),
             settings,
         }
     }
@@ -207,6 +207,10 @@ async fn killing_the_agent_stops_the_wheels_within_0_6_s() {
     tokio::time::sleep(Duration::from_millis(500)).await;
     let before = rig.emulator.state();
     assert!(
+        (before.commanded_mps_radps.0 - 0.08).abs() < 1e-9,
+        "not driving when killed: {before:?}"
+    );
+    assert!(
         before.heartbeat_changes > 3,
         "no heartbeat while driving: {before:?}"
     );
@@ -238,6 +242,53 @@ async fn killing_the_agent_stops_the_wheels_within_0_6_s() {
         after.torque_enabled,
         "nobody switched torque off: {after:?}"
     );
+    let _ = rig.router.close().await;
+    rig.emulator.stop();
+}
+
+/// The planner goes quiet while the robot drives: the agent's gate stops the robot after its
+/// hold time, and the driver writes that zero to the board itself (the heartbeat goes on, so
+/// the firmware's watchdog has no part in it).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_quiet_planner_gets_the_robot_stopped_by_the_agent_not_the_firmware() {
+    let mut rig = Rig::start(LidarModel::Lds02).await;
+    let mut agent = rig.agent(LidarModel::Lds02);
+    rig.wait_driving(&mut agent).await;
+    let before = rig.emulator.state();
+    if let Some(planner) = rig.planner.take() {
+        planner.undeclare().await.expect("planner gone");
+    }
+    let quiet_at = Instant::now();
+    let deadline = quiet_at + Duration::from_secs(5);
+    while rig.emulator.state().commanded_mps_radps != (0.0, 0.0) {
+        assert!(
+            Instant::now() < deadline,
+            "still driving: {:?}",
+            rig.emulator.state()
+        );
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    let stopped_after_s = quiet_at.elapsed().as_secs_f64();
+    // Let the watchdog's 500 ms pass: it must not fire, the heartbeat goes on.
+    tokio::time::sleep(Duration::from_millis(800)).await;
+    let after = rig.emulator.state();
+    eprintln!("the planner went quiet: the board had the zero {stopped_after_s:.3} s later");
+    assert!(
+        stopped_after_s < 1.0,
+        "the gate's 300 ms hold should stop the robot well within a second: {stopped_after_s:.3} s"
+    );
+    assert_eq!(after.commanded_mps_radps, (0.0, 0.0), "{after:?}");
+    assert_eq!(after.watchdog_stops, before.watchdog_stops, "{after:?}");
+    assert!(
+        after.heartbeat_changes > before.heartbeat_changes + 5,
+        "the heartbeat stopped: {after:?}"
+    );
+    assert!(
+        agent.try_wait().expect("waits").is_none(),
+        "the agent should still run"
+    );
+    agent.kill().expect("SIGKILL");
+    let _ = agent.wait();
     let _ = rig.router.close().await;
     rig.emulator.stop();
 }

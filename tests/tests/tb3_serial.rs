@@ -111,6 +111,16 @@ mod agent_task {
 /// Settings for the agent: the emulator's ports, a short gyro calibration, the robot's start
 /// pose as its odometry origin.
 fn agent_settings(prefix: &str, emulator: &Tb3Emulator, model: LidarModel) -> AgentSettings {
+    settings_with_imu(prefix, emulator, model, false)
+}
+
+/// As [`agent_settings`], with the heading from the wheels or (`use_imu`) the IMU.
+fn settings_with_imu(
+    prefix: &str,
+    emulator: &Tb3Emulator,
+    model: LidarModel,
+    use_imu: bool,
+) -> AgentSettings {
     let start = world("paper.toml").robots[0].start;
     AgentSettings {
         prefix: prefix.into(),
@@ -123,6 +133,7 @@ fn agent_settings(prefix: &str, emulator: &Tb3Emulator, model: LidarModel) -> Ag
             lidar: emulator.lidar_path().display().to_string(),
             lidar_model: model,
             gyro_calibration_s: 0.1,
+            use_imu,
             ..Tb3Settings::default()
         },
         ..AgentSettings::default()
@@ -159,7 +170,10 @@ impl Chain {
             },
         )
         .await;
-        let settings = agent_settings(&prefix, &emulator, model);
+        // One case takes its heading from the IMU (burger.yaml's use_imu), the others from
+        // the wheels.
+        let use_imu = name == "lds03";
+        let settings = settings_with_imu(&prefix, &emulator, model, use_imu);
         let agent = agent_task::AgentTask::start(router, settings, "tb3_0", goal).await;
         Self {
             name: name.into(),
@@ -196,7 +210,7 @@ async fn each_lidar_model_drives_the_serial_robot_to_its_goal_without_contact() 
     let cases = [
         ("lds01", LidarModel::Lds01, false),
         ("lds02", LidarModel::Lds02, false),
-        ("lds03", LidarModel::Lds03, false),
+        ("lds03", LidarModel::Lds03, false), // with use_imu
         ("lds02_faults", LidarModel::Lds02, true),
     ];
     let mut chains = Vec::new();
@@ -308,7 +322,13 @@ async fn a_wrong_or_silent_board_is_refused_naming_the_port() {
         .expect_err("not an OpenCR");
     let text = e.to_string();
     assert!(text.contains(&path) && text.contains("0x0406"), "{text}");
-    assert!(!emulator.state().torque_enabled || emulator.state().commanded_mps_radps == (0.0, 0.0));
+    // Refused before anything was written: no command, no torque, no calibration.
+    let state = emulator.state();
+    assert_eq!(
+        (state.cmd_vel_writes, state.calibrations),
+        (0, 0),
+        "{state:?}"
+    );
     emulator.stop();
 
     let emulator = Tb3Emulator::start(w, 0, EmulatorSettings::default()).expect("emulator");

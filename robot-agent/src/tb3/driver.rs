@@ -98,11 +98,23 @@ struct Shared {
     inbox: Mutex<Inbox>,
     stats: Arc<Mutex<Tb3Stats>>,
     stop: AtomicBool,
+    /// The last problem logged, and when.
+    logged: Mutex<Option<(String, Instant)>>,
 }
 
 impl Shared {
+    /// Notes a problem for the summary; logs it unless it repeats the last one within a
+    /// second (a board that refuses every write would otherwise flood the log).
     fn problem(&self, problem: String) {
-        tracing::warn!(%problem, "tb3");
+        let mut logged = lock(&self.logged);
+        let now = Instant::now();
+        let repeat = logged.as_ref().is_some_and(|(last, at)| {
+            *last == problem && now.duration_since(*at) < Duration::from_secs(1)
+        });
+        if !repeat {
+            tracing::warn!(%problem, "tb3");
+            *logged = Some((problem.clone(), now));
+        }
         lock(&self.stats).last_problem = Some(problem);
     }
 }
@@ -159,6 +171,8 @@ fn open_port(
 
 /// How long a board that is still booting (it resets when its USB port opens) gets to answer.
 const CONNECT_TIMEOUT: Duration = Duration::from_secs(3);
+/// After a failed command write, the next try waits this long.
+const RETRY_PAUSE: Duration = Duration::from_millis(20);
 /// How long one LiDAR read blocks: the stop flag is seen at least this often.
 const LIDAR_READ_TIMEOUT: Duration = Duration::from_millis(20);
 
@@ -228,6 +242,7 @@ impl Tb3Driver {
             inbox: Mutex::new(Inbox::default()),
             stats,
             stop: AtomicBool::new(false),
+            logged: Mutex::new(None),
         });
         let scan_ready = Arc::new(tokio::sync::Notify::new());
         let mut driver = Self {
@@ -249,14 +264,29 @@ impl Tb3Driver {
         driver.threads.push(
             std::thread::Builder::new()
                 .name("tb3-opencr".into())
-                .spawn(move || board.run())
+                .spawn(move || {
+                    let shared = board.shared.clone();
+                    let run = std::panic::AssertUnwindSafe(|| board.run());
+                    if std::panic::catch_unwind(run).is_err() {
+                        // The heartbeat died with the thread: the firmware stops the wheels.
+                        lock(&shared.inbox).failure =
+                            Some("the OpenCR thread panicked; the firmware stops the wheels 500 ms after the last heartbeat".into());
+                    }
+                })
                 .map_err(|e| Tb3Error::Thread("OpenCR", e))?,
         );
         let lidar_timeout = Tb3Settings::ms(settings.lidar_timeout_ms);
         driver.threads.push(
             std::thread::Builder::new()
                 .name("tb3-lidar".into())
-                .spawn(move || lidar_loop(lidar, &shared, &scan_ready, lidar_timeout))
+                .spawn(move || {
+                    let run = std::panic::AssertUnwindSafe(|| {
+                        lidar_loop(lidar, &shared, &scan_ready, lidar_timeout)
+                    });
+                    if std::panic::catch_unwind(run).is_err() {
+                        lock(&shared.inbox).failure = Some("the LiDAR thread panicked".into());
+                    }
+                })
                 .map_err(|e| Tb3Error::Thread("LiDAR", e))?,
         );
         Ok(driver)
@@ -377,14 +407,29 @@ impl<P: Read + Write> BoardLoop<P> {
         let mut next_read = start;
         let mut next_heartbeat = start;
         let mut heartbeat: u8 = 0;
-        // What the board was last told: (v, omega, repeat). None: nothing yet.
+        // What the board was last told: (v, omega, repeat). None: nothing yet, or to be
+        // written again.
         let mut written: Option<(f64, f64, u64)> = None;
         let mut silent = false;
         let mut last_answer = start;
+        let mut last_heartbeat_ok = start;
+        // A failed command write is tried again from then on, not at once (no spin).
+        let mut retry_at = start;
+        // Since when a zero has been wanted but not acknowledged.
+        let mut zero_unconfirmed_since: Option<Instant> = None;
         while !self.shared.stop.load(Ordering::SeqCst) {
             let now = Instant::now();
             let (v, omega, repeat, fed_at) = {
-                let w = lock(&self.shared.wanted);
+                let mut w = lock(&self.shared.wanted);
+                let alive = w
+                    .fed_at
+                    .is_some_and(|t| now.saturating_duration_since(t) <= silence);
+                if !alive {
+                    // What a silent agent last asked for is void: when it comes back, the
+                    // board drives only what it asks for from then on, never a stale motion.
+                    w.v_mps = 0.0;
+                    w.omega_radps = 0.0;
+                }
                 (w.v_mps, w.omega_radps, w.repeat, w.fed_at)
             };
             let alive = fed_at.is_some_and(|t| now.saturating_duration_since(t) <= silence);
@@ -398,44 +443,64 @@ impl<P: Read + Write> BoardLoop<P> {
                     ));
                 }
             }
+            let target = (v, omega, repeat);
+            let wants_zero = (v, omega) == (0.0, 0.0);
             // The heartbeat goes first: a firmware whose heartbeat went stale zeroes any
             // command it is given, so an agent coming back (or starting) must refresh it
-            // before its command can drive.
-            if alive && now >= next_heartbeat {
+            // before its command can drive. It is held while the agent is silent, and while
+            // a zero the agent wants has gone unacknowledged for a heartbeat period: the
+            // firmware's watchdog then stops the wheels in its place.
+            let zero_stuck = zero_unconfirmed_since
+                .is_some_and(|t| now.saturating_duration_since(t) >= heartbeat_period);
+            if alive && !zero_stuck && now >= next_heartbeat {
                 heartbeat = heartbeat.wrapping_add(1);
                 if self.ask(&table::heartbeat_write(heartbeat), &mut last_answer) {
                     lock(&self.shared.stats).heartbeats += 1;
+                    // After a lapse long enough for the firmware's watchdog to have zeroed
+                    // its command (a stall of this machine, lost heartbeats), write the
+                    // command again: the firmware does not restore it.
+                    if now.saturating_duration_since(last_heartbeat_ok)
+                        >= Duration::from_millis(super::FIRMWARE_HEARTBEAT_TIMEOUT_MS)
+                        && written.is_some_and(|(wv, wo, _)| (wv, wo) != (0.0, 0.0))
+                    {
+                        lock(&self.shared.stats).commands_rewritten += 1;
+                        written = None;
+                    }
+                    last_heartbeat_ok = now;
                 }
                 next_heartbeat = later(next_heartbeat, heartbeat_period, now);
             }
-            // A silent agent's robot is stopped, whatever it last asked for.
-            let target = if alive {
-                (v, omega, repeat)
-            } else {
-                (0.0, 0.0, repeat)
-            };
             let due = match written {
                 None => true,
-                Some((wv, wo, wr)) => (wv, wo) != (target.0, target.1) || (alive && wr != repeat),
+                Some((wv, wo, wr)) => (wv, wo) != (v, omega) || (alive && wr != repeat),
             };
-            if due && self.ask(&table::cmd_vel_write(target.0, target.1), &mut last_answer) {
-                written = Some(target);
-                lock(&self.shared.stats).cmd_vel_writes += 1;
+            if due && now >= retry_at {
+                if self.ask(&table::cmd_vel_write(v, omega), &mut last_answer) {
+                    written = Some(target);
+                    lock(&self.shared.stats).cmd_vel_writes += 1;
+                } else {
+                    retry_at = now + RETRY_PAUSE;
+                }
             }
+            let zero_acknowledged =
+                wants_zero && written.is_some_and(|(wv, wo, _)| (wv, wo) == (0.0, 0.0));
+            zero_unconfirmed_since =
+                match (wants_zero && !zero_acknowledged, zero_unconfirmed_since) {
+                    (false, _) => None,
+                    (true, None) => Some(now),
+                    (true, since) => since,
+                };
             if now >= next_read {
                 let echo = self.read_sensors(&mut odometry, start, &mut last_answer);
                 next_read = later(next_read, read_period, now);
-                // The board holds a zero where we wrote a motion: its watchdog fired (a stall
-                // of this machine longer than 500 ms between two heartbeats). Write it again.
-                // Only that case: an echo that differs otherwise is left alone, in case a
-                // firmware clamps the item itself.
-                if let (Some(echo), Some((wv, wo, _))) = (echo, written) {
-                    let wrote_motion =
-                        table::cmd_vel_bytes(wv, wo) != table::cmd_vel_bytes(0.0, 0.0);
-                    if alive && wrote_motion && echo == [0; 6] {
+                // The board drives something while a zero was written (that write's answer
+                // was taken from a late one, or the board lost it): write the zero again.
+                let wrote_zero = written.is_some_and(|(wv, wo, _)| (wv, wo) == (0.0, 0.0));
+                if let Some(echo) = echo.filter(|_| wrote_zero) {
+                    if echo != [0; 6] {
                         lock(&self.shared.stats).commands_rewritten += 1;
                         self.shared.problem(
-                            "the OpenCR had zeroed the command (its heartbeat watchdog fired): written again"
+                            "the OpenCR held a motion where a zero was written: written again"
                                 .into(),
                         );
                         written = None;
@@ -450,7 +515,7 @@ impl<P: Read + Write> BoardLoop<P> {
                 );
                 self.shared.problem(failure.clone());
                 lock(&self.shared.inbox).failure = Some(failure);
-                return;
+                break;
             }
             let mut until = if alive {
                 next_read.min(next_heartbeat)
@@ -461,13 +526,17 @@ impl<P: Read + Write> BoardLoop<P> {
                 // Look again soon for the agent's return.
                 until = until.min(Instant::now() + Duration::from_millis(10));
             }
+            if due {
+                until = until.min(retry_at.max(Instant::now() + Duration::from_millis(1)));
+            }
             let w = lock(&self.shared.wanted);
             if self.shared.stop.load(Ordering::SeqCst) {
                 break;
             }
             let changed = (w.v_mps, w.omega_radps, w.repeat)
                 != written.map_or((f64::NAN, f64::NAN, 0), |x| x);
-            if !changed || silent {
+            // A new wish is served at once, unless the last write just failed.
+            if !changed || silent || Instant::now() < retry_at {
                 let wait = until.saturating_duration_since(Instant::now());
                 let _ = self.shared.wake.wait_timeout(w, wait);
             }

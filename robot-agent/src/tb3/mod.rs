@@ -167,6 +167,31 @@ impl Tb3Settings {
                 ),
             );
         }
+        if self.retries > 10 {
+            return bad("retries", format!("{} is more than 10", self.retries));
+        }
+        // One instruction that goes unanswered, retries included, must still leave room for
+        // the next heartbeat inside the firmware's timeout.
+        let worst_ms = (u64::from(self.retries) + 1).saturating_mul(self.response_timeout_ms);
+        if worst_ms > FIRMWARE_HEARTBEAT_TIMEOUT_MS / 2 {
+            return bad(
+                "response_timeout_ms",
+                format!(
+                    "{} attempts of {} ms (retries + 1) take {worst_ms} ms, more than half the firmware's {FIRMWARE_HEARTBEAT_TIMEOUT_MS} ms heartbeat timeout",
+                    u64::from(self.retries) + 1,
+                    self.response_timeout_ms
+                ),
+            );
+        }
+        if self.device_timeout_ms < 2 * self.read_period_ms {
+            return bad(
+                "device_timeout_ms",
+                format!(
+                    "{} ms is less than two sensor reads ({} ms apart, read_period_ms): a quiet but healthy board would be taken for a dead one",
+                    self.device_timeout_ms, self.read_period_ms
+                ),
+            );
+        }
         if self.device_timeout_ms < 2 * self.response_timeout_ms {
             return bad(
                 "device_timeout_ms",
@@ -227,6 +252,20 @@ mod tests {
                 ..Default::default()
             }),
             "agent_silence_ms"
+        );
+        assert_eq!(
+            refused(Tb3Settings {
+                response_timeout_ms: 100,
+                ..Default::default()
+            }),
+            "response_timeout_ms"
+        );
+        assert_eq!(
+            refused(Tb3Settings {
+                read_period_ms: 600,
+                ..Default::default()
+            }),
+            "device_timeout_ms"
         );
         assert_eq!(
             refused(Tb3Settings {

@@ -70,6 +70,9 @@ pub struct LinkStats {
     pub bytes_skipped: u64,
     /// Packets whose CRC did not match.
     pub crc_errors: u64,
+    /// Answers passed over because they could not answer the instruction in flight (late
+    /// answers to an earlier one that timed out).
+    pub stale_answers: u64,
 }
 
 /// A Protocol 2.0 client for one device on one port: sends an instruction and waits for the
@@ -126,14 +129,36 @@ impl<P: Read + Write> DxlClient<P> {
     /// sends is idempotent: reads, and writes of absolute values). A device error is returned
     /// at once: sending the same bytes again would get the same answer.
     pub fn transact(&mut self, instruction: &Instruction) -> Result<Vec<u8>, OpencrError> {
+        self.transact_with(
+            instruction,
+            self.retries.saturating_add(1),
+            self.response_timeout,
+        )
+    }
+
+    /// [`Self::transact`] with one attempt and its own wait, for an instruction the device
+    /// may take long to answer (the gyro calibration) and that must not be queued twice.
+    pub fn transact_once(
+        &mut self,
+        instruction: &Instruction,
+        timeout: Duration,
+    ) -> Result<Vec<u8>, OpencrError> {
+        self.transact_with(instruction, 1, timeout)
+    }
+
+    fn transact_with(
+        &mut self,
+        instruction: &Instruction,
+        attempts: u32,
+        timeout: Duration,
+    ) -> Result<Vec<u8>, OpencrError> {
         let bytes = dxl::encode_instruction(self.id, instruction)?;
-        let attempts = self.retries + 1;
         for attempt in 0..attempts {
             if attempt > 0 {
                 self.stats.retries += 1;
             }
             self.port.write_all(&bytes).map_err(|e| self.io(e))?;
-            match self.await_status()? {
+            match self.await_status(answer_len(instruction), timeout)? {
                 Some(status) => {
                     return match status.result() {
                         Ok(params) => {
@@ -161,13 +186,18 @@ impl<P: Read + Write> DxlClient<P> {
             port: self.port_name.clone(),
             id: self.id,
             attempts,
-            timeout_ms: self.response_timeout.as_millis() as u64,
+            timeout_ms: timeout.as_millis() as u64,
         })
     }
 
-    /// The next status packet from our device within the response timeout.
-    fn await_status(&mut self) -> Result<Option<dxl::StatusPacket>, OpencrError> {
-        let deadline = Instant::now() + self.response_timeout;
+    /// The next status packet from our device within the response timeout that can answer an
+    /// instruction whose answer carries `params_len` bytes (or any error status).
+    fn await_status(
+        &mut self,
+        params_len: usize,
+        timeout: Duration,
+    ) -> Result<Option<dxl::StatusPacket>, OpencrError> {
+        let deadline = Instant::now() + timeout;
         let mut buf = [0u8; 512];
         while Instant::now() < deadline {
             let n = match self.port.read(&mut buf) {
@@ -186,13 +216,18 @@ impl<P: Read + Write> DxlClient<P> {
                 Err(e) => return Err(self.io(e)),
             };
             // Our own instructions never come back on a serial line; anything else that is
-            // not our device's status (a late answer to an earlier attempt included, which
-            // carries the same data) is passed over.
+            // not our device's status is passed over. So is a status of another length: the
+            // late answer to an earlier instruction that timed out (a write's empty status
+            // must not be taken for a 172-byte read, nor the read's for a write's).
             for packet in self.parser.push(&buf[..n]) {
                 if let Packet::Status(status) = packet {
-                    if status.id == self.id {
+                    if status.id != self.id {
+                        continue;
+                    }
+                    if status.params.len() == params_len || status.device_error().is_some() {
                         return Ok(Some(status));
                     }
+                    self.stats.stale_answers += 1;
                 }
             }
         }
@@ -219,6 +254,16 @@ impl<P: Read + Write> DxlClient<P> {
             });
         }
         Ok(data)
+    }
+}
+
+/// How many parameter bytes the status answering `instruction` carries: a PING's model number
+/// and firmware version, a READ's data, nothing for a WRITE.
+fn answer_len(instruction: &Instruction) -> usize {
+    match instruction {
+        Instruction::Ping => 3,
+        Instruction::Read { length, .. } => usize::from(*length),
+        Instruction::Write { .. } => 0,
     }
 }
 
@@ -293,8 +338,24 @@ pub fn prepare<P: Read + Write>(
             seconds = settings.gyro_calibration_s,
             "calibrating the gyro: keep the robot still"
         );
-        client.transact(&table::imu_calibration_write())?;
-        std::thread::sleep(Duration::from_secs_f64(settings.gyro_calibration_s));
+        // Sent once, and given the whole calibration to be answered: a firmware may run the
+        // calibration before it answers the write, and a retry would queue another one.
+        let started = Instant::now();
+        let calibration = Duration::from_secs_f64(settings.gyro_calibration_s);
+        match client.transact_once(
+            &table::imu_calibration_write(),
+            calibration + Duration::from_secs(1),
+        ) {
+            Ok(_) => {}
+            Err(OpencrError::NoAnswer { .. }) => tracing::warn!(
+                port = client.port_name(),
+                "no answer to the gyro calibration's write; going on"
+            ),
+            Err(e) => return Err(e),
+        }
+        if let Some(rest) = calibration.checked_sub(started.elapsed()) {
+            std::thread::sleep(rest);
+        }
     }
     Ok(())
 }
@@ -373,11 +434,14 @@ mod tests {
 
     #[test]
     fn a_bad_crc_is_retried_and_a_silent_device_is_named() {
-        let mut bad = status(0, &[9]);
+        let mut bad = status(0, &[9, 0, 5]);
         let last = bad.len() - 1;
         bad[last] ^= 0x55;
-        let mut c = client(vec![Some(bad), Some(status(0, &[9]))]);
-        assert_eq!(c.transact(&Instruction::Ping).expect("answered"), vec![9]);
+        let mut c = client(vec![Some(bad), Some(status(0, &[9, 0, 5]))]);
+        assert_eq!(
+            c.transact(&Instruction::Ping).expect("answered"),
+            vec![9, 0, 5]
+        );
         assert_eq!(c.stats().crc_errors, 1);
 
         let mut c = client(vec![]);
@@ -387,6 +451,18 @@ mod tests {
             "{e}"
         );
         assert!(e.to_string().contains("fake"), "{e}");
+    }
+
+    #[test]
+    fn a_late_answer_of_another_length_is_not_taken_for_this_one() {
+        // The heartbeat write's answer arrives only after the read was sent: the read skips
+        // it and takes its own.
+        let mut both = status(0, &[]);
+        both.extend(status(0, &[7; 172]));
+        let mut c = client(vec![Some(both)]);
+        let data = c.read(table::READ_START, table::READ_LEN).expect("read");
+        assert_eq!(data, vec![7; 172]);
+        assert_eq!(c.stats().stale_answers, 1);
     }
 
     #[test]
@@ -431,8 +507,11 @@ mod tests {
         let mut c = client(answer(info_block(0x5000, 2, 5)));
         assert!(identify(&mut c, &relaxed, Duration::ZERO).is_ok());
 
+        // An answer of the wrong length cannot be told from a late answer to something else:
+        // it is passed over, and the board, saying nothing else, counts as silent.
         let mut c = client(answer(vec![0x00, 0x50]));
         let e = identify(&mut c, &settings, Duration::ZERO).expect_err("short");
-        assert!(matches!(e, OpencrError::Table { .. }), "{e}");
+        assert!(matches!(e, OpencrError::NoAnswer { .. }), "{e}");
+        assert_eq!(c.stats().stale_answers, 1);
     }
 }
