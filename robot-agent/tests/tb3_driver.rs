@@ -44,8 +44,8 @@ fn wait_until(emulator: &Tb3Emulator, what: &str, cond: impl Fn(&EmulatorState) 
     start.elapsed().as_secs_f64()
 }
 
-#[test]
-fn a_silent_agent_loop_stops_the_robot_and_its_old_motion_never_returns() {
+/// An emulated robot, and the driver opened on its ports (a short gyro calibration).
+fn driver_on_emulator() -> (Tb3Emulator, Tb3Driver, Arc<Mutex<Tb3Stats>>) {
     let emulator = Tb3Emulator::start(
         paper_world(),
         0,
@@ -62,8 +62,14 @@ fn a_silent_agent_loop_stops_the_robot_and_its_old_motion_never_returns() {
         ..Tb3Settings::default()
     };
     let stats = Arc::new(Mutex::new(Tb3Stats::default()));
-    let mut driver =
+    let driver =
         Tb3Driver::open(&settings, &BaseSettings::default(), stats.clone()).expect("opens");
+    (emulator, driver, stats)
+}
+
+#[test]
+fn a_silent_agent_loop_stops_the_robot_and_its_old_motion_never_returns() {
+    let (emulator, mut driver, stats) = driver_on_emulator();
     let start = Instant::now();
 
     turns(
@@ -129,4 +135,50 @@ fn a_silent_agent_loop_stops_the_robot_and_its_old_motion_never_returns() {
 
 fn crate_stats(stats: &Mutex<Tb3Stats>) -> Tb3Stats {
     fleet_glue::lock(stats).clone()
+}
+
+/// The board's line goes quiet for 0.7 s while the agent keeps asking for the same motion:
+/// the firmware's watchdog zeroes what it drives (and does not restore it), so when the
+/// line comes back the driver writes the command again and the robot drives on.
+#[test]
+fn after_a_heartbeat_lapse_the_unchanged_command_is_written_again() {
+    let (emulator, mut driver, stats) = driver_on_emulator();
+    let start = Instant::now();
+    turns(
+        &mut driver,
+        start,
+        Duration::from_millis(300),
+        Some((0.1, 0.0)),
+    );
+    wait_until(&emulator, "driving", |s| {
+        s.commanded_mps_radps == (0.1, 0.0)
+    });
+
+    emulator.faults().set_opencr_silent(true);
+    turns(
+        &mut driver,
+        start,
+        Duration::from_millis(700),
+        Some((0.1, 0.0)),
+    );
+    let lapsed = emulator.state();
+    assert_eq!(lapsed.commanded_mps_radps, (0.0, 0.0), "{lapsed:?}");
+    assert!(lapsed.watchdog_stops >= 1, "{lapsed:?}");
+
+    emulator.faults().set_opencr_silent(false);
+    turns(
+        &mut driver,
+        start,
+        Duration::from_millis(500),
+        Some((0.1, 0.0)),
+    );
+    let back = emulator.state();
+    assert_eq!(
+        back.commanded_mps_radps,
+        (0.1, 0.0),
+        "the command was not written again after the lapse: {back:?}"
+    );
+    assert!(crate_stats(&stats).commands_rewritten >= 1);
+    drop(driver);
+    emulator.stop();
 }

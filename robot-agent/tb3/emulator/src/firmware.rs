@@ -191,6 +191,13 @@ pub(crate) struct Core {
     regs: Registers,
     last_heartbeat_change: Instant,
     calibrating_until: Option<Instant>,
+    /// The velocity the firmware drives, x100 as the cmd_vel items: set from the items when
+    /// they are written, zeroed while the heartbeat is stale (`goal_velocity_from_cmd`).
+    /// The items themselves keep what was written.
+    goal_x100: [i32; 6],
+    /// How long the answer to the last instruction waits: the firmware calibrates the gyro
+    /// inside the write's callback, before it answers (and does nothing else meanwhile).
+    answer_delay: Option<Duration>,
     /// Accumulated wheel positions in ticks, left and right (f64 so that slow motion is not
     /// lost to rounding at each step).
     ticks: [f64; 2],
@@ -236,6 +243,8 @@ impl Core {
             },
             last_heartbeat_change: now,
             calibrating_until: None,
+            goal_x100: [0; 6],
+            answer_delay: None,
             ticks: [0.0; 2],
             wheel_mps: [0.0; 2],
             actual_mps_radps: (0.0, 0.0),
@@ -373,13 +382,15 @@ impl Core {
                 // Only a 1 starts a calibration.
                 ADDR_IMU_CALIBRATION if bytes[0] == 1 => {
                     self.calibrations += 1;
-                    self.calibrating_until =
-                        Some(now + Duration::from_millis(self.settings.calibration_ms));
+                    let calibration = Duration::from_millis(self.settings.calibration_ms);
+                    self.calibrating_until = Some(now + calibration);
+                    self.answer_delay = Some(calibration);
                 }
                 ADDR_TORQUE_ENABLE => self.regs.torque_enabled = bytes[0] != 0,
                 a if (ADDR_CMD_VEL..ADDR_CMD_VEL + 24).contains(&a) => {
                     let k = usize::from((a - ADDR_CMD_VEL) / 4);
                     self.regs.cmd_vel_x100[k] = word() as i32;
+                    self.goal_x100[k] = word() as i32;
                     wrote_cmd_vel = true;
                 }
                 a if a == ADDR_PROFILE_ACCELERATION || a == ADDR_PROFILE_ACCELERATION + 4 => {
@@ -437,6 +448,11 @@ impl Core {
         Some(encoded)
     }
 
+    /// How long the OpenCR thread holds the answer it just got from [`Self::answer`].
+    pub(crate) fn take_answer_delay(&mut self) -> Option<Duration> {
+        self.answer_delay.take()
+    }
+
     /// One physics step of `physics_dt_s`: the firmware's watchdog and clamps, then the
     /// simulator, then the wheel encoders from the motion that actually happened.
     pub(crate) fn step(&mut self, now: Instant) {
@@ -446,15 +462,16 @@ impl Core {
         let heartbeat_timeout = Duration::from_millis(self.settings.heartbeat_timeout_ms);
         let heartbeat_stale =
             now.saturating_duration_since(self.last_heartbeat_change) >= heartbeat_timeout;
-        // The firmware zeroes the command registers themselves, so the command is gone for
-        // good: fresh heartbeats do not bring it back (`turtlebot3.cpp:615-620,943-968`).
-        if !self.regs.debug_mode && heartbeat_stale && self.regs.cmd_vel_x100 != [0; 6] {
-            self.regs.cmd_vel_x100 = [0; 6];
+        // While the heartbeat is stale the firmware zeroes the velocity it drives
+        // (`goal_velocity_from_cmd`, in `TurtleBot3Core::run`), not the cmd_vel items, which
+        // keep what was written: the command is gone for good, fresh heartbeats do not bring
+        // it back, and only a new cmd_vel write does.
+        if !self.regs.debug_mode && heartbeat_stale && self.goal_x100 != [0; 6] {
+            self.goal_x100 = [0; 6];
             self.watchdog_stops += 1;
             tracing::debug!("tb3 emulator: heartbeat watchdog zeroed the command");
         }
-        let (v_mps, omega_radps) =
-            driven_velocity(&self.regs.cmd_vel_x100, self.regs.torque_enabled);
+        let (v_mps, omega_radps) = driven_velocity(&self.goal_x100, self.regs.torque_enabled);
         self.commanded_mps_radps = (v_mps, omega_radps);
         self.sim.set_command(self.robot, v_mps, omega_radps);
         // A collided robot holds (0, 0) whatever is commanded.

@@ -59,7 +59,17 @@ pub(crate) fn run(shared: &Shared, mut reader: TTYPort, mut writer: TTYPort, see
             if faults.opencr_silent() {
                 continue;
             }
-            let Some(mut answer) = shared.core().answer(&instruction, Instant::now()) else {
+            let (answer, delay) = {
+                let mut core = shared.core();
+                let answer = core.answer(&instruction, Instant::now());
+                (answer, core.take_answer_delay())
+            };
+            if let Some(delay) = delay {
+                // The firmware answers a calibration only when it is done, and reads nothing
+                // meanwhile: what the host sends waits in the line.
+                std::thread::sleep(delay);
+            }
+            let Some(mut answer) = answer else {
                 continue;
             };
             answers_sent += 1;
