@@ -319,6 +319,8 @@ async fn sigterm_stops_the_wheels_switches_torque_off_and_stops_the_lidar() {
     };
     let output = agent.wait_with_output_now();
     assert!(exit.success(), "{exit}: {output}");
+    // The emulator's drive follows its registers at its next physics step.
+    tokio::time::sleep(Duration::from_millis(100)).await;
     let after = rig.emulator.state();
     assert_eq!(after.commanded_mps_radps, (0.0, 0.0), "{after:?}");
     assert_eq!(
