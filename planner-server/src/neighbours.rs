@@ -39,6 +39,9 @@ pub struct FleetPoses {
     cell_m: f64,
     seen: HashMap<RobotId, Seen>,
     cells: HashMap<Cell, Vec<RobotId>>,
+    /// The robots in no cell (fast, or at a pose no cell holds): kept apart so that a query
+    /// does not walk the whole fleet to find them.
+    fast: Vec<RobotId>,
 }
 
 impl FleetPoses {
@@ -52,6 +55,7 @@ impl FleetPoses {
             cell_m,
             seen: HashMap::new(),
             cells: HashMap::new(),
+            fast: Vec::new(),
         }
     }
 
@@ -90,11 +94,14 @@ impl FleetPoses {
         if old_cell == Some(cell) {
             return;
         }
-        if let Some(Some(c)) = old_cell {
-            self.leave_cell(robot, c);
+        match old_cell {
+            Some(Some(c)) => self.leave_cell(robot, c),
+            Some(None) => self.fast.retain(|r| r != robot),
+            None => {}
         }
-        if let Some(c) = cell {
-            self.cells.entry(c).or_default().push(robot.clone());
+        match cell {
+            Some(c) => self.cells.entry(c).or_default().push(robot.clone()),
+            None => self.fast.push(robot.clone()),
         }
     }
 
@@ -109,8 +116,10 @@ impl FleetPoses {
 
     /// `robot` is gone.
     pub fn remove(&mut self, robot: &RobotId) {
-        if let Some(Seen { cell: Some(c), .. }) = self.seen.remove(robot) {
-            self.leave_cell(robot, c);
+        match self.seen.remove(robot) {
+            Some(Seen { cell: Some(c), .. }) => self.leave_cell(robot, c),
+            Some(Seen { cell: None, .. }) => self.fast.retain(|r| r != robot),
+            None => {}
         }
     }
 
@@ -149,10 +158,11 @@ impl FleetPoses {
         }
         // The fast ones, wherever they are.
         out.extend(
-            self.seen
+            self.fast
                 .iter()
-                .filter(|(id, s)| s.cell.is_none() && *id != robot)
-                .map(|(_, s)| neighbour(s)),
+                .filter(|id| *id != robot)
+                .filter_map(|id| self.seen.get(id))
+                .map(neighbour),
         );
         out
     }
@@ -236,11 +246,17 @@ mod tests {
         let near = |index: &FleetPoses| index.near(&id(0), &here, t).len();
         // r1 beside it; r2 far; r3 far but fast: returned, the filter judges it.
         assert_eq!(near(&index), 2);
+        // Slowed down far away, r3 leaves the fast list for its cell; and back.
+        index.update(&id(3), Pose2::new(40.0, 0.5, 0.0), 0.1, 0.0, t);
+        assert_eq!(near(&index), 1);
+        index.update(&id(3), Pose2::new(40.0, 0.5, 0.0), 5.0, 0.0, t);
+        assert_eq!(near(&index), 2);
         index.remove(&id(1));
         assert_eq!(near(&index), 1);
         index.remove(&id(3));
         assert_eq!(near(&index), 0);
         assert_eq!(index.len(), 2);
         assert!(index.cells.values().all(|m| !m.is_empty()));
+        assert!(index.fast.is_empty());
     }
 }

@@ -54,7 +54,8 @@ pub struct ServerSettings {
     pub odom_wait_ms: u64,
     /// Publish telemetry (models, h values, solve time) for every plan. Default true.
     pub telemetry: bool,
-    /// Plan steps kept per robot for the status figures. Default 1000.
+    /// Plan steps kept per robot for the status figures, at most [`MAX_SOLVE_WINDOW`].
+    /// Default 1000.
     pub solve_window: usize,
     /// Threads that plan, each taking the next robot with a scan. Default 0: one per core
     /// this process may run on.
@@ -110,8 +111,14 @@ impl ServerSettings {
                 ),
             ));
         }
-        if self.solve_window == 0 {
-            return Err(bad("solve_window", "must be positive".into()));
+        if self.solve_window == 0 || self.solve_window > MAX_SOLVE_WINDOW {
+            return Err(bad(
+                "solve_window",
+                format!(
+                    "{}: must be from 1 to {MAX_SOLVE_WINDOW} (each robot's window is allocated when it joins)",
+                    self.solve_window
+                ),
+            ));
         }
         // The planner's own check, the one every plan loop's planner passes.
         match RobotPlanner::new(self.perception, self.safety) {
@@ -151,10 +158,51 @@ struct RobotState {
     odom: VecDeque<Odom>,
     at_goal: bool,
     last_sensor_fault: Option<String>,
-    solve_ns: VecDeque<u64>,
+    solve_ns: SolveWindow,
     counters: Counters,
     /// In the planners' queue (at most once).
     queued: bool,
+}
+
+/// The largest `solve_window`: 800 KB a robot.
+pub const MAX_SOLVE_WINDOW: usize = 100_000;
+
+/// A robot's newest plan-step times, ns, for its status: a ring allocated and written whole
+/// when the robot joins, so that the planner's memory does not creep up for minutes as the
+/// rings fill (8 KB a robot at the default 1000).
+#[derive(Debug, Default)]
+struct SolveWindow {
+    ns: Box<[u64]>,
+    /// Where the next time goes.
+    next: usize,
+    len: usize,
+}
+
+impl SolveWindow {
+    fn new(capacity: usize) -> Self {
+        Self {
+            ns: vec![u64::MAX; capacity].into_boxed_slice(),
+            next: 0,
+            len: 0,
+        }
+    }
+
+    /// Keeps `ns`, in place of the oldest once the ring is full.
+    fn push(&mut self, ns: u64) {
+        if self.ns.is_empty() {
+            return;
+        }
+        self.ns[self.next] = ns;
+        self.next = (self.next + 1) % self.ns.len();
+        self.len = (self.len + 1).min(self.ns.len());
+    }
+
+    /// The times kept, smallest first. Until the ring is full they are its first `len`.
+    fn sorted(&self) -> Vec<u64> {
+        let mut out = self.ns[..self.len].to_vec();
+        out.sort_unstable();
+        out
+    }
 }
 
 #[derive(Debug)]
@@ -237,8 +285,7 @@ impl Shared {
             .values()
             .map(|slot| {
                 let st = lock(&slot.state);
-                let mut sorted: Vec<u64> = st.solve_ns.iter().copied().collect();
-                sorted.sort_unstable();
+                let sorted = st.solve_ns.sorted();
                 let pick = |q: f64| quantile_sorted(&sorted, q);
                 RobotStatus {
                     robot: slot.id.clone(),
@@ -600,7 +647,10 @@ fn join(shared: &Arc<Shared>, robot: RobotId) {
     tracing::info!(%robot, "robot joined");
     let slot = Arc::new(RobotSlot {
         id: robot.clone(),
-        state: Mutex::new(RobotState::default()),
+        state: Mutex::new(RobotState {
+            solve_ns: SolveWindow::new(shared.settings.solve_window),
+            ..RobotState::default()
+        }),
         work: Mutex::new(None),
         gone: std::sync::atomic::AtomicBool::new(false),
     });
@@ -673,10 +723,13 @@ impl Handover {
     }
 }
 
-/// A robot's planner, handover state and publishers (on declared keys). Commands are
-/// express (sent at once rather than batched) at the highest data priority; under
-/// congestion a command waits at most the session's wait_before_drop (`BUSY_LINK_DEFAULTS`
-/// without --config) and is then dropped, never queued into staleness.
+/// A robot's planner, handover state and publishers (on declared keys). Commands go at the
+/// highest data priority, not express: on an idle link a command still leaves at once, and
+/// under load zenoh batches the commands of many robots into one write (for 1000 robots
+/// this took the planner from 68-86% to 96-98% of the scans answered; the lateness it adds
+/// is bounded by the batching time limit, 1 ms by default). Under congestion a command
+/// waits at most the session's wait_before_drop (`BUSY_LINK_DEFAULTS` without --config) and
+/// is then dropped, never queued into staleness.
 fn robot_work(shared: &Shared, robot: &RobotId) -> Result<RobotWork, String> {
     let settings = &shared.settings;
     // The settings were validated when the server started.
@@ -687,9 +740,7 @@ fn robot_work(shared: &Shared, robot: &RobotId) -> Result<RobotWork, String> {
         let declared = declared_key(session, &key)?;
         let publisher = session.declare_publisher(declared);
         let publisher = if command {
-            publisher
-                .express(true)
-                .priority(zenoh::qos::Priority::RealTime)
+            publisher.priority(zenoh::qos::Priority::RealTime)
         } else {
             publisher
         };
@@ -914,10 +965,7 @@ fn plan_scan(
         st.last_sensor_fault = Some(reason.clone());
     }
     st.at_goal = step.command.status == QpStatus::AtGoal;
-    if st.solve_ns.len() == settings.solve_window {
-        st.solve_ns.pop_front();
-    }
-    st.solve_ns.push_back(step.plan_ns);
+    st.solve_ns.push(step.plan_ns);
     Planned::Done
 }
 
@@ -1019,6 +1067,22 @@ pub async fn query_status_until_answered(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_solve_window_keeps_the_newest_times() {
+        let mut w = SolveWindow::new(3);
+        assert!(w.sorted().is_empty());
+        w.push(30);
+        w.push(10);
+        assert_eq!(w.sorted(), [10, 30]);
+        w.push(20);
+        w.push(5);
+        // 30 was the oldest.
+        assert_eq!(w.sorted(), [5, 10, 20]);
+        let mut none = SolveWindow::default();
+        none.push(1);
+        assert!(none.sorted().is_empty());
+    }
 
     #[test]
     fn a_release_is_owed_until_one_is_sent() {

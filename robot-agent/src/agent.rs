@@ -416,13 +416,13 @@ impl RobotLink {
         keys: &Keys,
         robot: &RobotId,
     ) -> Result<Self, TransportError> {
-        // Express: each frame goes out at once instead of waiting to fill a batch; the
-        // rates are low and the planner's latency is what matters.
+        // Not express: a frame still goes out at once on an idle link (zenoh waits for more
+        // only while frames keep coming), and a router carrying many robots can batch them
+        // towards the planner, one write for many.
         let publisher = |key: String| async move {
             let declared = declared_key(session, &key)?;
             session
                 .declare_publisher(declared)
-                .express(true)
                 .await
                 .map_err(declare_error("publisher", &key))
         };

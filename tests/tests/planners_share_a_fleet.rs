@@ -1,8 +1,11 @@
 //! Several planners share one fleet through a router, with no coordinator: each robot is
 //! planned by the live planner the rendezvous hash gives it to. Sixty virtual robots at
-//! 10 Hz (`fleet-swarm`), three planners; one dies, then a fourth joins. Its own test binary,
-//! so that nothing else runs beside it: what it measures is timing.
+//! 10 Hz (`fleet-swarm`), three planners; one dies, then a fourth joins. Once through one
+//! router, once through a mesh of two routers (as across machines), with the planners, the
+//! robots and the observer spread over both. Its own test binary, and its tests one at a
+//! time, so that nothing else runs beside them: what they measure is timing.
 
+use fleet_glue::{Mode, ZenohArgs};
 use fleet_swarm::{run_swarm, SwarmSettings};
 use planner_server::server::{query_status_until_answered, ServerSettings};
 use proto::keys::Keys;
@@ -14,6 +17,9 @@ use system_tests::{within, Planner, Router};
 
 const PREFIX: &str = "fleet_share";
 const ROBOTS: usize = 60;
+
+/// The tests of this file run one at a time.
+static ONE_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 
 fn planner(id: &str) -> ServerSettings {
     ServerSettings {
@@ -49,10 +55,42 @@ async fn plans(session: &zenoh::Session) -> BTreeMap<String, String> {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn three_planners_share_sixty_robots_through_a_death_and_a_join() {
+    let _alone = ONE_AT_A_TIME.lock().await;
     let router = Router::start().await;
+    share_a_fleet(&[&router], |_| 0).await;
+    router.session.close().await.expect("router closes");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn planners_share_a_fleet_across_a_mesh_of_two_routers() {
+    let _alone = ONE_AT_A_TIME.lock().await;
+    let a = Router::start().await;
+    let b = Router::start_with(ZenohArgs::loopback(
+        Mode::Router,
+        std::slice::from_ref(&a.endpoint),
+        &[],
+    ))
+    .await;
+    // The swarm, p1 (which dies) and p3 (which joins) on b; p0, p2 and the observer on a.
+    // The frames of the robots that p0 and p2 plan, and their commands, cross between the
+    // routers, and so do the planners' tokens and status.
+    share_a_fleet(&[&b, &a], |who| match who {
+        "p0" | "p2" | "observer" => 1,
+        _ => 0,
+    })
+    .await;
+    b.session.close().await.expect("router b closes");
+    a.session.close().await.expect("router a closes");
+}
+
+/// The scenario: planners p0, p1 and p2, the swarm, p1 killed, p3 started. `router_of`
+/// says on which of `routers` each one (`"swarm"`, `"observer"` or a planner's id) is a
+/// client.
+async fn share_a_fleet(routers: &[&Router], router_of: impl Fn(&str) -> usize) {
+    let on = |who: &str| routers[router_of(who)];
     let mut planners: BTreeMap<&str, Planner> = BTreeMap::new();
     for id in ["p0", "p1", "p2"] {
-        planners.insert(id, Planner::start(&router, &planner(id)).await);
+        planners.insert(id, Planner::start(on(id), &planner(id)).await);
     }
     let text = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/scans/paper_360.json"),
@@ -71,12 +109,16 @@ async fn three_planners_share_sixty_robots_through_a_death_and_a_join() {
         ..SwarmSettings::default()
     };
     let swarm = tokio::spawn({
-        let args = router.client();
+        let args = on("swarm").client();
         async move { run_swarm(&args, &settings, record.scan, record.world_from_robot).await }
     });
-    let observer = within(Duration::from_secs(10), "observer", router.client().open())
-        .await
-        .expect("observer session");
+    let observer = within(
+        Duration::from_secs(10),
+        "observer",
+        on("observer").client().open(),
+    )
+    .await
+    .expect("observer session");
 
     // Three planners: every robot has exactly one, and each has a fair share.
     tokio::time::sleep(Duration::from_secs(5)).await;
@@ -104,7 +146,7 @@ async fn three_planners_share_sixty_robots_through_a_death_and_a_join() {
     }
 
     // p3 joins and takes its share, from both.
-    planners.insert("p3", Planner::start(&router, &planner("p3")).await);
+    planners.insert("p3", Planner::start(on("p3"), &planner("p3")).await);
     tokio::time::sleep(Duration::from_secs(2)).await;
     let after_join = plans(&observer).await;
     assert_eq!(after_join.len(), ROBOTS);
@@ -151,5 +193,4 @@ async fn three_planners_share_sixty_robots_through_a_death_and_a_join() {
     for (_, p) in planners {
         p.kill().await;
     }
-    router.session.close().await.expect("router closes");
 }

@@ -40,7 +40,16 @@ pub struct SwarmSettings {
     /// over its site, and each robot's planner sees the ones near it. 0 stacks them all on
     /// one pose, where each sees all the others.
     pub spacing_m: f64,
+    /// Each robot's goal lies this far ahead of it, m. The robots never move, so they never
+    /// arrive; the distance matters to the plan step, whose guidance lays a grid over the
+    /// box around the robot and its goal (capped in cells, coarser for far goals).
+    pub goal_ahead_m: f64,
 }
+
+/// A robot announces its goal with its first scan and then every this many scans: spread
+/// over the period with the scans rather than all robots at once, and again for planners
+/// that join later.
+const GOAL_EVERY_SCANS: u64 = 20;
 
 impl Default for SwarmSettings {
     fn default() -> Self {
@@ -56,6 +65,7 @@ impl Default for SwarmSettings {
             paced_pings: 30,
             planner_pid: None,
             spacing_m: 10.0,
+            goal_ahead_m: 3.0,
         }
     }
 }
@@ -77,8 +87,8 @@ pub struct SwarmReport {
     pub deadline_misses: u64,
     pub unanswered: u64,
     pub frame_bytes: usize,
-    /// Raw Zenoh round trip of a frame of the same size (put, echo, put back; express, as
-    /// the agent and the planner send), back to back on an otherwise idle fleet.
+    /// Raw Zenoh round trip of a frame of the same size (put, echo, put back; at the QoS the
+    /// agent sends with), back to back on an otherwise idle fleet.
     pub raw_rtt_p50_ms: f64,
     pub raw_rtt_p99_ms: f64,
     /// The same, one scan period apart.
@@ -95,6 +105,23 @@ pub struct SwarmReport {
     pub planner: Option<WindowUsage>,
     /// The generator's own.
     pub generator: Option<WindowUsage>,
+    /// What each planner's status said of the swarm's robots at the end.
+    pub planners: Vec<PlannerFigures>,
+}
+
+/// A planner's figures for the swarm's robots, from its status at the end of the run. Its
+/// counters run from each robot's arrival: the warm-up is included.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct PlannerFigures {
+    pub planner: String,
+    /// The swarm's robots this planner plans.
+    pub robots_planned: usize,
+    /// Scans dropped because they could not be planned in time (at the door or later).
+    pub scans_shed: u64,
+    /// Scans replaced by a newer one of the same robot before they were planned.
+    pub scans_skipped: u64,
+    /// The median over its robots of each one's median plan step, us.
+    pub plan_step_median_us: f64,
 }
 
 #[derive(Debug, Default)]
@@ -229,14 +256,14 @@ pub async fn run_swarm(
             .declare_token(alive_key.clone())
             .await
             .map_err(declare_error("liveliness token", &alive_key))?;
-        // Publishers on declared keys, express, as the agent's own.
+        // Publishers on declared keys, as the agent's own: not express, so that under load
+        // zenoh batches frames (one write for many) instead of one write each.
         let publisher = |key: String| {
             let session = session.clone();
             async move {
                 let declared = declared_key(&session, &key)?;
                 session
                     .declare_publisher(declared)
-                    .express(true)
                     .await
                     .map_err(declare_error("publisher", &key))
             }
@@ -256,8 +283,8 @@ pub async fn run_swarm(
         Message::Goal(Goal {
             robot: ids[n].clone(),
             seq: 0,
-            // Far ahead: the robots never arrive, so every scan gets a moving command.
-            x_m: poses[n].x_m + 100.0,
+            // Ahead, beyond the goal tolerance: every scan gets a moving command.
+            x_m: poses[n].x_m + settings.goal_ahead_m,
             y_m: poses[n].y_m,
         })
     };
@@ -292,20 +319,12 @@ pub async fn run_swarm(
     let warmup = Duration::from_secs_f64(settings.warmup_s);
     let end = warmup + Duration::from_secs_f64(settings.duration_s);
     let mut seq = vec![0u64; ids.len()];
-    let (mut sent, mut next, mut next_goal) = (0u64, 0usize, Duration::ZERO);
+    let (mut sent, mut next) = (0u64, 0usize);
     let mut window_sent = 0u64;
     let mut usage_at_start = (None, None);
     while start.elapsed() < end {
         tick.tick().await;
         let elapsed = start.elapsed();
-        if elapsed >= next_goal {
-            for (n, p) in publishers.iter().enumerate() {
-                if let Ok(bytes) = msg::encode(&goal_of(n)) {
-                    let _ = p.goal.put(bytes).await;
-                }
-            }
-            next_goal = elapsed + Duration::from_millis(500);
-        }
         if elapsed >= warmup && window_start_ns.load(Ordering::Relaxed) == u64::MAX {
             window_start_ns.store(clock.now_ns(), Ordering::Relaxed);
             usage_at_start = (
@@ -315,6 +334,11 @@ pub async fn run_swarm(
         }
         let n = next;
         next = (next + 1) % ids.len().max(1);
+        if seq[n] % GOAL_EVERY_SCANS == 0 {
+            if let Ok(bytes) = msg::encode(&goal_of(n)) {
+                let _ = publishers[n].goal.put(bytes).await;
+            }
+        }
         let (odom, scan) = frame_of(n, seq[n], clock.now_ns());
         seq[n] += 1;
         if let (Some(odom), Some(scan)) = (odom, scan) {
@@ -337,6 +361,8 @@ pub async fn run_swarm(
     let generator_usage = usage(usage_at_start.1, None);
     // Stragglers.
     tokio::time::sleep(Duration::from_millis(500)).await;
+    // While the robots are still there.
+    let planners = planner_figures(&sessions[0], &keys, &settings.id_prefix).await;
     let mut t = std::mem::take(&mut *lock(&tally));
     let window_start = window_start_ns.load(Ordering::Relaxed);
     let max_gap_ns = robot_tallies
@@ -396,7 +422,52 @@ pub async fn run_swarm(
         commands_by_planner: t.by_planner,
         planner: planner_usage,
         generator: generator_usage,
+        planners,
     })
+}
+
+/// Asks every planner for its status and sums what it says of the robots named
+/// `<id_prefix>_*`. A planner that does not answer within 2 s is left out.
+async fn planner_figures(
+    session: &zenoh::Session,
+    keys: &Keys,
+    id_prefix: &str,
+) -> Vec<PlannerFigures> {
+    let Ok(replies) = session
+        .get(keys.all_statuses().as_str())
+        .timeout(Duration::from_secs(2))
+        .await
+    else {
+        return Vec::new();
+    };
+    let mine = format!("{id_prefix}_");
+    let mut out = Vec::new();
+    while let Ok(reply) = replies.recv_async().await {
+        let Ok(sample) = reply.result() else { continue };
+        let Ok(Message::Status(status)) = msg::decode(&sample.payload().to_bytes()) else {
+            continue;
+        };
+        let robots: Vec<_> = status
+            .robots
+            .iter()
+            .filter(|r| r.robot.as_str().starts_with(&mine))
+            .collect();
+        let mut medians: Vec<u64> = robots
+            .iter()
+            .filter(|r| r.planning && r.commands_sent > 0)
+            .map(|r| r.solve_median_ns)
+            .collect();
+        medians.sort_unstable();
+        out.push(PlannerFigures {
+            planner: status.planner.to_string(),
+            robots_planned: robots.iter().filter(|r| r.planning).count(),
+            scans_shed: robots.iter().map(|r| r.scans_shed).sum(),
+            scans_skipped: robots.iter().map(|r| r.scans_skipped).sum(),
+            plan_step_median_us: quantile_sorted(&medians, 0.5) as f64 * 1e-3,
+        });
+    }
+    out.sort_by(|a, b| a.planner.cmp(&b.planner));
+    out
 }
 
 /// Put a frame of `bytes` from one session, echo it back from another, `pings` times with
@@ -417,7 +488,7 @@ async fn raw_round_trip(
         .declare_subscriber(ping_key.clone())
         .callback(move |sample| {
             let bytes = sample.payload().to_bytes().into_owned();
-            let _ = zenoh::Wait::wait(echo_to.put(pong_for_echo.as_str(), bytes).express(true));
+            let _ = zenoh::Wait::wait(echo_to.put(pong_for_echo.as_str(), bytes));
         })
         .await
         .map_err(declare_error("subscriber", &ping_key))?;
@@ -433,10 +504,7 @@ async fn raw_round_trip(
             tokio::time::sleep(gap).await;
         }
         let t0 = Instant::now();
-        let _ = a
-            .put(ping_key.as_str(), payload.clone())
-            .express(true)
-            .await;
+        let _ = a.put(ping_key.as_str(), payload.clone()).await;
         if let Ok(Ok(_)) =
             tokio::time::timeout(Duration::from_millis(500), pongs.recv_async()).await
         {

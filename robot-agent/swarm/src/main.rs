@@ -42,6 +42,11 @@ struct SwarmArgs {
     /// each one's planner sees every other.
     #[arg(long, default_value_t = 10.0)]
     spacing: f64,
+    /// Each robot's goal lies this far ahead of it, metres (the robots never move, so never
+    /// arrive). The plan step's guidance grid spans the robot and its goal: a far goal costs
+    /// more per scan.
+    #[arg(long, default_value_t = 3.0)]
+    goal_ahead: f64,
     /// The planner's process id: its CPU use and peak memory are read from /proc.
     #[arg(long)]
     planner_pid: Option<u32>,
@@ -55,6 +60,7 @@ struct SwarmArgs {
 fn swarm(args: SwarmArgs) -> Result<()> {
     proto::positive("--rate (scans per second)", args.rate)?;
     proto::positive("--duration (seconds)", args.duration)?;
+    proto::positive("--goal-ahead (metres)", args.goal_ahead)?;
     if !(args.spacing.is_finite() && args.spacing >= 0.0) {
         anyhow::bail!(
             "--spacing: {} is not a distance of 0 m or more",
@@ -76,6 +82,7 @@ fn swarm(args: SwarmArgs) -> Result<()> {
         sessions: args.sessions as usize,
         planner_pid: args.planner_pid,
         spacing_m: args.spacing,
+        goal_ahead_m: args.goal_ahead,
         ..Default::default()
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -113,6 +120,12 @@ fn swarm(args: SwarmArgs) -> Result<()> {
             report.frame_bytes, report.raw_rtt_p50_ms, report.raw_rtt_p99_ms,
             report.raw_rtt_paced_p50_ms, report.raw_rtt_paced_p99_ms
         );
+        for p in &report.planners {
+            println!(
+                "planner {}: plans {} of the robots, {} scans shed, {} skipped for a newer one, plan step median {:.1} us (counted from the robots' arrival)",
+                p.planner, p.robots_planned, p.scans_shed, p.scans_skipped, p.plan_step_median_us
+            );
+        }
         let mib = |kib: u64| kib as f64 / 1024.0;
         for (who, usage) in [("planner", report.planner), ("generator", report.generator)] {
             if let Some(u) = usage {
