@@ -80,17 +80,21 @@ impl FleetPoses {
         // A NaN speed counts as fast: the filter judges it.
         let fast = v_mps.is_nan() || v_mps.abs() > FAST_MPS;
         let cell = if fast { None } else { self.cell_of(&pose) };
-        let old = self.seen.insert(
-            robot.clone(),
-            Seen {
-                pose,
-                v_mps,
-                omega_radps,
-                arrived,
-                cell,
-            },
-        );
-        let old_cell = old.map(|s| s.cell);
+        let seen = Seen {
+            pose,
+            v_mps,
+            omega_radps,
+            arrived,
+            cell,
+        };
+        // Each odometry frame comes here: the robot's id is cloned only when it is new.
+        let old_cell = match self.seen.get_mut(robot) {
+            Some(known) => Some(std::mem::replace(known, seen).cell),
+            None => {
+                self.seen.insert(robot.clone(), seen);
+                None
+            }
+        };
         if old_cell == Some(cell) {
             return;
         }

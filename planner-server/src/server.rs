@@ -222,10 +222,8 @@ struct RobotWork {
     planner: RobotPlanner,
     handover: Handover,
     cmd_out: zenoh::pubsub::Publisher<'static>,
-    telemetry_out: zenoh::pubsub::Publisher<'static>,
-    /// Whether anyone subscribes to the robot's telemetry (zenoh's matching status, kept by
-    /// a listener): without a subscriber it is neither built nor sent.
-    telemetry_wanted: Arc<std::sync::atomic::AtomicBool>,
+    /// Declared at the first telemetry the robot's plans send.
+    telemetry_out: Option<zenoh::pubsub::Publisher<'static>>,
 }
 
 struct Shared {
@@ -251,6 +249,13 @@ struct Shared {
     planners: Mutex<BTreeSet<PlannerId>>,
     session: zenoh::Session,
     observer: Option<Arc<dyn PlanObserver>>,
+    /// Whether anyone subscribes to any robot's telemetry (the matching status of one
+    /// publisher on every robot's telemetry key, kept by a listener): without a subscriber
+    /// telemetry is neither built nor sent, and a robot's telemetry publisher is declared
+    /// only once some is. One listener for the fleet rather than one per robot: each
+    /// declaration a robot's planner made (key, publisher, listener) was matched against
+    /// every resource, and a thousand robots joining at once cost the planner seconds.
+    telemetry_wanted: std::sync::atomic::AtomicBool,
 }
 
 impl Shared {
@@ -363,7 +368,31 @@ pub async fn serve(
         planners: Mutex::new(BTreeSet::from([planner_id.clone()])),
         session: session.clone(),
         observer,
+        telemetry_wanted: std::sync::atomic::AtomicBool::new(true),
     });
+    // Never put on: only its matching status is read. The listener first, then the status,
+    // so that a change in between is not missed; without a listener telemetry always goes.
+    let telemetry_key = keys.all("telemetry");
+    let telemetry_watch = session
+        .declare_publisher(telemetry_key.clone())
+        .await
+        .map_err(declare_error("publisher", &telemetry_key))?;
+    let s = shared.clone();
+    match telemetry_watch
+        .matching_listener()
+        .callback(move |m| s.telemetry_wanted.store(m.matching(), Ordering::Relaxed))
+        .background()
+        .await
+    {
+        Ok(()) => {
+            if let Ok(status) = telemetry_watch.matching_status().await {
+                shared
+                    .telemetry_wanted
+                    .store(status.matching(), Ordering::Relaxed);
+            }
+        }
+        Err(e) => tracing::debug!(error = %e, "no telemetry matching listener"),
+    }
     // However serve ends (shutdown, error, or its task aborted), the planning threads end
     // too.
     let mut planning = PlanningThreads(shared.clone(), Vec::new());
@@ -735,47 +764,32 @@ fn robot_work(shared: &Shared, robot: &RobotId) -> Result<RobotWork, String> {
     // The settings were validated when the server started.
     let planner = RobotPlanner::new(settings.perception, settings.safety)
         .map_err(|e| format!("planner settings refused: {e}"))?;
-    let session = &shared.session;
-    let declare = |key: String, command: bool| {
-        let declared = declared_key(session, &key)?;
-        let publisher = session.declare_publisher(declared);
-        let publisher = if command {
-            publisher.priority(zenoh::qos::Priority::RealTime)
-        } else {
-            publisher
-        };
-        zenoh::Wait::wait(publisher).map_err(declare_error("publisher", &key))
-    };
-    let publishers = (|| {
-        Ok::<_, TransportError>((
-            declare(shared.keys.cmd(robot), true)?,
-            declare(shared.keys.telemetry(robot), false)?,
-        ))
-    })();
-    let (cmd_out, telemetry_out) = publishers.map_err(|e| e.to_string())?;
-    let telemetry_wanted = Arc::new(std::sync::atomic::AtomicBool::new(true));
-    let wanted = telemetry_wanted.clone();
-    // The listener first, then the status: a change in between is not missed.
-    let listener = telemetry_out
-        .matching_listener()
-        .callback(move |m| wanted.store(m.matching(), Ordering::Relaxed))
-        .background();
-    match zenoh::Wait::wait(listener) {
-        Ok(()) => {
-            if let Ok(status) = zenoh::Wait::wait(telemetry_out.matching_status()) {
-                telemetry_wanted.store(status.matching(), Ordering::Relaxed);
-            }
-        }
-        // Then telemetry always goes out, as it did before the listener.
-        Err(e) => tracing::debug!(%robot, error = %e, "no telemetry matching listener"),
-    }
+    let cmd_out =
+        declare_publisher(shared, shared.keys.cmd(robot), true).map_err(|e| e.to_string())?;
     Ok(RobotWork {
         planner,
         handover: Handover::default(),
         cmd_out,
-        telemetry_out,
-        telemetry_wanted,
+        telemetry_out: None,
     })
+}
+
+/// A publisher on `key`, declared (see [`declared_key`]); `command`s at the highest data
+/// priority.
+fn declare_publisher(
+    shared: &Shared,
+    key: String,
+    command: bool,
+) -> Result<zenoh::pubsub::Publisher<'static>, TransportError> {
+    let session = &shared.session;
+    let declared = declared_key(session, &key)?;
+    let publisher = session.declare_publisher(declared);
+    let publisher = if command {
+        publisher.priority(zenoh::qos::Priority::RealTime)
+    } else {
+        publisher
+    };
+    zenoh::Wait::wait(publisher).map_err(declare_error("publisher", &key))
 }
 
 impl Shared {
@@ -937,7 +951,7 @@ fn plan_scan(
     if sent && release {
         work.handover.released();
     }
-    if settings.telemetry && work.telemetry_wanted.load(Ordering::Relaxed) {
+    if settings.telemetry && shared.telemetry_wanted.load(Ordering::Relaxed) {
         let t = Telemetry {
             robot: slot.id.clone(),
             scan_seq: scan.seq,
@@ -946,8 +960,14 @@ fn plan_scan(
             status: wire_status(&step.command.status),
             fallback: step.command.fallback,
         };
-        if let Ok(bytes) = msg::encode(&Message::Telemetry(t)) {
-            if let Err(e) = zenoh::Wait::wait(work.telemetry_out.put(bytes)) {
+        if work.telemetry_out.is_none() {
+            match declare_publisher(shared, shared.keys.telemetry(&slot.id), false) {
+                Ok(p) => work.telemetry_out = Some(p),
+                Err(e) => tracing::debug!(robot = %slot.id, error = %e, "no telemetry publisher"),
+            }
+        }
+        if let (Some(out), Ok(bytes)) = (&work.telemetry_out, msg::encode(&Message::Telemetry(t))) {
+            if let Err(e) = zenoh::Wait::wait(out.put(bytes)) {
                 tracing::debug!(robot = %slot.id, error = %e, "telemetry put failed");
             }
         }

@@ -578,3 +578,43 @@ async fn garbage_on_every_fleet_key_is_counted_and_survived() {
     let _ = vandal.close().await;
     scene.end().await;
 }
+
+/// (f) Telemetry goes out once someone subscribes, even to one robot's key after the robots
+/// are under way: the planner's one fleet-wide matching listener sees the subscriber, and
+/// the robot's telemetry publisher is declared then.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn telemetry_reaches_a_viewer_that_subscribes_late() {
+    let router = Router::start().await;
+    let client = router.client();
+    let scene = Scene::start(router, "fleet_t", &[], |_| client.clone()).await;
+    let (fleet, keys) = (&scene.fleet, &scene.keys);
+    wait_for(Duration::from_secs(30), "robots under way", || {
+        (0..3).all(|i| fleet.stats(i).gate.applied > 0)
+    })
+    .await;
+    let viewer = within(Duration::from_secs(10), "viewer session", client.open())
+        .await
+        .expect("viewer session");
+    let watched = &fleet.ids[1];
+    let frames = viewer
+        .declare_subscriber(keys.telemetry(watched))
+        .await
+        .expect("telemetry subscriber");
+    let mut seqs = Vec::new();
+    while seqs.len() < 3 {
+        let sample = within(Duration::from_secs(10), "telemetry", frames.recv_async())
+            .await
+            .expect("a telemetry frame");
+        match msg::decode(&sample.payload().to_bytes()) {
+            Ok(Message::Telemetry(t)) => {
+                assert_eq!(&t.robot, watched);
+                seqs.push(t.scan_seq);
+            }
+            other => panic!("not telemetry on {}: {other:?}", sample.key_expr()),
+        }
+    }
+    assert!(seqs.windows(2).all(|w| w[0] < w[1]), "{seqs:?}");
+    drop(frames);
+    let _ = viewer.close().await;
+    scene.end().await;
+}

@@ -21,7 +21,7 @@ struct SwarmArgs {
     /// Scans per second per robot.
     #[arg(long, default_value_t = 10.0)]
     rate: f64,
-    /// Measured seconds (after a 3 s warm-up).
+    /// Measured seconds (after the warm-up).
     #[arg(long, default_value_t = 10.0)]
     duration: f64,
     /// The scan every robot replays (a scan file, JSON).
@@ -42,6 +42,10 @@ struct SwarmArgs {
     /// each one's planner sees every other.
     #[arg(long, default_value_t = 10.0)]
     spacing: f64,
+    /// Seconds before the measured window, for the planner to find the robots, set up their
+    /// planners and work off the backlog of their arrival.
+    #[arg(long, default_value_t = 3.0)]
+    warmup: f64,
     /// Each robot's goal lies this far ahead of it, metres (the robots never move, so never
     /// arrive). The plan step's guidance grid spans the robot and its goal: a far goal costs
     /// more per scan.
@@ -61,6 +65,9 @@ fn swarm(args: SwarmArgs) -> Result<()> {
     proto::positive("--rate (scans per second)", args.rate)?;
     proto::positive("--duration (seconds)", args.duration)?;
     proto::positive("--goal-ahead (metres)", args.goal_ahead)?;
+    if !(args.warmup.is_finite() && args.warmup >= 0.0) {
+        anyhow::bail!("--warmup: {} is not a time of 0 s or more", args.warmup);
+    }
     if !(args.spacing.is_finite() && args.spacing >= 0.0) {
         anyhow::bail!(
             "--spacing: {} is not a distance of 0 m or more",
@@ -83,6 +90,7 @@ fn swarm(args: SwarmArgs) -> Result<()> {
         planner_pid: args.planner_pid,
         spacing_m: args.spacing,
         goal_ahead_m: args.goal_ahead,
+        warmup_s: args.warmup,
         ..Default::default()
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
