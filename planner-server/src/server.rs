@@ -14,6 +14,7 @@ use crate::ready::ReadyQueue;
 use crate::transit::ArrivalDelay;
 use fleet_glue::flags::{declare_error, declared_key, TransportError};
 use fleet_glue::lock;
+pub use fleet_glue::status::query_status;
 use planner_core::perception::PerceptionSettings;
 use planner_core::planner::{wire_status, PlanError, PlanStep, RobotPlanner};
 use planner_core::safety::{QpStatus, SafetySettings};
@@ -987,39 +988,6 @@ fn plan_scan(
     st.at_goal = step.command.status == QpStatus::AtGoal;
     st.solve_ns.push(step.plan_ns);
     Planned::Done
-}
-
-/// Asks every planner under `keys` for its status. Waits at most `timeout`.
-pub async fn query_status(
-    session: &zenoh::Session,
-    keys: &Keys,
-    timeout: Duration,
-) -> Result<Vec<Status>, TransportError> {
-    let selector = keys.all_statuses();
-    let replies = session
-        .get(selector.as_str())
-        .timeout(timeout)
-        .await
-        .map_err(|e| TransportError::Declare {
-            what: "query",
-            key: selector.clone(),
-            reason: e.to_string(),
-        })?;
-    let mut out = Vec::new();
-    while let Ok(reply) = replies.recv_async().await {
-        match reply.result() {
-            Ok(sample) => match msg::decode(&sample.payload().to_bytes()) {
-                Ok(Message::Status(s)) => out.push(s),
-                Ok(_) => tracing::warn!(key = %sample.key_expr(), "status reply is not a status"),
-                Err(e) => {
-                    tracing::warn!(key = %sample.key_expr(), error = %e, "undecodable status")
-                }
-            },
-            Err(e) => tracing::warn!(error = ?e, "status query error"),
-        }
-    }
-    out.sort_by(|a, b| a.planner.as_str().cmp(b.planner.as_str()));
-    Ok(out)
 }
 
 /// Puts `goal` on its robot's goal key until a planner's status reports it, or `timeout`

@@ -44,6 +44,12 @@ fn wait_until(emulator: &Tb3Emulator, what: &str, cond: impl Fn(&EmulatorState) 
     start.elapsed().as_secs_f64()
 }
 
+/// 300 ms of loop turns asking for `command`, then waits until the board drives it.
+fn drive(emulator: &Tb3Emulator, driver: &mut Tb3Driver, start: Instant, command: (f64, f64)) {
+    turns(driver, start, Duration::from_millis(300), Some(command));
+    wait_until(emulator, "driving", |s| s.commanded_mps_radps == command);
+}
+
 /// An emulated robot, and the driver opened on its ports (a short gyro calibration).
 fn driver_on_emulator() -> (Tb3Emulator, Tb3Driver, Arc<Mutex<Tb3Stats>>) {
     let emulator = Tb3Emulator::start(
@@ -72,15 +78,7 @@ fn a_silent_agent_loop_stops_the_robot_and_its_old_motion_never_returns() {
     let (emulator, mut driver, stats) = driver_on_emulator();
     let start = Instant::now();
 
-    turns(
-        &mut driver,
-        start,
-        Duration::from_millis(300),
-        Some((0.1, 0.0)),
-    );
-    wait_until(&emulator, "driving", |s| {
-        s.commanded_mps_radps == (0.1, 0.0)
-    });
+    drive(&emulator, &mut driver, start, (0.1, 0.0));
 
     // The loop stops: no advance, no command.
     let stopped_s = wait_until(&emulator, "stopped by the driver", |s| {
@@ -116,15 +114,7 @@ fn a_silent_agent_loop_stops_the_robot_and_its_old_motion_never_returns() {
         "no heartbeat after the loop came back: {back:?}"
     );
     // A fresh command drives.
-    turns(
-        &mut driver,
-        start,
-        Duration::from_millis(300),
-        Some((0.05, 0.2)),
-    );
-    wait_until(&emulator, "driving again", |s| {
-        s.commanded_mps_radps == (0.05, 0.2)
-    });
+    drive(&emulator, &mut driver, start, (0.05, 0.2));
     assert_eq!(crate_stats(&stats).agent_silences, 1);
 
     drop(driver);
@@ -146,15 +136,7 @@ fn crate_stats(stats: &Mutex<Tb3Stats>) -> Tb3Stats {
 fn after_a_heartbeat_lapse_the_unchanged_command_is_written_again() {
     let (emulator, mut driver, stats) = driver_on_emulator();
     let start = Instant::now();
-    turns(
-        &mut driver,
-        start,
-        Duration::from_millis(300),
-        Some((0.1, 0.0)),
-    );
-    wait_until(&emulator, "driving", |s| {
-        s.commanded_mps_radps == (0.1, 0.0)
-    });
+    drive(&emulator, &mut driver, start, (0.1, 0.0));
 
     emulator.faults().set_opencr_silent(true);
     turns(

@@ -1,8 +1,9 @@
 //! What every fleet process shares, in one place: the Zenoh session flags and the one way a
 //! session is opened from them ([`flags`]), transport errors, Ctrl-C and SIGTERM, logging,
-//! settings files, and a poison-proof mutex lock.
+//! settings files, a poison-proof mutex lock, and the planners' status query ([`status`]).
 
 pub mod flags;
+pub mod status;
 
 pub use flags::{declare_error, declared_key, Mode, TransportError, ZenohArgs};
 

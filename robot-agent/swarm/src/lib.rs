@@ -2,6 +2,7 @@
 //! liveliness token, replaying one recorded scan to a real planner, measuring what comes
 //! back; then the raw Zenoh round trip of a frame of the same size, as the floor.
 
+use fleet_glue::status::query_status;
 use fleet_glue::{declare_error, declared_key, lock, TransportError, ZenohArgs};
 use proto::clock::{Clock, MonotonicClock};
 use proto::keys::Keys;
@@ -433,41 +434,33 @@ async fn planner_figures(
     keys: &Keys,
     id_prefix: &str,
 ) -> Vec<PlannerFigures> {
-    let Ok(replies) = session
-        .get(keys.all_statuses().as_str())
-        .timeout(Duration::from_secs(2))
+    let statuses = query_status(session, keys, Duration::from_secs(2))
         .await
-    else {
-        return Vec::new();
-    };
+        .unwrap_or_default();
     let mine = format!("{id_prefix}_");
-    let mut out = Vec::new();
-    while let Ok(reply) = replies.recv_async().await {
-        let Ok(sample) = reply.result() else { continue };
-        let Ok(Message::Status(status)) = msg::decode(&sample.payload().to_bytes()) else {
-            continue;
-        };
-        let robots: Vec<_> = status
-            .robots
-            .iter()
-            .filter(|r| r.robot.as_str().starts_with(&mine))
-            .collect();
-        let mut medians: Vec<u64> = robots
-            .iter()
-            .filter(|r| r.planning && r.commands_sent > 0)
-            .map(|r| r.solve_median_ns)
-            .collect();
-        medians.sort_unstable();
-        out.push(PlannerFigures {
-            planner: status.planner.to_string(),
-            robots_planned: robots.iter().filter(|r| r.planning).count(),
-            scans_shed: robots.iter().map(|r| r.scans_shed).sum(),
-            scans_skipped: robots.iter().map(|r| r.scans_skipped).sum(),
-            plan_step_median_us: quantile_sorted(&medians, 0.5) as f64 * 1e-3,
-        });
-    }
-    out.sort_by(|a, b| a.planner.cmp(&b.planner));
-    out
+    statuses
+        .iter()
+        .map(|status| {
+            let robots: Vec<_> = status
+                .robots
+                .iter()
+                .filter(|r| r.robot.as_str().starts_with(&mine))
+                .collect();
+            let mut medians: Vec<u64> = robots
+                .iter()
+                .filter(|r| r.planning && r.commands_sent > 0)
+                .map(|r| r.solve_median_ns)
+                .collect();
+            medians.sort_unstable();
+            PlannerFigures {
+                planner: status.planner.to_string(),
+                robots_planned: robots.iter().filter(|r| r.planning).count(),
+                scans_shed: robots.iter().map(|r| r.scans_shed).sum(),
+                scans_skipped: robots.iter().map(|r| r.scans_skipped).sum(),
+                plan_step_median_us: quantile_sorted(&medians, 0.5) as f64 * 1e-3,
+            }
+        })
+        .collect()
 }
 
 /// Put a frame of `bytes` from one session, echo it back from another, `pings` times with
