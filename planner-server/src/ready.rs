@@ -6,6 +6,12 @@
 //! A robot whose scan must wait a little (its odometry has not caught up yet) is deferred
 //! to an instant; a planner that finds nothing ready sleeps until the next deferred instant
 //! or the next push.
+//!
+//! Each entry carries when its robot was last answered. When the queue is full, a robot
+//! that has waited clearly longer for an answer takes the place of the queued robot
+//! answered most recently ([`ReadyQueue::push_in_place_of`]): past capacity the answers go
+//! round the fleet instead of to whichever robots' scans happen to land while the door is
+//! open, and the queue stays as long as it was.
 
 use std::collections::VecDeque;
 use std::sync::{Condvar, Mutex, MutexGuard};
@@ -13,7 +19,8 @@ use std::time::Instant;
 
 #[derive(Debug)]
 struct Inner<T> {
-    ready: VecDeque<T>,
+    /// Items with their `answered_ns`, in the order they came.
+    ready: VecDeque<(T, u64)>,
     deferred: Vec<(Instant, T)>,
     closed: bool,
 }
@@ -46,10 +53,34 @@ impl<T> ReadyQueue<T> {
             .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
-    /// Queues `item` behind those already waiting.
-    pub fn push(&self, item: T) {
-        self.lock().ready.push_back(item);
+    /// Queues `item` behind those already waiting; `answered_ns` is when its robot was last
+    /// answered (any clock the caller keeps to; 0: never).
+    pub fn push(&self, item: T, answered_ns: u64) {
+        self.lock().ready.push_back((item, answered_ns));
         self.wake.notify_one();
+    }
+
+    /// For a full queue: if a waiting item was answered more than `margin_ns` after
+    /// `answered_ns`, the most recently answered of them leaves the queue and is returned,
+    /// and `item` is queued at the back instead (the queue keeps its length). Else `item` is
+    /// handed back, not queued.
+    pub fn push_in_place_of(&self, item: T, answered_ns: u64, margin_ns: u64) -> Result<T, T> {
+        let mut inner = self.lock();
+        let latest = inner
+            .ready
+            .iter()
+            .enumerate()
+            .max_by_key(|(_, (_, at))| *at)
+            .filter(|(_, (_, at))| *at > answered_ns.saturating_add(margin_ns))
+            .map(|(k, _)| k);
+        let Some(k) = latest else {
+            return Err(item);
+        };
+        let (out, _) = inner.ready.remove(k).expect("an index the queue just gave");
+        inner.ready.push_back((item, answered_ns));
+        drop(inner);
+        self.wake.notify_one();
+        Ok(out)
     }
 
     /// Queues `item` again once `until` has come.
@@ -82,7 +113,7 @@ impl<T> ReadyQueue<T> {
             if let Some(k) = inner.deferred.iter().position(|(at, _)| *at <= now) {
                 return Some(inner.deferred.swap_remove(k).1);
             }
-            if let Some(item) = inner.ready.pop_front() {
+            if let Some((item, _)) = inner.ready.pop_front() {
                 return Some(item);
             }
             let next = inner.deferred.iter().map(|(at, _)| *at).min();
@@ -111,8 +142,8 @@ mod tests {
     #[test]
     fn items_come_in_order_and_deferred_ones_when_due() {
         let q = ReadyQueue::default();
-        q.push(1);
-        q.push(2);
+        q.push(1, 0);
+        q.push(2, 0);
         q.defer(0, Instant::now() + Duration::from_millis(30));
         assert_eq!(q.ready_len(), 2);
         assert_eq!(q.pop(), Some(1));
@@ -130,11 +161,34 @@ mod tests {
             std::thread::spawn(move || (q.pop(), q.pop()))
         };
         std::thread::sleep(Duration::from_millis(20));
-        q.push(7);
+        q.push(7, 0);
         std::thread::sleep(Duration::from_millis(20));
         q.close();
         let (first, second) = consumer.join().expect("consumer");
         assert_eq!(first, Some(7));
         assert_eq!(second, None);
+    }
+
+    #[test]
+    fn a_robot_long_unanswered_takes_the_place_of_the_one_answered_last() {
+        let q = ReadyQueue::default();
+        q.push("a", 300);
+        q.push("b", 900);
+        q.push("c", 500);
+        // Answered at 850: within the margin of b's 900, so nobody is displaced.
+        assert_eq!(q.push_in_place_of("d", 850, 100), Err("d"));
+        // Answered at 100: b, answered last, leaves; d joins at the back.
+        assert_eq!(q.push_in_place_of("d", 100, 100), Ok("b"));
+        assert_eq!(q.ready_len(), 3);
+        // Never answered (0): c (500) is now the most recent, then a.
+        assert_eq!(q.push_in_place_of("e", 0, 100), Ok("c"));
+        assert_eq!(q.push_in_place_of("f", 0, 100), Ok("a"));
+        // Only robots answered no later than f remain: f cannot displace them.
+        assert_eq!(q.push_in_place_of("g", 0, 100), Err("g"));
+        let order: Vec<_> =
+            std::iter::from_fn(|| (q.ready_len() > 0).then(|| q.pop()).flatten()).collect();
+        assert_eq!(order, ["d", "e", "f"], "arrival order is kept");
+        let empty: ReadyQueue<&str> = ReadyQueue::default();
+        assert_eq!(empty.push_in_place_of("x", 0, 0), Err("x"));
     }
 }

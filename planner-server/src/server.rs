@@ -5,7 +5,9 @@
 //! work. Past capacity, scans are shed at the door: one that would wait in the queue longer
 //! than `queue_wait_ms`, or that was held up on its way for its whole budget, is dropped
 //! (and counted) when it arrives, so that answered scans stay fresh and the queue never
-//! holds more than the fleet.
+//! holds more than the fleet. A robot that has gone `rescue_after_ms` without a command gets
+//! through a full door in place of the queued robot answered most recently, so that past
+//! capacity the answers go round the fleet and no robot is shut out for long.
 //!
 //! The plan step itself is [`RobotPlanner`], shared with the in-process simulator.
 
@@ -53,6 +55,13 @@ pub struct ServerSettings {
     /// How long a scan waits for the odometry of its own instant when it overtook it on
     /// the way, ms; then the newest pose is used. Default 20.
     pub odom_wait_ms: u64,
+    /// Past capacity: a robot this long without a command whose scan finds the queue full
+    /// takes the place of the queued robot answered most recently (if that one was answered
+    /// at least 50 ms later), so that the answers go to the robots about to stop rather than
+    /// to those whose scans happen to land while the door is open, ms. Default 150: half the
+    /// agent's default hold, so that the answer comes before the robot stops. 0: a robot
+    /// answered clearly longer ago always takes the place.
+    pub rescue_after_ms: u64,
     /// Publish telemetry (models, h values, solve time) for every plan. Default true.
     pub telemetry: bool,
     /// Plan steps kept per robot for the status figures, at most [`MAX_SOLVE_WINDOW`].
@@ -74,6 +83,7 @@ impl Default for ServerSettings {
             scan_budget_ms: 100,
             queue_wait_ms: 20,
             odom_wait_ms: 20,
+            rescue_after_ms: 150,
             telemetry: true,
             solve_window: 1000,
             planning_threads: 0,
@@ -163,6 +173,8 @@ struct RobotState {
     counters: Counters,
     /// In the planners' queue (at most once).
     queued: bool,
+    /// When the planner last sent the robot a command, on [`Shared::clock`], ns (0: never).
+    answered_ns: u64,
 }
 
 /// The largest `solve_window`: 800 KB a robot.
@@ -473,23 +485,47 @@ pub async fn serve(
                         scan.stamp_ns,
                         s.clock.at(now),
                     ));
+                    let answered_ns = st.answered_ns;
                     if st.queued {
                         // Its older scan is still waiting: this one takes its place.
                         st.counters.scans_skipped +=
                             u64::from(st.newest_scan.replace((scan, now, held)).is_some());
-                        false
-                    } else if s.shed_at_door(held) {
-                        // The queue is full, or the scan spent its budget on the way.
-                        st.counters.scans_shed += 1;
-                        false
+                        None
                     } else {
-                        st.newest_scan = Some((scan, now, held));
-                        st.queued = true;
-                        true
+                        let door = match s.door(held) {
+                            Door::Open => Some(Admitted::Queue(answered_ns)),
+                            // The queue is full: in place of a robot answered more lately.
+                            Door::Full
+                                if s.clock.at(now).saturating_sub(answered_ns)
+                                    >= s.settings.rescue_after_ms * 1_000_000 =>
+                            {
+                                s.ready
+                                    .push_in_place_of(slot.clone(), answered_ns, FAIR_MARGIN_NS)
+                                    .ok()
+                                    .map(Admitted::InPlaceOf)
+                            }
+                            Door::Full => None,
+                            Door::Spent => None,
+                        };
+                        match door {
+                            Some(_) => {
+                                st.newest_scan = Some((scan, now, held));
+                                st.queued = true;
+                            }
+                            None => st.counters.scans_shed += 1,
+                        }
+                        door
                     }
                 };
-                if queue {
-                    s.ready.push(slot);
+                match queue {
+                    Some(Admitted::Queue(answered_ns)) => s.ready.push(slot, answered_ns),
+                    Some(Admitted::InPlaceOf(out)) => {
+                        // Out of the queue already: its scan is shed.
+                        let mut st = lock(&out.state);
+                        st.counters.scans_shed += u64::from(st.newest_scan.take().is_some());
+                        st.queued = false;
+                    }
+                    None => {}
                 }
                 Ok(())
             }
@@ -806,12 +842,18 @@ impl Shared {
         Duration::from_nanos(ahead.saturating_mul(per_scan_ns) / self.threads.max(1) as u64)
     }
 
-    /// Whether a scan held up for `held` on its way is shed on arrival: the queue ahead of
-    /// it is longer than `queue_wait_ms`, or waiting through it would spend the rest of the
-    /// scan's budget.
-    fn shed_at_door(&self, held: Duration) -> bool {
+    /// How the door stands for a scan held up for `held` on its way: waiting through the
+    /// queue would spend the rest of the scan's budget, or the queue ahead is longer than
+    /// `queue_wait_ms`, or neither.
+    fn door(&self, held: Duration) -> Door {
         let wait = self.expected_wait();
-        wait > Duration::from_millis(self.settings.queue_wait_ms) || held + wait > self.budget()
+        if held + wait > self.budget() {
+            Door::Spent
+        } else if wait > Duration::from_millis(self.settings.queue_wait_ms) {
+            Door::Full
+        } else {
+            Door::Open
+        }
     }
 
     /// Folds one scan's wall time into [`Shared::work_ns`] (weight 1/16: a few dozen scans).
@@ -864,6 +906,28 @@ fn plan_thread(shared: &Shared) {
         }
     }
 }
+
+/// A scan at the planner's door.
+enum Door {
+    Open,
+    /// The queue is as long as `queue_wait_ms` allows: the scan gets in only in place of a
+    /// robot answered clearly more lately.
+    Full,
+    /// Held up so long on its way that the queue would take it past its budget: shed.
+    Spent,
+}
+
+/// How a scan got past the door: queued (its robot last answered at the ns given), or in
+/// place of another robot, whose scan is shed.
+enum Admitted {
+    Queue(u64),
+    InPlaceOf(Arc<RobotSlot>),
+}
+
+/// How much longer than a queued robot a robot must have gone unanswered to take its place
+/// in a full queue: half a scan period at 10 Hz. Each displacement sheds a received scan, so
+/// robots answered at about the same time do not displace each other.
+const FAIR_MARGIN_NS: u64 = 50_000_000;
 
 /// How often a scan that overtook its odometry looks again.
 const ODOM_RETRY: Duration = Duration::from_millis(1);
@@ -978,6 +1042,9 @@ fn plan_scan(
         st.counters.deadline_misses += 1;
     } else {
         st.counters.commands_sent += 1;
+    }
+    if sent {
+        st.answered_ns = shared.clock.at(Instant::now()).max(1);
     }
     st.counters.fallbacks += u64::from(step.command.fallback);
     st.counters.qp_infeasible += u64::from(step.command.status == QpStatus::Infeasible);
