@@ -7,11 +7,11 @@
 //! to an instant; a planner that finds nothing ready sleeps until the next deferred instant
 //! or the next push.
 //!
-//! Each entry carries when its robot was last answered. When the queue is full, a robot
-//! that has waited clearly longer for an answer takes the place of the queued robot
-//! answered most recently ([`ReadyQueue::push_in_place_of`]): past capacity the answers go
-//! round the fleet instead of to whichever robots' scans happen to land while the door is
-//! open, and the queue stays as long as it was.
+//! Each entry carries when its robot was last served (a planning thread took its scan).
+//! When the queue is full, a robot that has waited clearly longer may take the place of the
+//! queued robot served most recently ([`ReadyQueue::push_in_place_of`]): past capacity the
+//! answers go round the fleet instead of to whichever robots' scans happen to land while the
+//! door is open, and the queue stays as long as it was.
 
 use std::collections::VecDeque;
 use std::sync::{Condvar, Mutex, MutexGuard};
@@ -19,7 +19,7 @@ use std::time::Instant;
 
 #[derive(Debug)]
 struct Inner<T> {
-    /// Items with their `answered_ns`, in the order they came.
+    /// Items with their `served_ns`, in the order they came.
     ready: VecDeque<(T, u64)>,
     deferred: Vec<(Instant, T)>,
     closed: bool,
@@ -53,31 +53,31 @@ impl<T> ReadyQueue<T> {
             .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 
-    /// Queues `item` behind those already waiting; `answered_ns` is when its robot was last
-    /// answered (any clock the caller keeps to; 0: never).
-    pub fn push(&self, item: T, answered_ns: u64) {
-        self.lock().ready.push_back((item, answered_ns));
+    /// Queues `item` behind those already waiting; `served_ns` is when its robot was last
+    /// served (any clock the caller keeps to; 0: never).
+    pub fn push(&self, item: T, served_ns: u64) {
+        self.lock().ready.push_back((item, served_ns));
         self.wake.notify_one();
     }
 
-    /// For a full queue: if a waiting item was answered more than `margin_ns` after
-    /// `answered_ns`, the most recently answered of them leaves the queue and is returned,
+    /// For a full queue: if a waiting item was served more than `margin_ns` after
+    /// `served_ns`, the most recently served of them leaves the queue and is returned,
     /// and `item` is queued at the back instead (the queue keeps its length). Else `item` is
     /// handed back, not queued.
-    pub fn push_in_place_of(&self, item: T, answered_ns: u64, margin_ns: u64) -> Result<T, T> {
+    pub fn push_in_place_of(&self, item: T, served_ns: u64, margin_ns: u64) -> Result<T, T> {
         let mut inner = self.lock();
         let latest = inner
             .ready
             .iter()
             .enumerate()
             .max_by_key(|(_, (_, at))| *at)
-            .filter(|(_, (_, at))| *at > answered_ns.saturating_add(margin_ns))
+            .filter(|(_, (_, at))| *at > served_ns.saturating_add(margin_ns))
             .map(|(k, _)| k);
         let Some(k) = latest else {
             return Err(item);
         };
         let (out, _) = inner.ready.remove(k).expect("an index the queue just gave");
-        inner.ready.push_back((item, answered_ns));
+        inner.ready.push_back((item, served_ns));
         drop(inner);
         self.wake.notify_one();
         Ok(out)
@@ -170,20 +170,20 @@ mod tests {
     }
 
     #[test]
-    fn a_robot_long_unanswered_takes_the_place_of_the_one_answered_last() {
+    fn a_robot_long_unserved_takes_the_place_of_the_one_served_last() {
         let q = ReadyQueue::default();
         q.push("a", 300);
         q.push("b", 900);
         q.push("c", 500);
-        // Answered at 850: within the margin of b's 900, so nobody is displaced.
+        // Served at 850: within the margin of b's 900, so nobody is displaced.
         assert_eq!(q.push_in_place_of("d", 850, 100), Err("d"));
-        // Answered at 100: b, answered last, leaves; d joins at the back.
+        // Served at 100: b, served last, leaves; d joins at the back.
         assert_eq!(q.push_in_place_of("d", 100, 100), Ok("b"));
         assert_eq!(q.ready_len(), 3);
-        // Never answered (0): c (500) is now the most recent, then a.
+        // Never served (0): c (500) is now the most recent, then a.
         assert_eq!(q.push_in_place_of("e", 0, 100), Ok("c"));
         assert_eq!(q.push_in_place_of("f", 0, 100), Ok("a"));
-        // Only robots answered no later than f remain: f cannot displace them.
+        // Only robots served no later than f remain: f cannot displace them.
         assert_eq!(q.push_in_place_of("g", 0, 100), Err("g"));
         let order: Vec<_> =
             std::iter::from_fn(|| (q.ready_len() > 0).then(|| q.pop()).flatten()).collect();

@@ -5,9 +5,9 @@
 //! work. Past capacity, scans are shed at the door: one that would wait in the queue longer
 //! than `queue_wait_ms`, or that was held up on its way for its whole budget, is dropped
 //! (and counted) when it arrives, so that answered scans stay fresh and the queue never
-//! holds more than the fleet. A robot that has gone `rescue_after_ms` without a command gets
-//! through a full door in place of the queued robot answered most recently, so that past
-//! capacity the answers go round the fleet and no robot is shut out for long.
+//! holds more than the fleet. A robot whose scans have gone `rescue_after_ms` unplanned may
+//! get through a full door in place of the queued robot served most recently, so that past
+//! capacity the answers go round the fleet instead of to the same robots every period.
 //!
 //! The plan step itself is [`RobotPlanner`], shared with the in-process simulator.
 
@@ -55,12 +55,12 @@ pub struct ServerSettings {
     /// How long a scan waits for the odometry of its own instant when it overtook it on
     /// the way, ms; then the newest pose is used. Default 20.
     pub odom_wait_ms: u64,
-    /// Past capacity: a robot this long without a command whose scan finds the queue full
-    /// takes the place of the queued robot answered most recently (if that one was answered
-    /// at least 50 ms later), so that the answers go to the robots about to stop rather than
-    /// to those whose scans happen to land while the door is open, ms. Default 150: half the
-    /// agent's default hold, so that the answer comes before the robot stops. 0: a robot
-    /// answered clearly longer ago always takes the place.
+    /// Past capacity: a robot of this planner's whose scans have gone this long unplanned,
+    /// and whose scan finds the queue full, takes the place of the queued robot served most
+    /// recently (if that one was served more than 50 ms later), so that the answers go to
+    /// the robots about to stop rather than to those whose scans happen to land while the
+    /// door is open, ms. Default 150: half the agent's default hold, so that the answer can
+    /// come before the robot stops. 0: a robot served clearly longer ago always may.
     pub rescue_after_ms: u64,
     /// Publish telemetry (models, h values, solve time) for every plan. Default true.
     pub telemetry: bool,
@@ -173,8 +173,10 @@ struct RobotState {
     counters: Counters,
     /// In the planners' queue (at most once).
     queued: bool,
-    /// When the planner last sent the robot a command, on [`Shared::clock`], ns (0: never).
-    answered_ns: u64,
+    /// When a planning thread last took the robot's scan to plan it (whether a command
+    /// came of it or not: a robot without a goal needs none), on [`Shared::clock`], ns (0:
+    /// never).
+    served_ns: u64,
 }
 
 /// The largest `solve_window`: 800 KB a robot.
@@ -476,7 +478,7 @@ pub async fn serve(
                     .slot(&scan.robot)
                     .ok_or("scan from a robot without a live token")?;
                 let now = Instant::now();
-                let queue = {
+                let admitted = {
                     let mut st = lock(&slot.state);
                     st.counters.scans_received += 1;
                     st.last_scan_at = Some(now);
@@ -485,40 +487,43 @@ pub async fn serve(
                         scan.stamp_ns,
                         s.clock.at(now),
                     ));
-                    let answered_ns = st.answered_ns;
+                    let served_ns = st.served_ns;
                     if st.queued {
                         // Its older scan is still waiting: this one takes its place.
                         st.counters.scans_skipped +=
                             u64::from(st.newest_scan.replace((scan, now, held)).is_some());
                         None
                     } else {
-                        let door = match s.door(held) {
-                            Door::Open => Some(Admitted::Queue(answered_ns)),
-                            // The queue is full: in place of a robot answered more lately.
+                        let admitted = match s.door(held) {
+                            Door::Open => Some(Admitted::Queue(served_ns)),
+                            // The queue is full: in place of a robot served more lately.
+                            // Only for a robot this planner plans: another planner's
+                            // robot, never served here, would always win, and its scan
+                            // is then left unplanned.
                             Door::Full
-                                if s.clock.at(now).saturating_sub(answered_ns)
-                                    >= s.settings.rescue_after_ms * 1_000_000 =>
+                                if s.clock.at(now).saturating_sub(served_ns)
+                                    >= s.settings.rescue_after_ms.saturating_mul(1_000_000)
+                                    && s.owns(&slot.id) =>
                             {
                                 s.ready
-                                    .push_in_place_of(slot.clone(), answered_ns, FAIR_MARGIN_NS)
+                                    .push_in_place_of(slot.clone(), served_ns, FAIR_MARGIN_NS)
                                     .ok()
                                     .map(Admitted::InPlaceOf)
                             }
-                            Door::Full => None,
-                            Door::Spent => None,
+                            Door::Full | Door::Spent => None,
                         };
-                        match door {
+                        match admitted {
                             Some(_) => {
                                 st.newest_scan = Some((scan, now, held));
                                 st.queued = true;
                             }
                             None => st.counters.scans_shed += 1,
                         }
-                        door
+                        admitted
                     }
                 };
-                match queue {
-                    Some(Admitted::Queue(answered_ns)) => s.ready.push(slot, answered_ns),
+                match admitted {
+                    Some(Admitted::Queue(served_ns)) => s.ready.push(slot, served_ns),
                     Some(Admitted::InPlaceOf(out)) => {
                         // Out of the queue already: its scan is shed.
                         let mut st = lock(&out.state);
@@ -910,23 +915,23 @@ fn plan_thread(shared: &Shared) {
 /// A scan at the planner's door.
 enum Door {
     Open,
-    /// The queue is as long as `queue_wait_ms` allows: the scan gets in only in place of a
-    /// robot answered clearly more lately.
+    /// The queue ahead would take longer than `queue_wait_ms`: the scan gets in only in
+    /// place of a robot served clearly more lately.
     Full,
     /// Held up so long on its way that the queue would take it past its budget: shed.
     Spent,
 }
 
-/// How a scan got past the door: queued (its robot last answered at the ns given), or in
+/// How a scan got past the door: queued (its robot last served at the ns given), or in
 /// place of another robot, whose scan is shed.
 enum Admitted {
     Queue(u64),
     InPlaceOf(Arc<RobotSlot>),
 }
 
-/// How much longer than a queued robot a robot must have gone unanswered to take its place
+/// How much longer ago than a queued robot a robot must have been served to take its place
 /// in a full queue: half a scan period at 10 Hz. Each displacement sheds a received scan, so
-/// robots answered at about the same time do not displace each other.
+/// robots served at about the same time do not displace each other.
 const FAIR_MARGIN_NS: u64 = 50_000_000;
 
 /// How often a scan that overtook its odometry looks again.
@@ -967,6 +972,9 @@ fn plan_scan(
             return Planned::WaitOdometry;
         }
         st.queued = false;
+        // Served now, whatever comes of it: a robot without a goal, which is sent nothing,
+        // must not take others' places at a full door for ever.
+        st.served_ns = shared.clock.at(Instant::now()).max(1);
         let odom = pose_at(&st.odom, scan.stamp_ns).cloned();
         (scan, arrived, held, odom)
     };
@@ -1042,9 +1050,6 @@ fn plan_scan(
         st.counters.deadline_misses += 1;
     } else {
         st.counters.commands_sent += 1;
-    }
-    if sent {
-        st.answered_ns = shared.clock.at(Instant::now()).max(1);
     }
     st.counters.fallbacks += u64::from(step.command.fallback);
     st.counters.qp_infeasible += u64::from(step.command.status == QpStatus::Infeasible);
