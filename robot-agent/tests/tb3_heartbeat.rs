@@ -63,35 +63,8 @@ struct Rig {
     router: zenoh::Session,
     endpoint: String,
     planner: Option<zenoh::pubsub::Subscriber<()>>,
-    settings: tempfile_path::TempToml,
-}
-
-/// A settings file that skips most of the gyro calibration's 5 s.
-mod tempfile_path {
-    #[derive(Debug)]
-    pub struct TempToml(pub std::path::PathBuf);
-    impl TempToml {
-        pub fn new(text: &str) -> Self {
-            let path = std::env::temp_dir().join(format!(
-                "tb3-heartbeat-{}-{}.toml",
-                std::process::id(),
-                super::unique()
-            ));
-            std::fs::write(&path, text).expect("settings written");
-            Self(path)
-        }
-    }
-    impl Drop for TempToml {
-        fn drop(&mut self) {
-            let _ = std::fs::remove_file(&self.0);
-        }
-    }
-}
-
-fn unique() -> u64 {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static N: AtomicU64 = AtomicU64::new(0);
-    N.fetch_add(1, Ordering::SeqCst)
+    /// A settings file that skips most of the gyro calibration's 5 s.
+    settings: tempfile::NamedTempFile,
 }
 
 impl Rig {
@@ -114,7 +87,13 @@ impl Rig {
         .expect("router in time")
         .expect("router opens");
         let planner = fake_planner(&router).await;
-        let settings = tempfile_path::TempToml::new("[tb3]\ngyro_calibration_s = 0.1\n");
+        let mut settings = tempfile::Builder::new()
+            .prefix("tb3-heartbeat-")
+            .suffix(".toml")
+            .tempfile()
+            .expect("settings file");
+        std::io::Write::write_all(&mut settings, b"[tb3]\ngyro_calibration_s = 0.1\n")
+            .expect("settings written");
         Self {
             emulator,
             router,
@@ -141,7 +120,7 @@ impl Rig {
             .arg("--lidar")
             .arg(self.emulator.lidar_path())
             .arg("--settings")
-            .arg(&self.settings.0)
+            .arg(self.settings.path())
             .arg(format!(
                 "--initial-pose={},{},{}",
                 start.x_m, start.y_m, start.theta_rad

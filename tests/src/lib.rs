@@ -1,12 +1,17 @@
 //! Whole-system tests live in `tests/tests/`; this library holds what several of them need:
 //! timeouts on every await, an in-process Zenoh router on loopback, a planner on a session
-//! of its own, and a fleet's generated credentials.
+//! of its own, an agent loop on a task of its own, and a fleet's generated credentials.
 
 use fleet_glue::flags::{open_on_free_loopback_port, Mode, ZenohArgs};
 use fleet_sim::world::World;
 use planner_server::server::{serve, ServerSettings};
+use proto::clock::MonotonicClock;
+use proto::RobotId;
+use robot_agent::agent::{self, AgentSettings, AgentStats, Driver};
+use std::future::Future;
 use std::future::IntoFuture;
 use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 /// A world file shipped in `deploy/worlds/`.
@@ -186,5 +191,67 @@ impl Planner {
             self.session.close().await
         })
         .await;
+    }
+}
+
+/// An agent loop (`run_agent`) on a task of its own, until [`AgentTask::stop`] gives it its
+/// shutdown signal.
+#[derive(Debug)]
+pub struct AgentTask {
+    pub stats: Arc<Mutex<AgentStats>>,
+    halt: tokio::sync::oneshot::Sender<()>,
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl AgentTask {
+    /// Runs `robot`'s agent loop on `session` with `driver` and `clock`, towards `goal`. Once
+    /// the loop has
+    /// ended, `goodbye` is handed the driver (to drop it where dropping may block, and to
+    /// close what else the driver used), and `session` is closed.
+    pub fn spawn<D, G, F>(
+        session: zenoh::Session,
+        robot: &str,
+        mut driver: D,
+        settings: AgentSettings,
+        clock: MonotonicClock,
+        goal: [f64; 2],
+        goodbye: G,
+    ) -> Self
+    where
+        D: Driver + 'static,
+        G: FnOnce(D) -> F + Send + 'static,
+        F: Future<Output = ()> + Send,
+    {
+        let stats = Arc::new(Mutex::new(AgentStats::default()));
+        let (halt, halted) = tokio::sync::oneshot::channel::<()>();
+        let st = stats.clone();
+        let robot = RobotId::new(robot).expect("robot id");
+        let task = tokio::spawn(async move {
+            agent::run_agent(
+                &session,
+                robot,
+                &mut driver,
+                &settings,
+                &clock,
+                Some(goal),
+                st,
+                async {
+                    let _ = halted.await;
+                },
+            )
+            .await
+            .expect("agent runs");
+            goodbye(driver).await;
+            let _ = session.close().await;
+        });
+        Self { stats, halt, task }
+    }
+
+    /// Stops the loop and waits, at most `limit`, for it and the goodbye to end.
+    pub async fn stop(self, limit: Duration) {
+        let _ = self.halt.send(());
+        within(limit, "agent stops", self.task)
+            .await
+            .expect("agent task");
     }
 }

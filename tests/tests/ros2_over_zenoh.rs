@@ -7,7 +7,7 @@ use fleet_sim::sim::Simulator;
 use planner_server::server::ServerSettings;
 use proto::clock::{Clock, MonotonicClock};
 use proto::{Pose2, RobotId};
-use robot_agent::agent::{self, AgentSettings, AgentStats, SimDriver};
+use robot_agent::agent::{AgentSettings, AgentStats, SimDriver};
 use robot_agent::base::BaseSettings;
 use robot_agent::ros2::cdr::CdrMessage;
 use robot_agent::ros2::driver::{Ros2Driver, Ros2Stats};
@@ -17,7 +17,7 @@ use robot_agent::ros2::msgs;
 use robot_agent::ros2::tb3_sim::{run_tb3_sim, LidarModel, Tb3SimSettings, Tb3SimStats};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use system_tests::{wait_for, within, world, Planner, Router};
+use system_tests::{wait_for, within, world, AgentTask, Planner, Router};
 use zenoh::Wait;
 
 const MS: u64 = 1_000_000;
@@ -88,10 +88,8 @@ impl SimRobot {
 
 /// An agent with the `ros2` driver: a session on the robot's router, one on the fleet's.
 struct RosAgent {
-    stats: Arc<Mutex<AgentStats>>,
+    task: AgentTask,
     ros: Arc<Mutex<Ros2Stats>>,
-    halt: tokio::sync::oneshot::Sender<()>,
-    task: tokio::task::JoinHandle<()>,
 }
 
 impl RosAgent {
@@ -118,53 +116,35 @@ impl RosAgent {
         .await
         .expect("fleet session");
         let ros = Arc::new(Mutex::new(Ros2Stats::default()));
-        let mut driver = within(
+        let driver = within(
             Duration::from_secs(10),
             "ros2 driver",
             Ros2Driver::open(&ros_session, &settings.ros2, &settings.base, ros.clone()),
         )
         .await
         .expect("ros2 driver opens");
-        let stats = Arc::new(Mutex::new(AgentStats::default()));
-        let (halt, halted) = tokio::sync::oneshot::channel::<()>();
-        let (settings, st) = (settings.clone(), stats.clone());
-        let robot = RobotId::new(robot).expect("id");
-        let task = tokio::spawn(async move {
-            agent::run_agent(
-                &fleet_session,
-                robot,
-                &mut driver,
-                &settings,
-                &clock,
-                Some(goal),
-                st,
-                async {
-                    let _ = halted.await;
-                },
-            )
-            .await
-            .expect("agent runs");
+        let goodbye = |driver: Ros2Driver| async move {
             drop(driver);
             let _ = ros_session.close().await;
-            let _ = fleet_session.close().await;
-        });
-        Self {
-            stats,
-            ros,
-            halt,
-            task,
-        }
+        };
+        let task = AgentTask::spawn(
+            fleet_session,
+            robot,
+            driver,
+            settings.clone(),
+            clock,
+            goal,
+            goodbye,
+        );
+        Self { task, ros }
     }
 
     fn stats(&self) -> (AgentStats, Ros2Stats) {
-        (lock(&self.stats).clone(), lock(&self.ros).clone())
+        (lock(&self.task.stats).clone(), lock(&self.ros).clone())
     }
 
     async fn stop(self) {
-        let _ = self.halt.send(());
-        within(Duration::from_secs(10), "agent stops", self.task)
-            .await
-            .expect("agent task");
+        self.task.stop(Duration::from_secs(10)).await;
     }
 }
 

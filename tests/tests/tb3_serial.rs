@@ -17,7 +17,7 @@ use robot_agent::tb3::driver::{Tb3Driver, Tb3Stats};
 use robot_agent::tb3::Tb3Settings;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use system_tests::{wait_for, within, world, Planner, Router};
+use system_tests::{wait_for, within, world, AgentTask, Planner, Router};
 use tb3_emulator::{EmulatorSettings, EmulatorState, Tb3Emulator};
 use tb3_hw::lidar::LidarModel;
 
@@ -26,85 +26,45 @@ struct Chain {
     name: String,
     emulator: Tb3Emulator,
     planner: Planner,
-    agent: agent_task::AgentTask,
+    agent: Tb3Agent,
     goal: [f64; 2],
 }
 
-mod agent_task {
-    use super::*;
+/// The agent with the `tb3` driver, on a task of its own.
+#[derive(Debug)]
+struct Tb3Agent {
+    task: AgentTask,
+    tb3: Arc<Mutex<Tb3Stats>>,
+}
 
-    /// The agent loop on a task of its own, stopped by a oneshot.
-    pub struct AgentTask {
-        pub stats: Arc<Mutex<AgentStats>>,
-        pub tb3: Arc<Mutex<Tb3Stats>>,
-        halt: tokio::sync::oneshot::Sender<()>,
-        task: tokio::task::JoinHandle<()>,
-    }
-
-    impl AgentTask {
-        pub async fn start(
-            router: &Router,
-            settings: AgentSettings,
-            robot: &str,
-            goal: [f64; 2],
-        ) -> Self {
-            let session = within(
-                Duration::from_secs(10),
-                "agent's session",
-                router.client().open(),
-            )
-            .await
-            .expect("agent session");
-            let tb3 = Arc::new(Mutex::new(Tb3Stats::default()));
-            let (t, b, st) = (settings.tb3.clone(), settings.base.clone(), tb3.clone());
-            let mut driver = within(
-                Duration::from_secs(20),
-                "tb3 driver opens",
-                tokio::task::spawn_blocking(move || Tb3Driver::open(&t, &b, st)),
-            )
-            .await
-            .expect("joins")
-            .expect("tb3 driver opens");
-            let stats = Arc::new(Mutex::new(AgentStats::default()));
-            let (halt, halted) = tokio::sync::oneshot::channel::<()>();
-            let st = stats.clone();
-            let robot = RobotId::new(robot).expect("id");
-            let task = tokio::spawn(async move {
-                let clock = MonotonicClock::starting_now();
-                agent::run_agent(
-                    &session,
-                    robot,
-                    &mut driver,
-                    &settings,
-                    &clock,
-                    Some(goal),
-                    st,
-                    async {
-                        let _ = halted.await;
-                    },
-                )
+impl Tb3Agent {
+    async fn start(router: &Router, settings: AgentSettings, robot: &str, goal: [f64; 2]) -> Self {
+        let session = within(
+            Duration::from_secs(10),
+            "agent's session",
+            router.client().open(),
+        )
+        .await
+        .expect("agent session");
+        let tb3 = Arc::new(Mutex::new(Tb3Stats::default()));
+        let (t, b, st) = (settings.tb3.clone(), settings.base.clone(), tb3.clone());
+        let driver = within(
+            Duration::from_secs(20),
+            "tb3 driver opens",
+            tokio::task::spawn_blocking(move || Tb3Driver::open(&t, &b, st)),
+        )
+        .await
+        .expect("joins")
+        .expect("tb3 driver opens");
+        // The driver's goodbye (zero, torque off, LiDAR stop) blocks on the ports.
+        let goodbye = |driver: Tb3Driver| async move {
+            tokio::task::spawn_blocking(move || drop(driver))
                 .await
-                .expect("agent runs");
-                // The driver's goodbye: zero, torque off, LiDAR stop.
-                tokio::task::spawn_blocking(move || drop(driver))
-                    .await
-                    .expect("driver dropped");
-                let _ = session.close().await;
-            });
-            Self {
-                stats,
-                tb3,
-                halt,
-                task,
-            }
-        }
-
-        pub async fn stop(self) {
-            let _ = self.halt.send(());
-            within(Duration::from_secs(20), "agent stops", self.task)
-                .await
-                .expect("agent task");
-        }
+                .expect("driver dropped");
+        };
+        let clock = MonotonicClock::starting_now();
+        let task = AgentTask::spawn(session, robot, driver, settings, clock, goal, goodbye);
+        Self { task, tb3 }
     }
 }
 
@@ -174,7 +134,7 @@ impl Chain {
         // the wheels.
         let use_imu = name == "lds03";
         let settings = settings_with_imu(&prefix, &emulator, model, use_imu);
-        let agent = agent_task::AgentTask::start(router, settings, "tb3_0", goal).await;
+        let agent = Tb3Agent::start(router, settings, "tb3_0", goal).await;
         Self {
             name: name.into(),
             emulator,
@@ -191,9 +151,9 @@ impl Chain {
 
     /// Stops the agent and the planner; the emulator's state after the agent's goodbye.
     async fn end(self) -> (String, EmulatorState, AgentStats, Tb3Stats) {
-        let stats = self.agent.stats.clone();
+        let stats = self.agent.task.stats.clone();
         let tb3 = self.agent.tb3.clone();
-        self.agent.stop().await;
+        self.agent.task.stop(Duration::from_secs(20)).await;
         // Let the physics see the last zero.
         tokio::time::sleep(Duration::from_millis(100)).await;
         self.planner.kill().await;

@@ -188,14 +188,14 @@ impl Tb3Driver {
             "the OpenCR",
             &settings.opencr,
             settings.opencr_baud,
-            Tb3Settings::ms(settings.response_timeout_ms),
+            Duration::from_millis(settings.response_timeout_ms),
         )?;
         let _ = port.clear(serialport::ClearBuffer::All);
         let mut client = DxlClient::new(
             port,
             settings.opencr.clone(),
             table::OPENCR_ID,
-            Tb3Settings::ms(settings.response_timeout_ms),
+            Duration::from_millis(settings.response_timeout_ms),
             settings.retries,
         );
         let info = opencr::identify(&mut client, settings, CONNECT_TIMEOUT)?;
@@ -275,7 +275,7 @@ impl Tb3Driver {
                 })
                 .map_err(|e| Tb3Error::Thread("OpenCR", e))?,
         );
-        let lidar_timeout = Tb3Settings::ms(settings.lidar_timeout_ms);
+        let lidar_timeout = Duration::from_millis(settings.lidar_timeout_ms);
         driver.threads.push(
             std::thread::Builder::new()
                 .name("tb3-lidar".into())
@@ -399,10 +399,10 @@ struct BoardLoop<P> {
 impl<P: Read + Write> BoardLoop<P> {
     fn run(mut self) {
         let start = Instant::now();
-        let read_period = Tb3Settings::ms(self.settings.read_period_ms);
-        let heartbeat_period = Tb3Settings::ms(self.settings.heartbeat_period_ms);
-        let silence = Tb3Settings::ms(self.settings.agent_silence_ms);
-        let device_timeout = Tb3Settings::ms(self.settings.device_timeout_ms);
+        let read_period = Duration::from_millis(self.settings.read_period_ms);
+        let heartbeat_period = Duration::from_millis(self.settings.heartbeat_period_ms);
+        let silence = Duration::from_millis(self.settings.agent_silence_ms);
+        let device_timeout = Duration::from_millis(self.settings.device_timeout_ms);
         let mut odometry = Odometry::new();
         let mut next_read = start;
         let mut next_heartbeat = start;
@@ -419,7 +419,7 @@ impl<P: Read + Write> BoardLoop<P> {
         let mut zero_unconfirmed_since: Option<Instant> = None;
         while !self.shared.stop.load(Ordering::SeqCst) {
             let now = Instant::now();
-            let (v, omega, repeat, fed_at) = {
+            let (v, omega, repeat, fed, alive) = {
                 let mut w = lock(&self.shared.wanted);
                 let alive = w
                     .fed_at
@@ -430,10 +430,9 @@ impl<P: Read + Write> BoardLoop<P> {
                     w.v_mps = 0.0;
                     w.omega_radps = 0.0;
                 }
-                (w.v_mps, w.omega_radps, w.repeat, w.fed_at)
+                (w.v_mps, w.omega_radps, w.repeat, w.fed_at.is_some(), alive)
             };
-            let alive = fed_at.is_some_and(|t| now.saturating_duration_since(t) <= silence);
-            if fed_at.is_some() && alive == silent {
+            if fed && alive == silent {
                 silent = !alive;
                 if silent {
                     lock(&self.shared.stats).agent_silences += 1;

@@ -16,7 +16,6 @@ pub mod lidar;
 pub mod opencr;
 
 use serde::{Deserialize, Deserializer};
-use std::time::Duration;
 use tb3_hw::lidar::LidarModel;
 
 /// The `[tb3]` table of `agent.toml`: where the board and the LiDAR are and how to talk to
@@ -217,10 +216,6 @@ impl Tb3Settings {
             0 => self.lidar_model.baud_rate(),
             b => b,
         }
-    }
-
-    pub(crate) fn ms(ms: u64) -> Duration {
-        Duration::from_millis(ms)
     }
 }
 

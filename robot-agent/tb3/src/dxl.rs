@@ -17,6 +17,7 @@
 //! `src/utility/slave.cpp:502,648-672`), so [`Instruction`] has exactly those three.
 
 use crate::crc::crc16_buypass;
+use crate::framing::{Framing, Step};
 use thiserror::Error;
 
 /// The four bytes that open every packet: the header `FF FF FD` and the reserved byte 0.
@@ -400,13 +401,6 @@ impl Default for Parser {
     }
 }
 
-/// One parsing step's outcome.
-enum Step {
-    Packet(Packet),
-    Skipped,
-    NeedMore,
-}
-
 impl Parser {
     /// A parser with the default LEN cap [`DEFAULT_MAX_LENGTH_FIELD`].
     pub fn new() -> Self {
@@ -425,18 +419,7 @@ impl Parser {
 
     /// Feeds bytes; returns every packet they complete, in order.
     pub fn push(&mut self, bytes: &[u8]) -> Vec<Packet> {
-        self.buf.extend_from_slice(bytes);
-        let mut packets = Vec::new();
-        let mut pos = 0usize;
-        loop {
-            match self.step(&mut pos) {
-                Step::Packet(packet) => packets.push(packet),
-                Step::Skipped => {}
-                Step::NeedMore => break,
-            }
-        }
-        self.buf.drain(..pos);
-        packets
+        self.frames(bytes)
     }
 
     /// The link went quiet: whatever is buffered will not be completed. Gives up any
@@ -465,31 +448,25 @@ impl Parser {
     pub fn stats(&self) -> ParserStats {
         self.stats
     }
+}
 
-    fn skip(&mut self, pos: &mut usize, count: usize) {
-        *pos += count;
+impl Framing for Parser {
+    type Packet = Packet;
+
+    fn buffer(&mut self) -> &mut Vec<u8> {
+        &mut self.buf
+    }
+
+    fn count_skipped(&mut self, count: usize) {
         self.stats.bytes_skipped += count as u64;
     }
 
-    fn step(&mut self, pos: &mut usize) -> Step {
-        let rest = &self.buf[*pos..];
-        match rest.windows(HEADER.len()).position(|w| w == HEADER) {
-            Some(0) => {}
-            Some(offset) => {
-                self.skip(pos, offset);
-                return Step::Skipped;
-            }
-            None => {
-                // Keep a tail that may be the start of a header.
-                let keep = (1..HEADER.len())
-                    .rev()
-                    .find(|&n| rest.ends_with(&HEADER[..n]))
-                    .unwrap_or(0);
-                let drop = rest.len() - keep;
-                self.skip(pos, drop);
-                return Step::NeedMore;
-            }
+    fn step(&mut self, pos: &mut usize) -> Step<Packet> {
+        let may_open = |tail: &[u8]| HEADER.starts_with(tail);
+        if let Some(step) = self.seek_header(pos, HEADER.len(), |w| w == HEADER, may_open) {
+            return step;
         }
+        let rest = &self.buf[*pos..];
         let Some(&[id, len_lo, len_hi]) = rest.get(HEADER.len()..PREFIX_LEN) else {
             return Step::NeedMore;
         };

@@ -15,6 +15,7 @@
 
 pub mod crc;
 pub mod dxl;
+mod framing;
 pub mod lidar;
 pub mod odometry;
 pub mod table;

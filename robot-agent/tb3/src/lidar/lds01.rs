@@ -19,7 +19,10 @@
 //! matches (`:90-91`). A cut packet followed by noise with no header in it cannot be told from
 //! a whole one.
 
-use super::{range_at, range_to_mm, scan_from, DecoderStats, LidarDecoder, MIN_COVERAGE_DEG};
+use super::{
+    range_at, range_to_mm, scan_from, DecoderStats, LidarDecoder, Revolutions, MIN_COVERAGE_DEG,
+};
+use crate::framing::{Framing, Step};
 use proto::LaserScan;
 
 /// Serial baud rate.
@@ -165,13 +168,6 @@ pub struct Lds01Decoder {
     last_speed_rpm_x10: Option<u16>,
 }
 
-/// One framing step's outcome.
-enum Step {
-    Packet(Lds01Packet),
-    Skipped,
-    NeedMore,
-}
-
 impl Lds01Decoder {
     /// A decoder waiting for its first packet.
     pub fn new() -> Self {
@@ -181,11 +177,6 @@ impl Lds01Decoder {
     /// The motor speed of the last packet, rpm x 10.
     pub fn last_speed_rpm_x10(&self) -> Option<u16> {
         self.last_speed_rpm_x10
-    }
-
-    fn skip(&mut self, pos: &mut usize, count: usize) {
-        *pos += count;
-        self.stats.bytes_skipped += count as u64;
     }
 
     /// Whether a header starts inside the packet at the front of `rest` (positions 1..41);
@@ -203,22 +194,37 @@ impl Lds01Decoder {
         Some(false)
     }
 
-    fn step(&mut self, pos: &mut usize) -> Step {
-        let rest = &self.buf[*pos..];
-        match rest.windows(2).position(|w| is_header(w[0], w[1])) {
-            Some(0) => {}
-            Some(offset) => {
-                self.skip(pos, offset);
-                return Step::Skipped;
-            }
-            None => {
-                // Keep a trailing SYNC: it may open a packet.
-                let keep = usize::from(rest.last() == Some(&SYNC));
-                let drop = rest.len() - keep;
-                self.skip(pos, drop);
-                return Step::NeedMore;
+    fn finish_revolution(&mut self, scans: &mut Vec<LaserScan>) {
+        self.last_index = None;
+        if let Some(revolution) = self.revolution.take() {
+            // Each packet covers 6 degrees.
+            let covered_deg = (revolution.packets * READINGS_PER_PACKET) as f64;
+            if covered_deg >= MIN_COVERAGE_DEG {
+                self.stats.revolutions += 1;
+                scans.push(scan_from(revolution.ranges_m, RANGE_MIN_M, RANGE_MAX_M));
+            } else {
+                self.stats.partial_revolutions += 1;
             }
         }
+    }
+}
+
+impl Framing for Lds01Decoder {
+    type Packet = Lds01Packet;
+
+    fn buffer(&mut self) -> &mut Vec<u8> {
+        &mut self.buf
+    }
+
+    fn count_skipped(&mut self, count: usize) {
+        self.stats.bytes_skipped += count as u64;
+    }
+
+    fn step(&mut self, pos: &mut usize) -> Step<Lds01Packet> {
+        if let Some(step) = self.seek_header(pos, 2, |w| is_header(w[0], w[1]), |t| t == [SYNC]) {
+            return step;
+        }
+        let rest = &self.buf[*pos..];
         let Some(packet_bytes) = rest.first_chunk::<PACKET_LEN>() else {
             return Step::NeedMore;
         };
@@ -246,21 +252,9 @@ impl Lds01Decoder {
         self.stats.packets += 1;
         Step::Packet(packet)
     }
+}
 
-    fn finish_revolution(&mut self, scans: &mut Vec<LaserScan>) {
-        self.last_index = None;
-        if let Some(revolution) = self.revolution.take() {
-            // Each packet covers 6 degrees.
-            let covered_deg = (revolution.packets * READINGS_PER_PACKET) as f64;
-            if covered_deg >= MIN_COVERAGE_DEG {
-                self.stats.revolutions += 1;
-                scans.push(scan_from(revolution.ranges_m, RANGE_MIN_M, RANGE_MAX_M));
-            } else {
-                self.stats.partial_revolutions += 1;
-            }
-        }
-    }
-
+impl Revolutions for Lds01Decoder {
     fn on_packet(&mut self, packet: &Lds01Packet, scans: &mut Vec<LaserScan>) {
         // An index that does not go forward starts a new revolution.
         if self.last_index.is_some_and(|last| packet.index <= last) {
@@ -288,18 +282,7 @@ impl Lds01Decoder {
 
 impl LidarDecoder for Lds01Decoder {
     fn push(&mut self, bytes: &[u8]) -> Vec<LaserScan> {
-        self.buf.extend_from_slice(bytes);
-        let mut scans = Vec::new();
-        let mut pos = 0usize;
-        loop {
-            match self.step(&mut pos) {
-                Step::Packet(packet) => self.on_packet(&packet, &mut scans),
-                Step::Skipped => {}
-                Step::NeedMore => break,
-            }
-        }
-        self.buf.drain(..pos);
-        scans
+        self.revolutions(bytes)
     }
 
     fn stats(&self) -> DecoderStats {

@@ -36,9 +36,11 @@
 //! Unconfirmed: the timestamp's unit (the driver only stores it); the confidence scale.
 
 use super::{
-    range_at, range_to_mm, wrap_deg, BeamBins, DecoderStats, LidarDecoder, MIN_COVERAGE_DEG,
+    range_at, range_to_mm, wrap_deg, BeamBins, DecoderStats, LidarDecoder, Revolutions,
+    MIN_COVERAGE_DEG,
 };
 use crate::crc::crc8_lds02;
+use crate::framing::{Framing, Step};
 use proto::LaserScan;
 
 /// Serial baud rate.
@@ -244,13 +246,6 @@ pub struct Lds02Decoder {
     last_speed_dps: Option<u16>,
 }
 
-/// One framing step's outcome.
-enum Step {
-    Packet(Lds02Packet),
-    Skipped,
-    NeedMore,
-}
-
 impl Lds02Decoder {
     /// A decoder; `options.beams` of 0 is taken as 1.
     pub fn new(options: Lds02Options) -> Self {
@@ -274,11 +269,6 @@ impl Lds02Decoder {
         self.last_speed_dps
     }
 
-    fn skip(&mut self, pos: &mut usize, count: usize) {
-        *pos += count;
-        self.stats.bytes_skipped += count as u64;
-    }
-
     /// Whether a header inside the packet at the front of `rest` (positions 1..46) opens a
     /// plausible packet with a good CRC; `None` while that needs bytes not yet received. Real
     /// packets rarely hold a header, and more rarely one that opens a good packet.
@@ -299,22 +289,30 @@ impl Lds02Decoder {
         }
         Some(false)
     }
+}
 
-    fn step(&mut self, pos: &mut usize) -> Step {
-        let rest = &self.buf[*pos..];
-        match rest.windows(2).position(|w| is_header(w[0], w[1])) {
-            Some(0) => {}
-            Some(offset) => {
-                self.skip(pos, offset);
-                return Step::Skipped;
-            }
-            None => {
-                let keep = usize::from(rest.last() == Some(&HEADER));
-                let drop = rest.len() - keep;
-                self.skip(pos, drop);
-                return Step::NeedMore;
-            }
+impl Default for Lds02Decoder {
+    fn default() -> Self {
+        Self::new(Lds02Options::default())
+    }
+}
+
+impl Framing for Lds02Decoder {
+    type Packet = Lds02Packet;
+
+    fn buffer(&mut self) -> &mut Vec<u8> {
+        &mut self.buf
+    }
+
+    fn count_skipped(&mut self, count: usize) {
+        self.stats.bytes_skipped += count as u64;
+    }
+
+    fn step(&mut self, pos: &mut usize) -> Step<Lds02Packet> {
+        if let Some(step) = self.seek_header(pos, 2, |w| is_header(w[0], w[1]), |t| t == [HEADER]) {
+            return step;
         }
+        let rest = &self.buf[*pos..];
         let Some(bytes) = rest.first_chunk::<PACKET_LEN>() else {
             return Step::NeedMore;
         };
@@ -346,7 +344,9 @@ impl Lds02Decoder {
         self.stats.packets += 1;
         Step::Packet(packet)
     }
+}
 
+impl Revolutions for Lds02Decoder {
     fn on_packet(&mut self, packet: &Lds02Packet, scans: &mut Vec<LaserScan>) {
         self.last_speed_dps = Some(packet.speed_dps);
         // A step between points larger than twice this packet's own is a gap (lost packets)
@@ -379,26 +379,9 @@ impl Lds02Decoder {
     }
 }
 
-impl Default for Lds02Decoder {
-    fn default() -> Self {
-        Self::new(Lds02Options::default())
-    }
-}
-
 impl LidarDecoder for Lds02Decoder {
     fn push(&mut self, bytes: &[u8]) -> Vec<LaserScan> {
-        self.buf.extend_from_slice(bytes);
-        let mut scans = Vec::new();
-        let mut pos = 0usize;
-        loop {
-            match self.step(&mut pos) {
-                Step::Packet(packet) => self.on_packet(&packet, &mut scans),
-                Step::Skipped => {}
-                Step::NeedMore => break,
-            }
-        }
-        self.buf.drain(..pos);
-        scans
+        self.revolutions(bytes)
     }
 
     fn stats(&self) -> DecoderStats {

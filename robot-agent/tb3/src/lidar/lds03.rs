@@ -39,8 +39,10 @@
 //! the encoder sends one, the decoder accepts any).
 
 use super::{
-    range_at, range_to_mm, wrap_deg, BeamBins, DecoderStats, LidarDecoder, MIN_COVERAGE_DEG,
+    range_at, range_to_mm, wrap_deg, BeamBins, DecoderStats, LidarDecoder, Revolutions,
+    MIN_COVERAGE_DEG,
 };
+use crate::framing::{Framing, Step};
 use proto::LaserScan;
 
 /// Serial baud rate.
@@ -254,13 +256,6 @@ pub struct Lds03Decoder {
     last_scan_frequency_raw: Option<u8>,
 }
 
-/// One framing step's outcome.
-enum Step {
-    Packet(Lds03Packet),
-    Skipped,
-    NeedMore,
-}
-
 impl Lds03Decoder {
     /// A decoder; `options.beams` of 0 is taken as 1.
     pub fn new(options: Lds03Options) -> Self {
@@ -281,11 +276,6 @@ impl Lds03Decoder {
     /// The scan frequency of the last ring-start packet (CT >> 1; unit unconfirmed).
     pub fn last_scan_frequency_raw(&self) -> Option<u8> {
         self.last_scan_frequency_raw
-    }
-
-    fn skip(&mut self, pos: &mut usize, count: usize) {
-        *pos += count;
-        self.stats.bytes_skipped += count as u64;
     }
 
     /// Whether a header inside the `total`-byte packet at the front of `rest` opens a packet
@@ -314,21 +304,49 @@ impl Lds03Decoder {
         Some(false)
     }
 
-    fn step(&mut self, pos: &mut usize) -> Step {
-        let rest = &self.buf[*pos..];
-        match rest.windows(2).position(|w| w == HEADER) {
-            Some(0) => {}
-            Some(offset) => {
-                self.skip(pos, offset);
-                return Step::Skipped;
-            }
-            None => {
-                let keep = usize::from(rest.last() == Some(&HEADER[0]));
-                let drop = rest.len() - keep;
-                self.skip(pos, drop);
-                return Step::NeedMore;
-            }
+    /// The angle step of a packet in 1/64 degree, as the driver computes it.
+    fn interval_q6(&mut self, packet: &Lds03Packet) -> f64 {
+        let lsn = packet.samples.len();
+        if lsn <= 1 {
+            return 0.0;
         }
+        let first = f64::from(packet.first_angle_q6());
+        let last = f64::from(packet.last_angle_q6());
+        let gaps = (lsn - 1) as f64;
+        if last < first {
+            if first > 270.0 * 64.0 && last < 90.0 * 64.0 {
+                self.last_interval_q6 = (FULL_TURN_Q6 + last - first) / gaps;
+            }
+            // Otherwise the driver keeps the previous packet's step.
+        } else {
+            self.last_interval_q6 = (last - first) / gaps;
+        }
+        self.last_interval_q6
+    }
+}
+
+impl Default for Lds03Decoder {
+    fn default() -> Self {
+        Self::new(Lds03Options::default())
+    }
+}
+
+impl Framing for Lds03Decoder {
+    type Packet = Lds03Packet;
+
+    fn buffer(&mut self) -> &mut Vec<u8> {
+        &mut self.buf
+    }
+
+    fn count_skipped(&mut self, count: usize) {
+        self.stats.bytes_skipped += count as u64;
+    }
+
+    fn step(&mut self, pos: &mut usize) -> Step<Lds03Packet> {
+        if let Some(step) = self.seek_header(pos, 2, |w| w == HEADER, |t| t == &HEADER[..1]) {
+            return step;
+        }
+        let rest = &self.buf[*pos..];
         let Some(prefix) = rest.get(..PREFIX_LEN) else {
             return Step::NeedMore;
         };
@@ -363,27 +381,9 @@ impl Lds03Decoder {
         self.stats.packets += 1;
         Step::Packet(packet)
     }
+}
 
-    /// The angle step of a packet in 1/64 degree, as the driver computes it.
-    fn interval_q6(&mut self, packet: &Lds03Packet) -> f64 {
-        let lsn = packet.samples.len();
-        if lsn <= 1 {
-            return 0.0;
-        }
-        let first = f64::from(packet.first_angle_q6());
-        let last = f64::from(packet.last_angle_q6());
-        let gaps = (lsn - 1) as f64;
-        if last < first {
-            if first > 270.0 * 64.0 && last < 90.0 * 64.0 {
-                self.last_interval_q6 = (FULL_TURN_Q6 + last - first) / gaps;
-            }
-            // Otherwise the driver keeps the previous packet's step.
-        } else {
-            self.last_interval_q6 = (last - first) / gaps;
-        }
-        self.last_interval_q6
-    }
-
+impl Revolutions for Lds03Decoder {
     fn on_packet(&mut self, packet: &Lds03Packet, scans: &mut Vec<LaserScan>) {
         if packet.ring_start() {
             self.last_scan_frequency_raw = Some(packet.scan_frequency_raw());
@@ -428,26 +428,9 @@ impl Lds03Decoder {
     }
 }
 
-impl Default for Lds03Decoder {
-    fn default() -> Self {
-        Self::new(Lds03Options::default())
-    }
-}
-
 impl LidarDecoder for Lds03Decoder {
     fn push(&mut self, bytes: &[u8]) -> Vec<LaserScan> {
-        self.buf.extend_from_slice(bytes);
-        let mut scans = Vec::new();
-        let mut pos = 0usize;
-        loop {
-            match self.step(&mut pos) {
-                Step::Packet(packet) => self.on_packet(&packet, &mut scans),
-                Step::Skipped => {}
-                Step::NeedMore => break,
-            }
-        }
-        self.buf.drain(..pos);
-        scans
+        self.revolutions(bytes)
     }
 
     fn stats(&self) -> DecoderStats {

@@ -23,6 +23,7 @@ pub mod lds01;
 pub mod lds02;
 pub mod lds03;
 
+use crate::framing::Framing;
 use proto::LaserScan;
 use std::f64::consts::TAU;
 use std::str::FromStr;
@@ -62,6 +63,22 @@ pub trait LidarDecoder: std::fmt::Debug + Send {
     fn push(&mut self, bytes: &[u8]) -> Vec<LaserScan>;
     /// The counters so far.
     fn stats(&self) -> DecoderStats;
+}
+
+/// A LiDAR decoder's framing ([`Framing`]) and what each packet does to its revolution:
+/// [`LidarDecoder::push`] is [`Revolutions::revolutions`] for every model.
+pub(crate) trait Revolutions: Framing {
+    /// Takes one framed packet; a revolution it completes goes into `scans`.
+    fn on_packet(&mut self, packet: &Self::Packet, scans: &mut Vec<LaserScan>);
+
+    /// Feeds `bytes` and returns the revolutions they complete, in order.
+    fn revolutions(&mut self, bytes: &[u8]) -> Vec<LaserScan> {
+        let mut scans = Vec::new();
+        for packet in self.frames(bytes) {
+            self.on_packet(&packet, &mut scans);
+        }
+        scans
+    }
 }
 
 /// The three LiDARs a TurtleBot3 ships with.
