@@ -17,6 +17,12 @@ use std::collections::VecDeque;
 use std::sync::{Condvar, Mutex, MutexGuard};
 use std::time::Instant;
 
+/// How much longer ago than a queued robot a robot must have been served to take its place
+/// in a full queue ([`ReadyQueue::rescue`]): half a scan period at 10 Hz. Each displacement
+/// sheds a received scan, so robots served at about the same time do not displace each
+/// other.
+pub const FAIR_MARGIN_NS: u64 = 50_000_000;
+
 #[derive(Debug)]
 struct Inner<T> {
     /// Items with their `served_ns`, in the order they came.
@@ -81,6 +87,17 @@ impl<T> ReadyQueue<T> {
         drop(inner);
         self.wake.notify_one();
         Ok(out)
+    }
+
+    /// The full door's rule: an item whose robot has gone unserved for at least `after_ns`
+    /// at `now_ns` takes the place of the item served most recently, if that one was served
+    /// more than [`FAIR_MARGIN_NS`] later ([`ReadyQueue::push_in_place_of`]); any other item
+    /// is handed back, not queued.
+    pub fn rescue(&self, item: T, served_ns: u64, now_ns: u64, after_ns: u64) -> Result<T, T> {
+        if now_ns.saturating_sub(served_ns) < after_ns {
+            return Err(item);
+        }
+        self.push_in_place_of(item, served_ns, FAIR_MARGIN_NS)
     }
 
     /// Queues `item` again once `until` has come.
@@ -190,5 +207,54 @@ mod tests {
         assert_eq!(order, ["d", "e", "f"], "arrival order is kept");
         let empty: ReadyQueue<&str> = ReadyQueue::default();
         assert_eq!(empty.push_in_place_of("x", 0, 0), Err("x"));
+    }
+
+    /// The longest any of 40 robots goes unserved over 10 s, when they arrive in a fixed
+    /// order (one every 2.5 ms, 10 Hz each) at twice the rate scans are served (one every
+    /// 5 ms) through a door that holds 4: `rescue_after_ns` None is a door that only sheds
+    /// when full.
+    fn longest_gap_ns(rescue_after_ns: Option<u64>) -> u64 {
+        const ROBOTS: usize = 40;
+        const TICK_NS: u64 = 2_500_000;
+        const END_NS: u64 = 10_000_000_000;
+        const CAPACITY: usize = 4;
+        let q = ReadyQueue::default();
+        let (mut queued, mut served) = ([false; ROBOTS], [0u64; ROBOTS]);
+        let mut longest_ns = 0;
+        for tick in 0..END_NS / TICK_NS {
+            let now_ns = tick * TICK_NS;
+            if tick % 2 == 0 && q.ready_len() > 0 {
+                let n: usize = q.pop().expect("an item is ready");
+                queued[n] = false;
+                longest_ns = longest_ns.max(now_ns - served[n]);
+                served[n] = now_ns.max(1);
+            }
+            let n = tick as usize % ROBOTS;
+            if queued[n] {
+                continue;
+            }
+            if q.ready_len() < CAPACITY {
+                q.push(n, served[n]);
+                queued[n] = true;
+            } else if let Some(after_ns) = rescue_after_ns {
+                if let Ok(out) = q.rescue(n, served[n], now_ns, after_ns) {
+                    queued[out] = false;
+                    queued[n] = true;
+                }
+            }
+        }
+        served.iter().fold(longest_ns, |m, &at| m.max(END_NS - at))
+    }
+
+    #[test]
+    fn past_capacity_the_rescue_keeps_every_robot_served() {
+        // Shedding alone locks onto the arrival order: every freed place goes to the robot
+        // that arrives right after a scan is served, always the same half of the fleet.
+        let shedding_ns = longest_gap_ns(None);
+        assert!(shedding_ns >= 9_000_000_000, "{shedding_ns} ns");
+        // With the rescue at 150 ms every robot is served within the rescue time, a period
+        // and the queue's wait.
+        let rescued_ns = longest_gap_ns(Some(150_000_000));
+        assert!(rescued_ns <= 300_000_000, "{rescued_ns} ns");
     }
 }

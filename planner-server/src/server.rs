@@ -500,16 +500,16 @@ pub async fn serve(
                             // Only for a robot this planner plans: another planner's
                             // robot, never served here, would always win, and its scan
                             // is then left unplanned.
-                            Door::Full
-                                if s.clock.at(now).saturating_sub(served_ns)
-                                    >= s.settings.rescue_after_ms.saturating_mul(1_000_000)
-                                    && s.owns(&slot.id) =>
-                            {
-                                s.ready
-                                    .push_in_place_of(slot.clone(), served_ns, FAIR_MARGIN_NS)
-                                    .ok()
-                                    .map(Admitted::InPlaceOf)
-                            }
+                            Door::Full if s.owns(&slot.id) => s
+                                .ready
+                                .rescue(
+                                    slot.clone(),
+                                    served_ns,
+                                    s.clock.at(now),
+                                    s.settings.rescue_after_ms.saturating_mul(1_000_000),
+                                )
+                                .ok()
+                                .map(Admitted::InPlaceOf),
                             Door::Full | Door::Spent => None,
                         };
                         match admitted {
@@ -928,11 +928,6 @@ enum Admitted {
     Queue(u64),
     InPlaceOf(Arc<RobotSlot>),
 }
-
-/// How much longer ago than a queued robot a robot must have been served to take its place
-/// in a full queue: half a scan period at 10 Hz. Each displacement sheds a received scan, so
-/// robots served at about the same time do not displace each other.
-const FAIR_MARGIN_NS: u64 = 50_000_000;
 
 /// How often a scan that overtook its odometry looks again.
 const ODOM_RETRY: Duration = Duration::from_millis(1);
