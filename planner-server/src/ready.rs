@@ -9,7 +9,7 @@
 //!
 //! Each entry carries when its robot was last served (a planning thread took its scan).
 //! When the queue is full, a robot that has waited clearly longer may take the place of the
-//! queued robot served most recently ([`ReadyQueue::push_in_place_of`]): past capacity the
+//! queued robot served most recently ([`ReadyQueue::rescue`]): past capacity the
 //! answers go round the fleet instead of to whichever robots' scans happen to land while the
 //! door is open, and the queue stays as long as it was.
 
@@ -70,7 +70,7 @@ impl<T> ReadyQueue<T> {
     /// `served_ns`, the most recently served of them leaves the queue and is returned,
     /// and `item` is queued at the back instead (the queue keeps its length). Else `item` is
     /// handed back, not queued.
-    pub fn push_in_place_of(&self, item: T, served_ns: u64, margin_ns: u64) -> Result<T, T> {
+    fn push_in_place_of(&self, item: T, served_ns: u64, margin_ns: u64) -> Result<T, T> {
         let mut inner = self.lock();
         let latest = inner
             .ready
@@ -91,7 +91,7 @@ impl<T> ReadyQueue<T> {
 
     /// The full door's rule: an item whose robot has gone unserved for at least `after_ns`
     /// at `now_ns` takes the place of the item served most recently, if that one was served
-    /// more than [`FAIR_MARGIN_NS`] later ([`ReadyQueue::push_in_place_of`]); any other item
+    /// more than [`FAIR_MARGIN_NS`] later (see `push_in_place_of`); any other item
     /// is handed back, not queued.
     pub fn rescue(&self, item: T, served_ns: u64, now_ns: u64, after_ns: u64) -> Result<T, T> {
         if now_ns.saturating_sub(served_ns) < after_ns {

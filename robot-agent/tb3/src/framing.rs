@@ -40,12 +40,15 @@ pub(crate) trait Framing {
         may_open: impl Fn(&[u8]) -> bool,
     ) -> Option<Step<Self::Packet>> {
         let rest = &self.buffer()[*pos..];
-        let header_at = rest.windows(width).position(&is_header);
-        let keep = (1..width.min(rest.len() + 1))
-            .rev()
-            .find(|&n| may_open(&rest[rest.len() - n..]))
-            .unwrap_or(0);
-        let len = rest.len();
+        let (len, header_at) = (rest.len(), rest.windows(width).position(&is_header));
+        // Only wanted when no header was found: not worked out on every packet.
+        let keep = match header_at {
+            Some(_) => 0,
+            None => (1..width.min(len + 1))
+                .rev()
+                .find(|&n| may_open(&rest[len - n..]))
+                .unwrap_or(0),
+        };
         match header_at {
             Some(0) => None,
             Some(offset) => {
