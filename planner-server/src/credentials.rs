@@ -98,9 +98,9 @@ impl Role {
 pub struct FleetSpec {
     pub robots: Vec<RobotId>,
     pub keys: Keys,
-    /// The router's listen endpoint, e.g. `tls/0.0.0.0:7447`.
+    /// The router's listen endpoint, e.g. `quic/0.0.0.0:7447`.
     pub listen: String,
-    /// The endpoints clients dial, e.g. `tls/192.168.1.10:7447`.
+    /// The endpoints clients dial, e.g. `quic/192.168.1.10:7447`.
     pub connect: Vec<String>,
     pub tls: bool,
     /// Where the router will find its dictionary (an absolute path on the router's host).
@@ -117,6 +117,27 @@ pub struct ClientLink {
     pub tls: bool,
     /// A new certificate is valid from now for this many days.
     pub valid_days: u32,
+}
+
+impl ClientLink {
+    /// Checks the endpoints: at least one, all on one link, an encrypted one exactly when
+    /// `tls`.
+    fn validate(&self) -> Result<(), CredentialsError> {
+        let first = self.connect.first().ok_or_else(no_connect)?;
+        let (proto, _) = endpoint_parts("--connect", first)?;
+        if encrypted(&proto) != self.tls {
+            return Err(CredentialsError::Endpoint {
+                flag: "--connect",
+                endpoint: first.clone(),
+                reason: if self.tls {
+                    "with TLS, clients dial a quic/ or tls/ endpoint".into()
+                } else {
+                    format!("a {proto}/ endpoint needs TLS certificates")
+                },
+            });
+        }
+        validate_connect(&self.connect, &proto)
+    }
 }
 
 /// One file of the output, all of which hold secrets and are written mode 0600.
@@ -148,6 +169,21 @@ pub fn parse_robots(list: &[String]) -> Result<Vec<RobotId>, CredentialsError> {
     Ok(robots)
 }
 
+/// The links built in: `tcp/` carries everything in clear; `quic/` (TLS 1.3 inside QUIC, over
+/// UDP) and `tls/` (TLS over TCP) need the certificates of `--tls`.
+const LINKS: [&str; 3] = ["tcp", "quic", "tls"];
+
+/// Why `tls/` is not the default secure link, for a warning where one is chosen.
+pub const TLS_LINK_WARNING: &str = "zenoh 1.10's tls/ link reads and writes one TLS connection \
+from two threads without a lock (eclipse-zenoh/zenoh#2557): under traffic both ways a link can \
+drop, or the process crash (seen here in tests). quic/ carries the same mutual TLS and does not \
+share that fault; use tls/ only where UDP cannot pass.";
+
+/// Whether a link protocol needs certificates (`--tls`).
+fn encrypted(proto: &str) -> bool {
+    proto != "tcp"
+}
+
 /// The link protocol and host of an endpoint `proto/host:port[?..][#..]`.
 fn endpoint_parts(
     flag: &'static str,
@@ -160,9 +196,9 @@ fn endpoint_parts(
     };
     let (proto, rest) = endpoint
         .split_once('/')
-        .ok_or_else(|| err("not an endpoint: expected tcp/HOST:PORT or tls/HOST:PORT"))?;
-    if proto != "tcp" && proto != "tls" {
-        return Err(err("only tcp/ and tls/ endpoints are built in"));
+        .ok_or_else(|| err("not an endpoint: expected tcp/, quic/ or tls/HOST:PORT"))?;
+    if !LINKS.contains(&proto) {
+        return Err(err("only tcp/, quic/ and tls/ endpoints are built in"));
     }
     let address = rest.split(['?', '#']).next().unwrap_or_default();
     let (host, port) = address
@@ -181,20 +217,19 @@ fn endpoint_parts(
 impl FleetSpec {
     /// Checks the endpoints against each other and against `tls`.
     pub fn validate(&self) -> Result<(), CredentialsError> {
-        let link = if self.tls { "tls" } else { "tcp" };
         let (listen_proto, _) = endpoint_parts("--listen", &self.listen)?;
-        if listen_proto != link {
+        if encrypted(&listen_proto) != self.tls {
             return Err(CredentialsError::Endpoint {
                 flag: "--listen",
                 endpoint: self.listen.clone(),
                 reason: if self.tls {
-                    "with --tls the router listens on a tls/ endpoint".into()
+                    "with --tls the router listens on a quic/ (or tls/) endpoint".into()
                 } else {
-                    "a tls/ endpoint needs --tls (certificates)".into()
+                    format!("a {listen_proto}/ endpoint needs --tls (certificates)")
                 },
             });
         }
-        validate_connect(&self.connect, self.tls)
+        validate_connect(&self.connect, &listen_proto)
     }
 
     /// Every role: the planner, the operator, then the robots in the order given.
@@ -205,15 +240,17 @@ impl FleetSpec {
     }
 }
 
-/// Checks the endpoints clients dial: at least one, each on the router's link (`tls/` with
-/// TLS, `tcp/` without).
-fn validate_connect(connect: &[String], tls: bool) -> Result<(), CredentialsError> {
-    let link = if tls { "tls" } else { "tcp" };
+fn no_connect() -> CredentialsError {
+    CredentialsError::Missing {
+        flag: "--connect",
+        reason: "no endpoint: clients must be told where the router is".into(),
+    }
+}
+
+/// Checks the endpoints clients dial: at least one, each on the router's link `link`.
+fn validate_connect(connect: &[String], link: &str) -> Result<(), CredentialsError> {
     if connect.is_empty() {
-        return Err(CredentialsError::Missing {
-            flag: "--connect",
-            reason: "no endpoint: clients must be told where the router is".into(),
-        });
+        return Err(no_connect());
     }
     for c in connect {
         let (proto, _) = endpoint_parts("--connect", c)?;
@@ -737,7 +774,7 @@ pub fn rotate(
     ca: Option<Pem>,
     rng: &mut impl Rng,
 ) -> Result<Vec<FleetFile>, CredentialsError> {
-    validate_connect(&link.connect, link.tls)?;
+    link.validate()?;
     let err = |reason: String| CredentialsError::Rotate {
         robot: robot.to_string(),
         reason,
@@ -880,7 +917,7 @@ mod tests {
     use rand::SeedableRng;
 
     fn spec(tls: bool) -> FleetSpec {
-        let link = if tls { "tls" } else { "tcp" };
+        let link = if tls { "quic" } else { "tcp" };
         FleetSpec {
             robots: parse_robots(&["tb3_0".into(), "tb3_1".into()]).expect("robots"),
             keys: Keys::default(),
@@ -912,20 +949,26 @@ mod tests {
 
     #[test]
     fn endpoints_are_checked_against_tls() {
-        let mut s = spec(false);
-        s.listen = "tls/0.0.0.0:7447".into();
-        assert!(s
-            .validate()
-            .expect_err("tls without --tls")
-            .to_string()
-            .contains("--tls"));
+        for encrypted in ["quic", "tls"] {
+            let mut s = spec(false);
+            s.listen = format!("{encrypted}/0.0.0.0:7447");
+            let e = s.validate().expect_err("without --tls").to_string();
+            assert!(e.contains("--tls") && e.contains(encrypted), "{e}");
+            let mut s = spec(true);
+            s.listen = format!("{encrypted}/0.0.0.0:7447");
+            s.connect = vec![format!("{encrypted}/10.0.0.1:7447")];
+            s.validate().expect("either encrypted link with --tls");
+        }
+        for (listen, connect) in [("quic", "tcp"), ("quic", "tls"), ("tls", "quic")] {
+            let mut s = spec(true);
+            s.listen = format!("{listen}/0.0.0.0:7447");
+            s.connect = vec![format!("{connect}/10.0.0.1:7447")];
+            let e = s.validate().expect_err("another link").to_string();
+            assert!(e.contains("--connect") && e.contains(listen), "{e}");
+        }
         let mut s = spec(true);
-        s.connect = vec!["tcp/10.0.0.1:7447".into()];
-        assert!(s
-            .validate()
-            .expect_err("tcp client of a tls router")
-            .to_string()
-            .contains("--connect"));
+        s.listen = "tcp/0.0.0.0:7447".into();
+        assert!(s.validate().is_err(), "--tls on a tcp/ listener");
         let e = default_connect("tcp/0.0.0.0:7447")
             .expect_err("every interface")
             .to_string();
@@ -1057,8 +1100,8 @@ mod tests {
     #[test]
     fn files_are_private_and_never_silently_replaced() {
         use std::os::unix::fs::PermissionsExt as _;
-        let dir = std::env::temp_dir().join(format!("fleet-creds-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
+        let tmp = tempfile::tempdir().expect("temp dir");
+        let dir = tmp.path().join("fleet");
         let files = generate(&spec(false), &mut rng()).expect("generates");
         let written = write_files(&dir, &files, false, &[]).expect("writes");
         for p in &written {
@@ -1076,6 +1119,5 @@ mod tests {
             .mode()
             & 0o777;
         assert_eq!(mode, 0o600);
-        std::fs::remove_dir_all(&dir).expect("clean up");
     }
 }

@@ -158,11 +158,12 @@ struct CredentialsArgs {
     /// Output folder (made, mode 0700, if missing).
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
-    /// The router's listen endpoint [default: tcp/0.0.0.0:7447, or tls/0.0.0.0:7447 with
-    /// --tls].
+    /// The router's listen endpoint [default: tcp/0.0.0.0:7447, or quic/0.0.0.0:7447 with
+    /// --tls]. With --tls, quic/ (TLS 1.3 over UDP) or tls/ (over TCP; zenoh 1.10's tls/ link
+    /// can drop or crash under traffic both ways, eclipse-zenoh/zenoh#2557).
     #[arg(long, value_name = "ENDPOINT")]
     listen: Option<String>,
-    /// The endpoint clients dial, e.g. tls/192.168.1.10:7447 (repeatable) [default: --listen,
+    /// The endpoint clients dial, e.g. quic/192.168.1.10:7447 (repeatable) [default: --listen,
     /// unless the router listens on every interface].
     #[arg(long, value_name = "ENDPOINT")]
     connect: Vec<String>,
@@ -605,7 +606,7 @@ fn run_fleet_credentials(args: CredentialsArgs) -> Result<()> {
     }
     let keys = Keys::new(&args.prefix)?;
     let robots = creds::parse_robots(&args.robots)?;
-    let link = if args.tls { "tls" } else { "tcp" };
+    let link = if args.tls { "quic" } else { "tcp" };
     let listen = args
         .listen
         .unwrap_or_else(|| format!("{link}/0.0.0.0:7447"));
@@ -629,6 +630,9 @@ fn run_fleet_credentials(args: CredentialsArgs) -> Result<()> {
         valid_days: args.valid_days,
     };
     let written = creds::generate_into(&args.out, &spec, args.force)?;
+    if spec.listen.starts_with("tls/") {
+        tracing::warn!(listen = %spec.listen, "{}", creds::TLS_LINK_WARNING);
+    }
     print_fleet_files(&args.out, &written);
     println!(
         "router: `zenohd -c {}` (it reads {}); planner: `serve --config planner.json5`; operator: `goal|status --config operator.json5`; robot X: `robot-agent run --robot X --config robot-X.json5`",

@@ -1,6 +1,7 @@
 //! `planner-server fleet-credentials` as a user runs it: the files it writes and refuses to
 //! overwrite, rotation, its errors, and then the real binaries driving a robot on those files
-//! exactly as written (a router loaded from `router.json5` with TLS, `serve`, `robot-agent
+//! exactly as written (a router loaded from `router.json5` with `--tls`, so mutual
+//! TLS over QUIC, `serve`, `robot-agent
 //! run`, `goal` and `status` each on its own generated config).
 
 use fleet_glue::flags::ZenohArgs;
@@ -113,6 +114,11 @@ fn bad_requests_name_the_flag_and_write_nothing() {
         (vec!["--robots", "tb3_0,planner"], "--robots"),
         (vec!["--robots", "tb3_0,tb3_0"], "twice"),
         (vec!["--robots", "tb3_0"], "--connect"),
+        // With --tls the router listens on quic/ unless told otherwise.
+        (
+            vec!["--robots", "tb3_0", "--tls"],
+            "--connect quic/192.168.1.10:7447",
+        ),
         (
             vec![
                 "--robots",
@@ -141,13 +147,15 @@ fn bad_requests_name_the_flag_and_write_nothing() {
 
 #[test]
 fn the_binaries_drive_a_robot_on_the_generated_tls_files_as_written() {
+    // What --tls generates when no endpoint is given is quic/ on every interface; here the
+    // same link on a free loopback UDP port.
     let dir = out_dir("creds_cli_fleet");
     let d = dir.to_str().expect("utf-8 path");
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
         .expect("a free port")
         .port();
-    let listen = format!("tls/127.0.0.1:{port}");
+    let listen = format!("quic/127.0.0.1:{port}");
     let made = run(
         &planner_bin(),
         &[

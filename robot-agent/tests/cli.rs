@@ -70,8 +70,8 @@ fn run_refuses_bad_settings_before_opening_a_session() {
         "not an endpoint",
     ]);
     assert!(err.contains("connect/endpoints"), "{err}");
-    let dir = std::env::temp_dir().join(format!("agent-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("tmp dir");
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path();
     let settings = dir.join("agent.toml");
     std::fs::write(&settings, "hold_msec = 100\n").expect("settings file");
     let err = stderr_of(&[

@@ -1,6 +1,6 @@
 //! What TLS costs a fleet: scan-to-command latency (on the robots' clocks) through a router
-//! loaded from generated credentials, with and without `--tls`, in alternating rounds of one
-//! run so that both see the same machine. Each round: a router, a planner and the three
+//! loaded from generated credentials, without `--tls` (tcp/) and with it (quic/, and tls/ for
+//! comparison), in alternating rounds of one run so that every link sees the same machine. Each round: a router, a planner and the three
 //! agents of `three.toml` in real time, every one on its generated config, in this process.
 //!
 //!     cargo bench -p system-tests --bench secure_links [-- --rounds N --seconds S]
@@ -17,8 +17,8 @@ use system_tests::{within, world, Credentials, Planner};
 const IDS: [&str; 3] = ["tb3_0", "tb3_1", "tb3_2"];
 
 /// One round on one kind of link: the latencies of every command applied in `seconds`.
-async fn round(tls: bool, seconds: f64) -> Vec<u64> {
-    let creds = Credentials::generate(&IDS, "fleet", tls);
+async fn round(link: &'static str, seconds: f64) -> Vec<u64> {
+    let creds = Credentials::generate(&IDS, "fleet", link);
     let router = creds.router().await;
     let planner = Planner::start_with(
         &creds.role("planner.json5", &router),
@@ -70,47 +70,42 @@ fn main() {
         .enable_all()
         .build()
         .expect("runtime");
-    let mut tcp = Vec::new();
-    let mut tls = Vec::new();
+    // tcp/ is the baseline; quic/ is what `--tls` generates; tls/ (TLS over TCP) is measured
+    // for comparison, although it can drop a link or crash (eclipse-zenoh/zenoh#2557).
+    const LINKS: [(&str, &str); 3] = [
+        ("tcp", "tcp + user/password + ACL"),
+        ("quic", "quic + mTLS + user/password + ACL"),
+        ("tls", "tls + mTLS + user/password + ACL"),
+    ];
+    let mut latencies: Vec<Vec<u64>> = vec![Vec::new(); LINKS.len()];
     for r in 0..rounds {
-        for on_tls in [false, true] {
-            let lat = runtime.block_on(round(on_tls, seconds));
+        for (i, &(link, _)) in LINKS.iter().enumerate() {
+            let lat = runtime.block_on(round(link, seconds));
             let (p50, p99, _) = proto::stats::p50_p99_max(lat.iter().copied());
             eprintln!(
-                "round {}/{rounds} {}: {} commands, p50 {:.2} ms, p99 {:.2} ms",
+                "round {}/{rounds} {link}: {} commands, p50 {:.2} ms, p99 {:.2} ms",
                 r + 1,
-                if on_tls { "tls" } else { "tcp" },
                 lat.len(),
                 p50 as f64 * 1e-6,
                 p99 as f64 * 1e-6
             );
-            if on_tls { &mut tls } else { &mut tcp }.extend(lat);
+            latencies[i].extend(lat);
         }
     }
     println!("scan to command through the router, {rounds} rounds of {seconds} s per link, 3 robots at 5 Hz:");
-    println!("| link | commands | p50 ms | p99 ms | max ms |");
-    println!("|---|---|---|---|---|");
-    let mut p = [(0.0, 0.0); 2];
-    for (i, (name, lat)) in [
-        ("tcp + user/password + ACL", &tcp),
-        ("tls + mTLS + user/password + ACL", &tls),
-    ]
-    .into_iter()
-    .enumerate()
-    {
+    println!("| link | commands | p50 ms | p99 ms | max ms | p50 / tcp | p99 / tcp |");
+    println!("|---|---|---|---|---|---|---|");
+    let (tcp_p50, tcp_p99, _) = proto::stats::p50_p99_max(latencies[0].iter().copied());
+    for ((_, name), lat) in LINKS.iter().zip(&latencies) {
         let (p50, p99, max) = proto::stats::p50_p99_max(lat.iter().copied());
-        p[i] = (p50 as f64 * 1e-6, p99 as f64 * 1e-6);
         println!(
-            "| {name} | {} | {:.2} | {:.2} | {:.2} |",
+            "| {name} | {} | {:.2} | {:.2} | {:.2} | x{:.2} | x{:.2} |",
             lat.len(),
-            p[i].0,
-            p[i].1,
-            max as f64 * 1e-6
+            p50 as f64 * 1e-6,
+            p99 as f64 * 1e-6,
+            max as f64 * 1e-6,
+            p50 as f64 / tcp_p50.max(1) as f64,
+            p99 as f64 / tcp_p99.max(1) as f64
         );
     }
-    println!(
-        "tls / tcp: p50 x{:.2}, p99 x{:.2}",
-        p[1].0 / p[0].0,
-        p[1].1 / p[0].1
-    );
 }

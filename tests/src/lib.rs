@@ -85,32 +85,40 @@ impl Router {
 #[derive(Debug)]
 pub struct Credentials {
     pub dir: PathBuf,
-    pub tls: bool,
+    /// The link protocol: `tcp`, or with certificates `quic` or `tls`.
+    pub link: &'static str,
+    /// Removes `dir` when the credentials are dropped.
+    _tmp: tempfile::TempDir,
 }
 
 impl Credentials {
-    /// Generates the files of a fleet of `robots` under `prefix`, with or without TLS. The
-    /// endpoints written in them are placeholders: [`Self::router`] and [`Self::role`]
-    /// replace them with the test router's.
-    pub fn generate(robots: &[&str], prefix: &str, tls: bool) -> Self {
+    /// Generates the files of a fleet of `robots` under `prefix` on the link protocol `link`
+    /// (`tcp`, or `quic` or `tls` with certificates, as `--tls` makes). The endpoints
+    /// written in them are placeholders: [`Self::router`] and [`Self::role`] replace them
+    /// with the test router's.
+    pub fn generate(robots: &[&str], prefix: &str, link: &'static str) -> Self {
         use planner_server::credentials::{self, FleetSpec};
-        static COUNT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
-        let n = COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let dir = std::env::temp_dir().join(format!("fleet-creds-{}-{n}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let link = if tls { "tls" } else { "tcp" };
+        let tmp = tempfile::Builder::new()
+            .prefix("fleet-creds-")
+            .tempdir()
+            .expect("temp dir");
+        let dir = tmp.path().to_path_buf();
         let robots: Vec<String> = robots.iter().map(|r| r.to_string()).collect();
         let spec = FleetSpec {
             robots: credentials::parse_robots(&robots).expect("robot ids"),
             keys: proto::keys::Keys::new(prefix).expect("prefix"),
             listen: format!("{link}/127.0.0.1:7447"),
             connect: vec![format!("{link}/127.0.0.1:7447")],
-            tls,
+            tls: link != "tcp",
             users_file_on_router: dir.join(credentials::USERS_FILE).display().to_string(),
             valid_days: 1,
         };
         credentials::generate_into(&dir, &spec, false).expect("credentials");
-        Self { dir, tls }
+        Self {
+            dir,
+            link,
+            _tmp: tmp,
+        }
     }
 
     pub fn file(&self, name: &str) -> PathBuf {
@@ -119,10 +127,9 @@ impl Credentials {
 
     /// The router, loaded from the generated `router.json5`.
     pub async fn router(&self) -> Router {
-        let link = if self.tls { "tls" } else { "tcp" };
         Router::start_with(ZenohArgs {
             config: Some(self.file("router.json5")),
-            listen: vec![format!("{link}/127.0.0.1:0")],
+            listen: vec![format!("{}/127.0.0.1:0", self.link)],
             no_multicast_scouting: true,
             ..ZenohArgs::default()
         })
@@ -144,12 +151,6 @@ impl Credentials {
             no_multicast_scouting: true,
             ..ZenohArgs::default()
         }
-    }
-}
-
-impl Drop for Credentials {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.dir);
     }
 }
 

@@ -1,7 +1,8 @@
 //! A fleet no one else can drive: a real router loaded from the `router.json5` that
 //! `planner-server fleet-credentials` generates, every role on its generated client config,
 //! each trying the keys it must not use; wrong, missing and borrowed secrets; and the whole
-//! fleet driving on the generated files. Each with and without `--tls`.
+//! fleet driving on the generated files. Each with and without `--tls` (over `quic/`, the link
+//! the generator chooses with certificates).
 
 use fleet_glue::flags::{Mode, TransportError, ZenohArgs};
 use fleet_sim::sim::Simulator;
@@ -13,6 +14,7 @@ use proto::msg::Goal;
 use proto::RobotId;
 use robot_agent::agent::AgentSettings;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use system_tests::{wait_for, within, world, Credentials, Planner};
@@ -130,8 +132,8 @@ async fn status_replies(session: &zenoh::Session) -> usize {
 
 /// Every role tries every key it must not use, after the same role's allowed traffic has
 /// been seen to pass (so that silence means refusal, not a route not yet up).
-async fn every_role_is_held_to_its_own_keys(tls: bool) {
-    let creds = Credentials::generate(&["tb3_0", "tb3_1"], "fleet", tls);
+async fn every_role_is_held_to_its_own_keys(link: &'static str) {
+    let creds = Credentials::generate(&["tb3_0", "tb3_1"], "fleet", link);
     let router = creds.router().await;
     let role = |f: &str| creds.role(f, &router);
     let planner = open(&role("planner.json5"), "planner").await;
@@ -300,43 +302,40 @@ async fn every_role_is_held_to_its_own_keys(tls: bool) {
             .collect();
         assert!(
             passed.is_empty(),
-            "tls {tls}: attacks passed: {named:?} ({passed:?})"
+            "{link}: attacks passed: {named:?} ({passed:?})"
         );
     }
     eprintln!(
-        "tls {tls}: {} attacks on data keys, none arrived",
+        "{link}: {} attacks on data keys, none arrived",
         attacks.len()
     );
     for token in ["fleet/tb3_1/alive", "fleet/planner/rogue/alive"] {
         assert!(
             !p_alive.has(token) && !r1_planners.has(token),
-            "tls {tls}: {token} passed"
+            "{link}: {token} passed"
         );
     }
     assert_eq!(
         p_alive.heard(),
         ["fleet/tb3_0/alive"],
-        "tls {tls}: the operator's forged token"
+        "{link}: the operator's forged token"
     );
 
     // The spies heard only their own role's keys.
     for k in r0_spy_data.heard() {
         assert!(
             k == "fleet/tb3_0/cmd" || k == "fleet/tb3_0/goal",
-            "tls {tls}: tb3_0 overheard {k}"
+            "{link}: tb3_0 overheard {k}"
         );
     }
     assert!(r0_spy_data.has("fleet/tb3_0/cmd"), "the spy is connected");
     for k in r0_spy_tokens.heard() {
-        assert_eq!(
-            k, "fleet/planner/main/alive",
-            "tls {tls}: tb3_0 saw token {k}"
-        );
+        assert_eq!(k, "fleet/planner/main/alive", "{link}: tb3_0 saw token {k}");
     }
     for k in o_spy_data.heard() {
         assert!(
             k.ends_with("/telemetry"),
-            "tls {tls}: the operator overheard {k}"
+            "{link}: the operator overheard {k}"
         );
     }
     assert!(
@@ -361,12 +360,12 @@ async fn every_role_is_held_to_its_own_keys(tls: bool) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn every_role_is_held_to_its_own_keys_over_tcp() {
-    every_role_is_held_to_its_own_keys(false).await;
+    every_role_is_held_to_its_own_keys("tcp").await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn every_role_is_held_to_its_own_keys_over_tls() {
-    every_role_is_held_to_its_own_keys(true).await;
+async fn every_role_is_held_to_its_own_keys_over_quic() {
+    every_role_is_held_to_its_own_keys("quic").await;
 }
 
 /// A generated config with `edit` applied, written beside it as `name`.
@@ -398,8 +397,8 @@ async fn refused(args: &ZenohArgs, what: &str) {
     }
 }
 
-async fn secrets_are_checked(tls: bool) {
-    let creds = Credentials::generate(&["tb3_0", "tb3_1"], "fleet", tls);
+async fn secrets_are_checked(link: &'static str) {
+    let creds = Credentials::generate(&["tb3_0", "tb3_1"], "fleet", link);
     rotation_locks_out_the_old_file(&creds).await;
     let router = creds.router().await;
     let wrong_password = edited(&creds, "robot-tb3_0.json5", "wrong.json5", |t| {
@@ -417,7 +416,7 @@ async fn secrets_are_checked(tls: bool) {
             .remove("auth");
     });
     refused(&creds.config_args(nameless, &router), "no credentials").await;
-    if !tls {
+    if link == "tcp" {
         let plain = ZenohArgs::loopback(Mode::Client, std::slice::from_ref(&router.endpoint), &[]);
         refused(&plain, "a client with no config at all").await;
         router.session.close().await.expect("router closes");
@@ -435,7 +434,7 @@ async fn secrets_are_checked(tls: bool) {
         "no client certificate",
     )
     .await;
-    let other = Credentials::generate(&["tb3_0"], "fleet", true);
+    let other = Credentials::generate(&["tb3_0"], "fleet", link);
     refused(
         &other.role("robot-tb3_0.json5", &router),
         "another fleet's tb3_0",
@@ -507,12 +506,12 @@ async fn rotation_locks_out_the_old_file(creds: &Credentials) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn wrong_and_missing_secrets_are_refused_over_tcp() {
-    secrets_are_checked(false).await;
+    secrets_are_checked("tcp").await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn wrong_missing_and_borrowed_secrets_are_refused_over_tls() {
-    secrets_are_checked(true).await;
+async fn wrong_missing_and_borrowed_secrets_are_refused_over_quic() {
+    secrets_are_checked("quic").await;
 }
 
 /// The whole fleet on the generated files: a planner, three agents, the operator's goals and
@@ -520,9 +519,9 @@ async fn wrong_missing_and_borrowed_secrets_are_refused_over_tls() {
 ///
 /// With `planner_is_router` the planner serves on the router's own session (`planner-server
 /// serve --config router.json5`): its own traffic is local, the robots' passes the ACL.
-async fn the_fleet_drives_on_its_generated_files(tls: bool, planner_is_router: bool) {
+async fn the_fleet_drives_on_its_generated_files(link: &'static str, planner_is_router: bool) {
     let ids = ["tb3_0", "tb3_1", "tb3_2"];
-    let creds = Credentials::generate(&ids, "fleet", tls);
+    let creds = Credentials::generate(&ids, "fleet", link);
     let router = creds.router().await;
     let w = world("three.toml");
     let planner = if planner_is_router {
@@ -563,7 +562,7 @@ async fn the_fleet_drives_on_its_generated_files(tls: bool, planner_is_router: b
         .expect("goal sent");
         assert!(
             confirmed,
-            "tls {tls}: the planner did not confirm {}'s goal",
+            "{link}: the planner did not confirm {}'s goal",
             ids[i]
         );
     }
@@ -579,21 +578,21 @@ async fn the_fleet_drives_on_its_generated_files(tls: bool, planner_is_router: b
         .flat_map(|s| &s.robots)
         .map(|r| r.robot.to_string())
         .collect();
-    assert_eq!(seen.len(), 3, "tls {tls}: {seen:?}");
+    assert_eq!(seen.len(), 3, "{link}: {seen:?}");
     for (i, id) in ids.iter().enumerate() {
         let collided = fleet.world.lock().expect("world").robots[i].collided;
-        assert!(!collided, "tls {tls}: {id} touched something");
+        assert!(!collided, "{link}: {id} touched something");
         let s = fleet.stats(i);
         let (p50, p99, _) = s.latency_p50_p99_max_ns();
         eprintln!(
-            "tls {tls}: {id}: {} commands applied, {} refused, scan to command p50 {:.2} ms p99 {:.2} ms",
+            "{link}: {id}: {} commands applied, {} refused, scan to command p50 {:.2} ms p99 {:.2} ms",
             s.gate.applied,
             s.gate.rejected(),
             p50 as f64 * 1e-6,
             p99 as f64 * 1e-6
         );
-        assert!(s.gate.applied > 20, "tls {tls}: {id}: {:?}", s.gate);
-        assert_eq!(s.gate.rejected(), 0, "tls {tls}: {id}: {:?}", s.gate);
+        assert!(s.gate.applied > 20, "{link}: {id}: {:?}", s.gate);
+        assert_eq!(s.gate.rejected(), 0, "{link}: {id}: {:?}", s.gate);
     }
     within(Duration::from_secs(30), "agents stop", fleet.stop())
         .await
@@ -605,15 +604,145 @@ async fn the_fleet_drives_on_its_generated_files(tls: bool, planner_is_router: b
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn the_fleet_drives_on_its_generated_files_over_tcp() {
-    the_fleet_drives_on_its_generated_files(false, false).await;
+    the_fleet_drives_on_its_generated_files("tcp", false).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn the_fleet_drives_on_its_generated_files_over_tls() {
-    the_fleet_drives_on_its_generated_files(true, false).await;
+async fn the_fleet_drives_on_its_generated_files_over_quic() {
+    the_fleet_drives_on_its_generated_files("quic", false).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn the_fleet_drives_over_tls_with_the_planner_as_its_router() {
-    the_fleet_drives_on_its_generated_files(true, true).await;
+async fn the_fleet_drives_over_quic_with_the_planner_as_its_router() {
+    the_fleet_drives_on_its_generated_files("quic", true).await;
+}
+
+/// Counts the samples that arrive on `key`.
+async fn counter(
+    session: &zenoh::Session,
+    key: &str,
+) -> (Arc<AtomicUsize>, zenoh::pubsub::Subscriber<()>) {
+    let count = Arc::new(AtomicUsize::new(0));
+    let c = count.clone();
+    let sub = session
+        .declare_subscriber(key.to_string())
+        .callback(move |_| {
+            c.fetch_add(1, Ordering::Relaxed);
+        })
+        .await
+        .expect("subscriber");
+    (count, sub)
+}
+
+/// Puts `n` frames of `len` bytes on `key`, 1 ms apart in bursts of `burst`, each waiting
+/// for room rather than dropped.
+async fn flood(session: zenoh::Session, key: &'static str, n: usize, len: usize, burst: usize) {
+    let frame = vec![0x5a_u8; len];
+    let mut tick = tokio::time::interval(Duration::from_millis(1));
+    for k in 0..n {
+        if k % burst == 0 {
+            tick.tick().await;
+        }
+        session
+            .put(key, frame.clone())
+            .congestion_control(zenoh::qos::CongestionControl::Block)
+            .await
+            .expect("put");
+    }
+}
+
+/// One robot's link carries scans in and commands out at the same moment, as every link of a
+/// fleet does, a hundred times as often as one robot: 2 kB scans up and 200 B commands down,
+/// 2000 of each a second for 3 s. Every frame arrives, so the link never dropped.
+///
+/// zenoh 1.10's `tls/` link fails this (eclipse-zenoh/zenoh#2557): it reads and writes one
+/// rustls connection from two threads without a lock, and the writer finds the state the
+/// reader is in the middle of replacing. On this 2-core VM the `tls/` run of this test crashed
+/// (SIGSEGV) in 9 runs of 9, where `quic/` and `tcp/` passed 9 of 9; CI had crashed twice in
+/// the tests that used `tls/` (`secure_fleet` on 2026-12-17, `credentials_cli` on 2026-12-18,
+/// in `rustls::Error::clone` under `ConnectionCommon::write`).
+async fn a_link_carries_traffic_both_ways_at_once(link: &'static str) {
+    const FRAMES: usize = 6_000;
+    const SCAN_BYTES: usize = 2_048;
+    const CMD_BYTES: usize = 200;
+    let creds = Credentials::generate(&["tb3_0"], "fleet", link);
+    let router = creds.router().await;
+    let planner = open(&creds.role("planner.json5", &router), "planner").await;
+    let robot = open(&creds.role("robot-tb3_0.json5", &router), "tb3_0").await;
+    let (scans, _scans) = counter(&planner, "fleet/*/scan").await;
+    let (cmds, _cmds) = counter(&robot, "fleet/tb3_0/cmd").await;
+    // Routes settle before the flood: one frame each way is seen first.
+    within(Duration::from_secs(10), "routes", async {
+        while scans.load(Ordering::Relaxed) == 0 || cmds.load(Ordering::Relaxed) == 0 {
+            robot
+                .put("fleet/tb3_0/scan", OK.to_vec())
+                .await
+                .expect("put");
+            planner
+                .put("fleet/tb3_0/cmd", OK.to_vec())
+                .await
+                .expect("put");
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    let (scans_at_start, cmds_at_start) =
+        (scans.load(Ordering::Relaxed), cmds.load(Ordering::Relaxed));
+    let up = tokio::spawn(flood(
+        robot.clone(),
+        "fleet/tb3_0/scan",
+        FRAMES,
+        SCAN_BYTES,
+        2,
+    ));
+    let down = tokio::spawn(flood(
+        planner.clone(),
+        "fleet/tb3_0/cmd",
+        FRAMES,
+        CMD_BYTES,
+        2,
+    ));
+    within(Duration::from_secs(60), "both floods sent", async {
+        up.await.expect("scans sent");
+        down.await.expect("commands sent");
+    })
+    .await;
+    let arrived = || {
+        (
+            scans.load(Ordering::Relaxed) - scans_at_start,
+            cmds.load(Ordering::Relaxed) - cmds_at_start,
+        )
+    };
+    let all_in = tokio::time::timeout(Duration::from_secs(10), async {
+        while arrived() != (FRAMES, FRAMES) {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await;
+    assert!(
+        all_in.is_ok(),
+        "{link}: of {FRAMES} frames each way, {:?} (scans, commands) arrived: a link dropped",
+        arrived()
+    );
+    let _ = robot.close().await;
+    let _ = planner.close().await;
+    router.session.close().await.expect("router closes");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_link_carries_traffic_both_ways_at_once_over_tcp() {
+    a_link_carries_traffic_both_ways_at_once("tcp").await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_link_carries_traffic_both_ways_at_once_over_quic() {
+    a_link_carries_traffic_both_ways_at_once("quic").await;
+}
+
+/// The fault the generator's warning names, kept runnable: `cargo test -p system-tests --test
+/// secure_fleet -- --ignored`.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+#[ignore = "zenoh 1.10's tls/ link drops or crashes under traffic both ways (eclipse-zenoh/zenoh#2557)"]
+async fn a_link_carries_traffic_both_ways_at_once_over_tls() {
+    a_link_carries_traffic_both_ways_at_once("tls").await;
 }

@@ -174,7 +174,7 @@ impl ZenohArgs {
         // A router refuses a wrong password or certificate by closing the link, which zenoh
         // reports as any other failure to connect: say what to check.
         let hint = if usrpwd_user(&config).is_some() {
-            " (if the router is up: is this file's password the one in its router-users.txt, and with tls/ its certificate from the same fleet-credentials run?)"
+            " (if the router is up: is this file's password the one in its router-users.txt, and with quic/ or tls/ its certificate from the same fleet-credentials run?)"
         } else {
             ""
         };
@@ -197,21 +197,28 @@ fn usrpwd_user(config: &zenoh::Config) -> Option<String> {
 const FREE_PORT_ATTEMPTS: usize = 8;
 
 /// Opens a session as `args` say but listening on a free loopback port (their `listen` is
-/// replaced; its link protocol, `tls/` or by default `tcp/`, is kept), and returns it with the
-/// endpoint it listens on: what tests and single-machine runs need to reach it. Zenoh cannot report a port it chose itself, so a port is found by
-/// binding port 0 and releasing it; should another process take it before Zenoh binds it, the
+/// replaced; its link protocol, `quic/`, `tls/` or by default `tcp/`, is kept), and returns it
+/// with the endpoint it listens on: what tests and single-machine runs need to reach it. Zenoh
+/// cannot report a port it chose itself, so a port is found by binding port 0 (UDP for QUIC,
+/// TCP otherwise) and releasing it; should another process take it before Zenoh binds it, the
 /// open fails and another port is tried.
 pub async fn open_on_free_loopback_port(
     args: &ZenohArgs,
 ) -> Result<(zenoh::Session, String), TransportError> {
     let link = match args.listen.first() {
         Some(e) if e.starts_with("tls/") => "tls",
+        Some(e) if e.starts_with("quic/") => "quic",
         _ => "tcp",
     };
     let mut last = None;
     for _ in 0..FREE_PORT_ATTEMPTS {
-        let port = std::net::TcpListener::bind("127.0.0.1:0")
-            .and_then(|l| l.local_addr())
+        // QUIC listens on a UDP port, the others on a TCP one.
+        let free = if link == "quic" {
+            std::net::UdpSocket::bind("127.0.0.1:0").and_then(|s| s.local_addr())
+        } else {
+            std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr())
+        };
+        let port = free
             .map_err(|e| TransportError::Open(format!("no free loopback port: {e}")))?
             .port();
         let endpoint = format!("{link}/127.0.0.1:{port}");
@@ -334,9 +341,8 @@ mod tests {
         let args = ZenohArgs::loopback(Mode::Client, &[], &[]);
         let config = args.to_config_with(&[(WAIT, "12345")]).expect("valid");
         assert_eq!(config.get_json(WAIT).expect("field"), "12345");
-        let dir = std::env::temp_dir().join(format!("zenoh-defaults-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("temp dir");
-        let file = dir.join("c.json5");
+        let dir = tempfile::tempdir().expect("temp dir");
+        let file = dir.path().join("c.json5");
         std::fs::write(&file, "{ mode: \"client\" }").expect("write config");
         let with_file = ZenohArgs {
             config: Some(file),
@@ -344,7 +350,6 @@ mod tests {
         };
         let config = with_file.to_config_with(&[(WAIT, "12345")]).expect("valid");
         assert_ne!(config.get_json(WAIT).expect("field"), "12345");
-        let _ = std::fs::remove_dir_all(&dir);
         assert!(
             ZenohArgs::loopback(Mode::Client, &[], &[])
                 .to_config_with(&[("transport/no_such_field", "1")])

@@ -113,8 +113,8 @@ mod tests {
             settings_file::<Example>(None).expect("defaults"),
             Example::default()
         );
-        let dir = std::env::temp_dir().join(format!("glue-settings-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("temp dir");
+        let tmp = tempfile::tempdir().expect("temp dir");
+        let dir = tmp.path();
         let file = dir.join("s.toml");
         std::fs::write(&file, "rate_hz = 5.0\nrate = 1\n").expect("write");
         let err = settings_file::<Example>(Some(&file)).expect_err("unknown key");
@@ -127,6 +127,5 @@ mod tests {
         );
         let missing = settings_file::<Example>(Some(&dir.join("none.toml")));
         assert!(matches!(missing, Err(SettingsFileError::Read { .. })));
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }
