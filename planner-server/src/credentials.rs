@@ -124,18 +124,7 @@ impl ClientLink {
     /// `tls`.
     fn validate(&self) -> Result<(), CredentialsError> {
         let first = self.connect.first().ok_or_else(no_connect)?;
-        let (proto, _) = endpoint_parts("--connect", first)?;
-        if encrypted(&proto) != self.tls {
-            return Err(CredentialsError::Endpoint {
-                flag: "--connect",
-                endpoint: first.clone(),
-                reason: if self.tls {
-                    "with TLS, clients dial a quic/ or tls/ endpoint".into()
-                } else {
-                    format!("a {proto}/ endpoint needs TLS certificates")
-                },
-            });
-        }
+        let proto = link_of("--connect", first, self.tls)?;
         validate_connect(&self.connect, &proto)
     }
 }
@@ -179,9 +168,27 @@ from two threads without a lock (eclipse-zenoh/zenoh#2557): under traffic both w
 drop, or the process crash (seen here in tests). quic/ carries the same mutual TLS and does not \
 share that fault; use tls/ only where UDP cannot pass.";
 
-/// Whether a link protocol needs certificates (`--tls`).
+/// Whether a link protocol needs certificates (`--tls`); `proto` is one of [`LINKS`].
 fn encrypted(proto: &str) -> bool {
-    proto != "tcp"
+    matches!(proto, "quic" | "tls")
+}
+
+/// The link protocol of `endpoint` (given as `flag`), checked against `tls`: an encrypted
+/// link needs the certificates, and the certificates an encrypted link.
+fn link_of(flag: &'static str, endpoint: &str, tls: bool) -> Result<String, CredentialsError> {
+    let (proto, _) = endpoint_parts(flag, endpoint)?;
+    if encrypted(&proto) == tls {
+        return Ok(proto);
+    }
+    Err(CredentialsError::Endpoint {
+        flag,
+        endpoint: endpoint.to_string(),
+        reason: if tls {
+            "with --tls the link is quic/ (or tls/)".into()
+        } else {
+            format!("a {proto}/ link needs --tls (certificates)")
+        },
+    })
 }
 
 /// The link protocol and host of an endpoint `proto/host:port[?..][#..]`.
@@ -217,19 +224,8 @@ fn endpoint_parts(
 impl FleetSpec {
     /// Checks the endpoints against each other and against `tls`.
     pub fn validate(&self) -> Result<(), CredentialsError> {
-        let (listen_proto, _) = endpoint_parts("--listen", &self.listen)?;
-        if encrypted(&listen_proto) != self.tls {
-            return Err(CredentialsError::Endpoint {
-                flag: "--listen",
-                endpoint: self.listen.clone(),
-                reason: if self.tls {
-                    "with --tls the router listens on a quic/ (or tls/) endpoint".into()
-                } else {
-                    format!("a {listen_proto}/ endpoint needs --tls (certificates)")
-                },
-            });
-        }
-        validate_connect(&self.connect, &listen_proto)
+        let link = link_of("--listen", &self.listen, self.tls)?;
+        validate_connect(&self.connect, &link)
     }
 
     /// Every role: the planner, the operator, then the robots in the order given.
@@ -263,6 +259,17 @@ fn validate_connect(connect: &[String], link: &str) -> Result<(), CredentialsErr
         }
     }
     Ok(())
+}
+
+/// Where the router listens when not told: port 7447 on every interface, on the link of the
+/// first endpoint clients dial, or else `quic/` with certificates and `tcp/` without.
+pub fn default_listen(tls: bool, connect: &[String]) -> String {
+    let given = connect
+        .first()
+        .and_then(|c| endpoint_parts("--connect", c).ok())
+        .map(|(proto, _)| proto);
+    let link = given.unwrap_or_else(|| if tls { "quic" } else { "tcp" }.to_string());
+    format!("{link}/0.0.0.0:7447")
 }
 
 /// Where clients dial when none is given: the listen endpoint itself, unless it listens on
@@ -892,8 +899,16 @@ pub fn rotate_into(
         robot: robot.to_string(),
         reason: format!("{own} is not a file this command wrote"),
     })?;
+    let connect: Vec<String> =
+        serde_json::from_value(old["connect"]["endpoints"].clone()).unwrap_or_default();
+    if connect.is_empty() {
+        return Err(CredentialsError::Rotate {
+            robot: robot.to_string(),
+            reason: format!("{own} names no connect endpoint to keep"),
+        });
+    }
     let link = ClientLink {
-        connect: serde_json::from_value(old["connect"]["endpoints"].clone()).unwrap_or_default(),
+        connect,
         tls: old["transport"]["link"]["tls"].is_object(),
         valid_days,
     };
@@ -953,7 +968,10 @@ mod tests {
             let mut s = spec(false);
             s.listen = format!("{encrypted}/0.0.0.0:7447");
             let e = s.validate().expect_err("without --tls").to_string();
-            assert!(e.contains("--tls") && e.contains(encrypted), "{e}");
+            assert!(
+                e.starts_with("--listen") && e.contains("needs --tls"),
+                "{e}"
+            );
             let mut s = spec(true);
             s.listen = format!("{encrypted}/0.0.0.0:7447");
             s.connect = vec![format!("{encrypted}/10.0.0.1:7447")];
@@ -964,11 +982,48 @@ mod tests {
             s.listen = format!("{listen}/0.0.0.0:7447");
             s.connect = vec![format!("{connect}/10.0.0.1:7447")];
             let e = s.validate().expect_err("another link").to_string();
-            assert!(e.contains("--connect") && e.contains(listen), "{e}");
+            let says = format!("listens on {listen}/");
+            assert!(e.starts_with("--connect") && e.contains(&says), "{e}");
         }
         let mut s = spec(true);
         s.listen = "tcp/0.0.0.0:7447".into();
-        assert!(s.validate().is_err(), "--tls on a tcp/ listener");
+        let e = s.validate().expect_err("--tls on tcp/").to_string();
+        assert!(e.starts_with("--listen") && e.contains("quic/"), "{e}");
+        // A rotation keeps the robot's own endpoints, checked the same way.
+        let client = |connect: &[&str], tls| ClientLink {
+            connect: connect.iter().map(|c| c.to_string()).collect(),
+            tls,
+            valid_days: 1,
+        };
+        client(&["quic/10.0.0.1:7447"], true)
+            .validate()
+            .expect("quic/ with certificates");
+        client(&["tcp/10.0.0.1:7447"], false)
+            .validate()
+            .expect("tcp/ without");
+        for (connect, tls, says) in [
+            (&["quic/10.0.0.1:7447"][..], false, "needs --tls"),
+            (&["tcp/10.0.0.1:7447"][..], true, "quic/"),
+            (
+                &["quic/10.0.0.1:7447", "tls/10.0.0.1:7447"][..],
+                true,
+                "listens on quic/",
+            ),
+            (&[][..], true, "no endpoint"),
+        ] {
+            let e = client(connect, tls)
+                .validate()
+                .expect_err("refused")
+                .to_string();
+            assert!(
+                e.starts_with("--connect") && e.contains(says),
+                "{connect:?}: {e}"
+            );
+        }
+        assert_eq!(default_listen(true, &[]), "quic/0.0.0.0:7447");
+        assert_eq!(default_listen(false, &[]), "tcp/0.0.0.0:7447");
+        let tls_client = ["tls/192.168.1.10:7447".to_string()];
+        assert_eq!(default_listen(true, &tls_client), "tls/0.0.0.0:7447");
         let e = default_connect("tcp/0.0.0.0:7447")
             .expect_err("every interface")
             .to_string();

@@ -145,7 +145,8 @@ enum Command {
     Eval(EvalArgs),
     /// Generate a fleet's credentials: a router config with access control (deny by
     /// default), a user and password per robot, planner and operator, and with --tls
-    /// certificates for mutual TLS. Every file is written mode 0600.
+    /// certificates for mutual TLS (on quic/ links unless told tls/). Every file is written
+    /// mode 0600.
     FleetCredentials(CredentialsArgs),
 }
 
@@ -158,17 +159,19 @@ struct CredentialsArgs {
     /// Output folder (made, mode 0700, if missing).
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
-    /// The router's listen endpoint [default: tcp/0.0.0.0:7447, or quic/0.0.0.0:7447 with
-    /// --tls]. With --tls, quic/ (TLS 1.3 over UDP) or tls/ (over TCP; zenoh 1.10's tls/ link
-    /// can drop or crash under traffic both ways, eclipse-zenoh/zenoh#2557).
+    /// The router's listen endpoint [default: port 7447 on every interface, on the link of the
+    /// first --connect, or else tcp/ (quic/ with --tls)]. With --tls, quic/ (TLS 1.3 over UDP)
+    /// or tls/ (over TCP; zenoh 1.10's tls/ link can drop or crash under traffic both ways,
+    /// eclipse-zenoh/zenoh#2557).
     #[arg(long, value_name = "ENDPOINT")]
     listen: Option<String>,
     /// The endpoint clients dial, e.g. quic/192.168.1.10:7447 (repeatable) [default: --listen,
     /// unless the router listens on every interface].
     #[arg(long, value_name = "ENDPOINT")]
     connect: Vec<String>,
-    /// Encrypt every link with TLS, and have the router and every client prove who they are
-    /// with a certificate of the fleet's own CA (mutual TLS).
+    /// Encrypt every link with TLS (over QUIC unless the endpoints say tls/), and have the
+    /// router and every client prove who they are with a certificate of the fleet's own CA
+    /// (mutual TLS).
     #[arg(long)]
     tls: bool,
     /// Key prefix of the fleet.
@@ -606,10 +609,9 @@ fn run_fleet_credentials(args: CredentialsArgs) -> Result<()> {
     }
     let keys = Keys::new(&args.prefix)?;
     let robots = creds::parse_robots(&args.robots)?;
-    let link = if args.tls { "quic" } else { "tcp" };
     let listen = args
         .listen
-        .unwrap_or_else(|| format!("{link}/0.0.0.0:7447"));
+        .unwrap_or_else(|| creds::default_listen(args.tls, &args.connect));
     let connect = if args.connect.is_empty() {
         vec![creds::default_connect(&listen)?]
     } else {

@@ -1,9 +1,10 @@
 //! What TLS costs a fleet: scan-to-command latency (on the robots' clocks) through a router
-//! loaded from generated credentials, without `--tls` (tcp/) and with it (quic/, and tls/ for
-//! comparison), in alternating rounds of one run so that every link sees the same machine. Each round: a router, a planner and the three
-//! agents of `three.toml` in real time, every one on its generated config, in this process.
+//! loaded from generated credentials, without `--tls` (tcp/) and with it (quic/, and with
+//! `--with-tls` also tls/ for comparison), in alternating rounds of one run so that every
+//! link sees the same machine. Each round: a router, a planner and the three agents of
+//! `three.toml` in real time, every one on its generated config, in this process.
 //!
-//!     cargo bench -p system-tests --bench secure_links [-- --rounds N --seconds S]
+//!     cargo bench -p system-tests --bench secure_links [-- --rounds N --seconds S --with-tls]
 
 use fleet_sim::sim::Simulator;
 use planner_server::netsim::AgentFleet;
@@ -70,16 +71,18 @@ fn main() {
         .enable_all()
         .build()
         .expect("runtime");
-    // tcp/ is the baseline; quic/ is what `--tls` generates; tls/ (TLS over TCP) is measured
-    // for comparison, although it can drop a link or crash (eclipse-zenoh/zenoh#2557).
+    // tcp/ is the baseline; quic/ is what `--tls` generates; tls/ (TLS over TCP) only with
+    // --with-tls, as it can drop a link or crash the run (eclipse-zenoh/zenoh#2557).
     const LINKS: [(&str, &str); 3] = [
         ("tcp", "tcp + user/password + ACL"),
         ("quic", "quic + mTLS + user/password + ACL"),
         ("tls", "tls + mTLS + user/password + ACL"),
     ];
-    let mut latencies: Vec<Vec<u64>> = vec![Vec::new(); LINKS.len()];
+    let with_tls = args.iter().any(|a| a == "--with-tls");
+    let links = &LINKS[..if with_tls { 3 } else { 2 }];
+    let mut latencies: Vec<Vec<u64>> = vec![Vec::new(); links.len()];
     for r in 0..rounds {
-        for (i, &(link, _)) in LINKS.iter().enumerate() {
+        for (i, &(link, _)) in links.iter().enumerate() {
             let lat = runtime.block_on(round(link, seconds));
             let (p50, p99, _) = proto::stats::p50_p99_max(lat.iter().copied());
             eprintln!(
@@ -96,7 +99,7 @@ fn main() {
     println!("| link | commands | p50 ms | p99 ms | max ms | p50 / tcp | p99 / tcp |");
     println!("|---|---|---|---|---|---|---|");
     let (tcp_p50, tcp_p99, _) = proto::stats::p50_p99_max(latencies[0].iter().copied());
-    for ((_, name), lat) in LINKS.iter().zip(&latencies) {
+    for ((_, name), lat) in links.iter().zip(&latencies) {
         let (p50, p99, max) = proto::stats::p50_p99_max(lat.iter().copied());
         println!(
             "| {name} | {} | {:.2} | {:.2} | {:.2} | x{:.2} | x{:.2} |",

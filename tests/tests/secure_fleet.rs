@@ -617,25 +617,33 @@ async fn the_fleet_drives_over_quic_with_the_planner_as_its_router() {
     the_fleet_drives_on_its_generated_files("quic", true).await;
 }
 
-/// Counts the samples that arrive on `key`.
+/// Counts the samples that arrive on `key`: probes (the `OK` payload) and frames of `len`
+/// bytes.
 async fn counter(
     session: &zenoh::Session,
     key: &str,
-) -> (Arc<AtomicUsize>, zenoh::pubsub::Subscriber<()>) {
-    let count = Arc::new(AtomicUsize::new(0));
-    let c = count.clone();
+    len: usize,
+) -> (
+    Arc<AtomicUsize>,
+    Arc<AtomicUsize>,
+    zenoh::pubsub::Subscriber<()>,
+) {
+    let (probes, frames) = (Arc::new(AtomicUsize::new(0)), Arc::new(AtomicUsize::new(0)));
+    let (p, f) = (probes.clone(), frames.clone());
     let sub = session
         .declare_subscriber(key.to_string())
-        .callback(move |_| {
-            c.fetch_add(1, Ordering::Relaxed);
+        .callback(move |s| match s.payload().len() {
+            n if n == OK.len() => _ = p.fetch_add(1, Ordering::Relaxed),
+            n if n == len => _ = f.fetch_add(1, Ordering::Relaxed),
+            _ => {}
         })
         .await
         .expect("subscriber");
-    (count, sub)
+    (probes, frames, sub)
 }
 
-/// Puts `n` frames of `len` bytes on `key`, 1 ms apart in bursts of `burst`, each waiting
-/// for room rather than dropped.
+/// Puts `n` frames of `len` bytes on `key`, 1 ms apart in bursts of `burst`, with the
+/// fleet's own congestion control (a frame that finds the queue full is dropped).
 async fn flood(session: zenoh::Session, key: &'static str, n: usize, len: usize, burst: usize) {
     let frame = vec![0x5a_u8; len];
     let mut tick = tokio::time::interval(Duration::from_millis(1));
@@ -643,24 +651,24 @@ async fn flood(session: zenoh::Session, key: &'static str, n: usize, len: usize,
         if k % burst == 0 {
             tick.tick().await;
         }
-        session
-            .put(key, frame.clone())
-            .congestion_control(zenoh::qos::CongestionControl::Block)
-            .await
-            .expect("put");
+        session.put(key, frame.clone()).await.expect("put");
     }
 }
 
 /// One robot's link carries scans in and commands out at the same moment, as every link of a
 /// fleet does, a hundred times as often as one robot: 2 kB scans up and 200 B commands down,
-/// 2000 of each a second for 3 s. Every frame arrives, so the link never dropped.
+/// 2000 of each a second for 3 s. Nearly every frame arrives (at least 95%: a frame that
+/// finds a queue full on a loaded machine is dropped, as the fleet's are), and the link is
+/// still up afterwards: a probe each way passes.
 ///
 /// zenoh 1.10's `tls/` link fails this (eclipse-zenoh/zenoh#2557): it reads and writes one
 /// rustls connection from two threads without a lock, and the writer finds the state the
 /// reader is in the middle of replacing. On this 2-core VM the `tls/` run of this test crashed
-/// (SIGSEGV) in 9 runs of 9, where `quic/` and `tcp/` passed 9 of 9; CI had crashed twice in
-/// the tests that used `tls/` (`secure_fleet` on 2026-12-17, `credentials_cli` on 2026-12-18,
-/// in `rustls::Error::clone` under `ConnectionCommon::write`).
+/// (SIGSEGV) in 8 runs of 9 and dropped its link in the ninth (4486 scans and 4430 commands of
+/// 6000 arrived), where `quic/` and `tcp/` passed 9 of 9 with every frame, and 4 of 4 each
+/// with both cores kept busy by other work. CI had crashed twice in the tests that used
+/// `tls/` (`secure_fleet` on 2026-12-17, `credentials_cli` on 2026-12-18, in
+/// `rustls::Error::clone` under `ConnectionCommon::write`).
 async fn a_link_carries_traffic_both_ways_at_once(link: &'static str) {
     const FRAMES: usize = 6_000;
     const SCAN_BYTES: usize = 2_048;
@@ -669,25 +677,34 @@ async fn a_link_carries_traffic_both_ways_at_once(link: &'static str) {
     let router = creds.router().await;
     let planner = open(&creds.role("planner.json5", &router), "planner").await;
     let robot = open(&creds.role("robot-tb3_0.json5", &router), "tb3_0").await;
-    let (scans, _scans) = counter(&planner, "fleet/*/scan").await;
-    let (cmds, _cmds) = counter(&robot, "fleet/tb3_0/cmd").await;
-    // Routes settle before the flood: one frame each way is seen first.
-    within(Duration::from_secs(10), "routes", async {
-        while scans.load(Ordering::Relaxed) == 0 || cmds.load(Ordering::Relaxed) == 0 {
-            robot
-                .put("fleet/tb3_0/scan", OK.to_vec())
-                .await
-                .expect("put");
-            planner
-                .put("fleet/tb3_0/cmd", OK.to_vec())
-                .await
-                .expect("put");
-            tokio::time::sleep(Duration::from_millis(50)).await;
-        }
-    })
-    .await;
-    let (scans_at_start, cmds_at_start) =
-        (scans.load(Ordering::Relaxed), cmds.load(Ordering::Relaxed));
+    let (scan_probes, scans, _scans) = counter(&planner, "fleet/*/scan", SCAN_BYTES).await;
+    let (cmd_probes, cmds, _cmds) = counter(&robot, "fleet/tb3_0/cmd", CMD_BYTES).await;
+    // Probes each way until one more arrives each way than had before: before the flood,
+    // that the routes are up; after it, that the link still is.
+    let probe = |what: &'static str| {
+        let before = (
+            scan_probes.load(Ordering::Relaxed),
+            cmd_probes.load(Ordering::Relaxed),
+        );
+        let (robot, planner) = (&robot, &planner);
+        let (scan_probes, cmd_probes) = (&scan_probes, &cmd_probes);
+        within(Duration::from_secs(10), what, async move {
+            while scan_probes.load(Ordering::Relaxed) == before.0
+                || cmd_probes.load(Ordering::Relaxed) == before.1
+            {
+                robot
+                    .put("fleet/tb3_0/scan", OK.to_vec())
+                    .await
+                    .expect("put");
+                planner
+                    .put("fleet/tb3_0/cmd", OK.to_vec())
+                    .await
+                    .expect("put");
+                tokio::time::sleep(Duration::from_millis(50)).await;
+            }
+        })
+    };
+    probe("routes up before the flood").await;
     let up = tokio::spawn(flood(
         robot.clone(),
         "fleet/tb3_0/scan",
@@ -707,23 +724,22 @@ async fn a_link_carries_traffic_both_ways_at_once(link: &'static str) {
         down.await.expect("commands sent");
     })
     .await;
-    let arrived = || {
-        (
-            scans.load(Ordering::Relaxed) - scans_at_start,
-            cmds.load(Ordering::Relaxed) - cmds_at_start,
-        )
-    };
-    let all_in = tokio::time::timeout(Duration::from_secs(10), async {
+    let arrived = || (scans.load(Ordering::Relaxed), cmds.load(Ordering::Relaxed));
+    let enough = FRAMES * 95 / 100;
+    // The last frames may still be on their way.
+    let _ = tokio::time::timeout(Duration::from_secs(5), async {
         while arrived() != (FRAMES, FRAMES) {
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
     })
     .await;
+    let (up_n, down_n) = arrived();
+    eprintln!("{link}: of {FRAMES} frames each way, {up_n} scans and {down_n} commands arrived");
     assert!(
-        all_in.is_ok(),
-        "{link}: of {FRAMES} frames each way, {:?} (scans, commands) arrived: a link dropped",
-        arrived()
+        up_n >= enough && down_n >= enough,
+        "{link}: of {FRAMES} frames each way only {up_n} scans and {down_n} commands arrived: a link dropped"
     );
+    probe("the link still up after the flood").await;
     let _ = robot.close().await;
     let _ = planner.close().await;
     router.session.close().await.expect("router closes");
