@@ -165,7 +165,7 @@ const LINKS: [&str; 3] = ["tcp", "quic", "tls"];
 /// Why `tls/` is not the default secure link, for a warning where one is chosen.
 pub const TLS_LINK_WARNING: &str = "zenoh 1.10's tls/ link reads and writes one TLS connection \
 from two threads without a lock (eclipse-zenoh/zenoh#2557): under traffic both ways a link can \
-drop, or the process crash (seen here in tests). quic/ carries the same mutual TLS and does not \
+drop, or the process crash (both seen in this project's tests). quic/ carries the same mutual TLS and does not \
 share that fault; use tls/ only where UDP cannot pass.";
 
 /// Whether a link protocol needs certificates (`--tls`); `proto` is one of [`LINKS`].
