@@ -20,6 +20,7 @@
 
 use base64::Engine as _;
 use fleet_glue::flags::BUSY_LINK_DEFAULTS;
+use fleet_glue::Link;
 use proto::keys::Keys;
 use proto::RobotId;
 use rand::Rng;
@@ -124,8 +125,8 @@ impl ClientLink {
     /// `tls`.
     fn validate(&self) -> Result<(), CredentialsError> {
         let first = self.connect.first().ok_or_else(no_connect)?;
-        let proto = link_of("--connect", first, self.tls)?;
-        validate_connect(&self.connect, &proto)
+        let link = link_of("--connect", first, self.tls)?;
+        validate_connect(&self.connect, link)
     }
 }
 
@@ -158,27 +159,18 @@ pub fn parse_robots(list: &[String]) -> Result<Vec<RobotId>, CredentialsError> {
     Ok(robots)
 }
 
-/// The links built in: `tcp/` carries everything in clear; `quic/` (TLS 1.3 inside QUIC, over
-/// UDP) and `tls/` (TLS over TCP) need the certificates of `--tls`.
-const LINKS: [&str; 3] = ["tcp", "quic", "tls"];
-
 /// Why `tls/` is not the default secure link, for a warning where one is chosen.
 pub const TLS_LINK_WARNING: &str = "zenoh 1.10's tls/ link reads and writes one TLS connection \
 from two threads without a lock (eclipse-zenoh/zenoh#2557): under traffic both ways a link can \
 drop, or the process crash (both seen in this project's tests). quic/ carries the same mutual TLS and does not \
 share that fault; use tls/ only where UDP cannot pass.";
 
-/// Whether a link protocol needs certificates (`--tls`); `proto` is one of [`LINKS`].
-fn encrypted(proto: &str) -> bool {
-    matches!(proto, "quic" | "tls")
-}
-
-/// The link protocol of `endpoint` (given as `flag`), checked against `tls`: an encrypted
-/// link needs the certificates, and the certificates an encrypted link.
-fn link_of(flag: &'static str, endpoint: &str, tls: bool) -> Result<String, CredentialsError> {
-    let (proto, _) = endpoint_parts(flag, endpoint)?;
-    if encrypted(&proto) == tls {
-        return Ok(proto);
+/// The link of `endpoint` (given as `flag`), checked against `tls`: an encrypted link
+/// (`quic/`, `tls/`) needs the certificates, and the certificates an encrypted link.
+fn link_of(flag: &'static str, endpoint: &str, tls: bool) -> Result<Link, CredentialsError> {
+    let (link, _) = endpoint_parts(flag, endpoint)?;
+    if link.encrypted() == tls {
+        return Ok(link);
     }
     Err(CredentialsError::Endpoint {
         flag,
@@ -186,27 +178,23 @@ fn link_of(flag: &'static str, endpoint: &str, tls: bool) -> Result<String, Cred
         reason: if tls {
             "with --tls the link is quic/ (or tls/)".into()
         } else {
-            format!("a {proto}/ link needs --tls (certificates)")
+            format!("a {link}/ link needs --tls (certificates)")
         },
     })
 }
 
-/// The link protocol and host of an endpoint `proto/host:port[?..][#..]`.
-fn endpoint_parts(
-    flag: &'static str,
-    endpoint: &str,
-) -> Result<(String, String), CredentialsError> {
+/// The link and host of an endpoint `link/host:port[?..][#..]`.
+fn endpoint_parts(flag: &'static str, endpoint: &str) -> Result<(Link, String), CredentialsError> {
     let err = |reason: &str| CredentialsError::Endpoint {
         flag,
         endpoint: endpoint.to_string(),
         reason: reason.to_string(),
     };
-    let (proto, rest) = endpoint
+    let (name, rest) = endpoint
         .split_once('/')
         .ok_or_else(|| err("not an endpoint: expected tcp/, quic/ or tls/HOST:PORT"))?;
-    if !LINKS.contains(&proto) {
-        return Err(err("only tcp/, quic/ and tls/ endpoints are built in"));
-    }
+    let link =
+        Link::named(name).ok_or_else(|| err("only tcp/, quic/ and tls/ endpoints are built in"))?;
     let address = rest.split(['?', '#']).next().unwrap_or_default();
     let (host, port) = address
         .rsplit_once(':')
@@ -218,14 +206,14 @@ fn endpoint_parts(
     if host.is_empty() {
         return Err(err("no host"));
     }
-    Ok((proto.to_string(), host.to_string()))
+    Ok((link, host.to_string()))
 }
 
 impl FleetSpec {
     /// Checks the endpoints against each other and against `tls`.
     pub fn validate(&self) -> Result<(), CredentialsError> {
         let link = link_of("--listen", &self.listen, self.tls)?;
-        validate_connect(&self.connect, &link)
+        validate_connect(&self.connect, link)
     }
 
     /// Every role: the planner, the operator, then the robots in the order given.
@@ -244,13 +232,12 @@ fn no_connect() -> CredentialsError {
 }
 
 /// Checks the endpoints clients dial: at least one, each on the router's link `link`.
-fn validate_connect(connect: &[String], link: &str) -> Result<(), CredentialsError> {
+fn validate_connect(connect: &[String], link: Link) -> Result<(), CredentialsError> {
     if connect.is_empty() {
         return Err(no_connect());
     }
     for c in connect {
-        let (proto, _) = endpoint_parts("--connect", c)?;
-        if proto != link {
+        if endpoint_parts("--connect", c)?.0 != link {
             return Err(CredentialsError::Endpoint {
                 flag: "--connect",
                 endpoint: c.clone(),
@@ -267,9 +254,9 @@ pub fn default_listen(tls: bool, connect: &[String]) -> String {
     let given = connect
         .first()
         .and_then(|c| endpoint_parts("--connect", c).ok())
-        .map(|(proto, _)| proto);
-    let link = given.unwrap_or_else(|| if tls { "quic" } else { "tcp" }.to_string());
-    format!("{link}/0.0.0.0:7447")
+        .map(|(link, _)| link);
+    let link = given.unwrap_or(if tls { Link::Quic } else { Link::Tcp });
+    link.endpoint("0.0.0.0:7447")
 }
 
 /// Where clients dial when none is given: the listen endpoint itself, unless it listens on
@@ -1042,7 +1029,7 @@ mod tests {
         }
         assert_eq!(
             endpoint_parts("--connect", "tls/[::1]:7447?iface=eth0").expect("ipv6"),
-            ("tls".into(), "::1".into())
+            (Link::Tls, "::1".into())
         );
     }
 

@@ -3,7 +3,7 @@
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use fleet_glue::flags::{parse_pose, parse_xy};
-use fleet_glue::{shutdown_signal, ZenohArgs};
+use fleet_glue::{shutdown_signal, Link, ZenohArgs};
 use fleet_sim::world::World;
 use planner_core::choice::Choice;
 use planner_core::perception::{
@@ -632,7 +632,7 @@ fn run_fleet_credentials(args: CredentialsArgs) -> Result<()> {
         valid_days: args.valid_days,
     };
     let written = creds::generate_into(&args.out, &spec, args.force)?;
-    if spec.listen.starts_with("tls/") {
+    if Link::of(&spec.listen) == Some(Link::Tls) {
         tracing::warn!(listen = %spec.listen, "{}", creds::TLS_LINK_WARNING);
     }
     print_fleet_files(&args.out, &written);

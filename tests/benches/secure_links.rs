@@ -6,6 +6,7 @@
 //!
 //!     cargo bench -p system-tests --bench secure_links [-- --rounds N --seconds S --with-tls]
 
+use fleet_glue::Link;
 use fleet_sim::sim::Simulator;
 use planner_server::netsim::AgentFleet;
 use planner_server::server::ServerSettings;
@@ -18,7 +19,7 @@ use system_tests::{within, world, Credentials, Planner};
 const IDS: [&str; 3] = ["tb3_0", "tb3_1", "tb3_2"];
 
 /// One round on one kind of link: the latencies of every command applied in `seconds`.
-async fn round(link: &'static str, seconds: f64) -> Vec<u64> {
+async fn round(link: Link, seconds: f64) -> Vec<u64> {
     let creds = Credentials::generate(&IDS, "fleet", link);
     let router = creds.router().await;
     let planner = Planner::start_with(
@@ -73,10 +74,10 @@ fn main() {
         .expect("runtime");
     // tcp/ is the baseline; quic/ is what `--tls` generates; tls/ (TLS over TCP) only with
     // --with-tls, as it can drop a link or crash the run (eclipse-zenoh/zenoh#2557).
-    const LINKS: [(&str, &str); 3] = [
-        ("tcp", "tcp + user/password + ACL"),
-        ("quic", "quic + mTLS + user/password + ACL"),
-        ("tls", "tls + mTLS + user/password + ACL"),
+    const LINKS: [(Link, &str); 3] = [
+        (Link::Tcp, "tcp + user/password + ACL"),
+        (Link::Quic, "quic + mTLS + user/password + ACL"),
+        (Link::Tls, "tls + mTLS + user/password + ACL"),
     ];
     let with_tls = args.iter().any(|a| a == "--with-tls");
     let links = &LINKS[..if with_tls { 3 } else { 2 }];

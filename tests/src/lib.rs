@@ -3,6 +3,7 @@
 //! of its own, an agent loop on a task of its own, and a fleet's generated credentials.
 
 use fleet_glue::flags::{open_on_free_loopback_port, Mode, ZenohArgs};
+use fleet_glue::Link;
 use fleet_sim::world::World;
 use planner_server::server::{serve, ServerSettings};
 use proto::clock::MonotonicClock;
@@ -84,52 +85,55 @@ impl Router {
 /// their own that goes with the value.
 #[derive(Debug)]
 pub struct Credentials {
-    pub dir: PathBuf,
-    /// The link protocol: `tcp`, or with certificates `quic` or `tls`.
-    pub link: &'static str,
-    /// Removes `dir` when the credentials are dropped.
-    _tmp: tempfile::TempDir,
+    /// The link: tcp/, or with certificates quic/ or tls/.
+    pub link: Link,
+    /// The folder of the files, removed when the credentials are dropped.
+    dir: tempfile::TempDir,
 }
 
 impl Credentials {
-    /// Generates the files of a fleet of `robots` under `prefix` on the link protocol `link`
-    /// (`tcp`, or `quic` or `tls` with certificates, as `--tls` makes). The endpoints
+    /// Generates the files of a fleet of `robots` under `prefix` on `link` (with
+    /// certificates, as `--tls` makes them, when the link is encrypted). The endpoints
     /// written in them are placeholders: [`Self::router`] and [`Self::role`] replace them
     /// with the test router's.
-    pub fn generate(robots: &[&str], prefix: &str, link: &'static str) -> Self {
+    pub fn generate(robots: &[&str], prefix: &str, link: Link) -> Self {
         use planner_server::credentials::{self, FleetSpec};
         let tmp = tempfile::Builder::new()
             .prefix("fleet-creds-")
             .tempdir()
             .expect("temp dir");
-        let dir = tmp.path().to_path_buf();
         let robots: Vec<String> = robots.iter().map(|r| r.to_string()).collect();
         let spec = FleetSpec {
             robots: credentials::parse_robots(&robots).expect("robot ids"),
             keys: proto::keys::Keys::new(prefix).expect("prefix"),
-            listen: format!("{link}/127.0.0.1:7447"),
-            connect: vec![format!("{link}/127.0.0.1:7447")],
-            tls: link != "tcp",
-            users_file_on_router: dir.join(credentials::USERS_FILE).display().to_string(),
+            listen: link.endpoint("127.0.0.1:7447"),
+            connect: vec![link.endpoint("127.0.0.1:7447")],
+            tls: link.encrypted(),
+            users_file_on_router: tmp
+                .path()
+                .join(credentials::USERS_FILE)
+                .display()
+                .to_string(),
             valid_days: 1,
         };
-        credentials::generate_into(&dir, &spec, false).expect("credentials");
-        Self {
-            dir,
-            link,
-            _tmp: tmp,
-        }
+        credentials::generate_into(tmp.path(), &spec, false).expect("credentials");
+        Self { link, dir: tmp }
+    }
+
+    /// The folder the files are in.
+    pub fn dir(&self) -> &std::path::Path {
+        self.dir.path()
     }
 
     pub fn file(&self, name: &str) -> PathBuf {
-        self.dir.join(name)
+        self.dir().join(name)
     }
 
     /// The router, loaded from the generated `router.json5`.
     pub async fn router(&self) -> Router {
         Router::start_with(ZenohArgs {
             config: Some(self.file("router.json5")),
-            listen: vec![format!("{}/127.0.0.1:0", self.link)],
+            listen: vec![self.link.endpoint("127.0.0.1:0")],
             no_multicast_scouting: true,
             ..ZenohArgs::default()
         })

@@ -5,6 +5,7 @@
 //! the generator chooses with certificates).
 
 use fleet_glue::flags::{Mode, TransportError, ZenohArgs};
+use fleet_glue::Link;
 use fleet_sim::sim::Simulator;
 use planner_server::netsim::AgentFleet;
 use planner_server::server::{query_status_until_answered, send_goal, ServerSettings};
@@ -132,7 +133,7 @@ async fn status_replies(session: &zenoh::Session) -> usize {
 
 /// Every role tries every key it must not use, after the same role's allowed traffic has
 /// been seen to pass (so that silence means refusal, not a route not yet up).
-async fn every_role_is_held_to_its_own_keys(link: &'static str) {
+async fn every_role_is_held_to_its_own_keys(link: Link) {
     let creds = Credentials::generate(&["tb3_0", "tb3_1"], "fleet", link);
     let router = creds.router().await;
     let role = |f: &str| creds.role(f, &router);
@@ -360,12 +361,12 @@ async fn every_role_is_held_to_its_own_keys(link: &'static str) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn every_role_is_held_to_its_own_keys_over_tcp() {
-    every_role_is_held_to_its_own_keys("tcp").await;
+    every_role_is_held_to_its_own_keys(Link::Tcp).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn every_role_is_held_to_its_own_keys_over_quic() {
-    every_role_is_held_to_its_own_keys("quic").await;
+    every_role_is_held_to_its_own_keys(Link::Quic).await;
 }
 
 /// A generated config with `edit` applied, written beside it as `name`.
@@ -397,7 +398,7 @@ async fn refused(args: &ZenohArgs, what: &str) {
     }
 }
 
-async fn secrets_are_checked(link: &'static str) {
+async fn secrets_are_checked(link: Link) {
     let creds = Credentials::generate(&["tb3_0", "tb3_1"], "fleet", link);
     rotation_locks_out_the_old_file(&creds).await;
     let router = creds.router().await;
@@ -416,7 +417,7 @@ async fn secrets_are_checked(link: &'static str) {
             .remove("auth");
     });
     refused(&creds.config_args(nameless, &router), "no credentials").await;
-    if link == "tcp" {
+    if link == Link::Tcp {
         let plain = ZenohArgs::loopback(Mode::Client, std::slice::from_ref(&router.endpoint), &[]);
         refused(&plain, "a client with no config at all").await;
         router.session.close().await.expect("router closes");
@@ -490,7 +491,7 @@ async fn rotation_locks_out_the_old_file(creds: &Credentials) {
     let old = creds.file("old-robot-tb3_1.json5");
     std::fs::copy(creds.file("robot-tb3_1.json5"), &old).expect("copy");
     let robot = RobotId::new("tb3_1").expect("id");
-    planner_server::credentials::rotate_into(&creds.dir, &robot, 1).expect("rotates");
+    planner_server::credentials::rotate_into(creds.dir(), &robot, 1).expect("rotates");
     let router = creds.router().await;
     refused(
         &creds.config_args(old, &router),
@@ -506,12 +507,12 @@ async fn rotation_locks_out_the_old_file(creds: &Credentials) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn wrong_and_missing_secrets_are_refused_over_tcp() {
-    secrets_are_checked("tcp").await;
+    secrets_are_checked(Link::Tcp).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn wrong_missing_and_borrowed_secrets_are_refused_over_quic() {
-    secrets_are_checked("quic").await;
+    secrets_are_checked(Link::Quic).await;
 }
 
 /// The whole fleet on the generated files: a planner, three agents, the operator's goals and
@@ -519,7 +520,7 @@ async fn wrong_missing_and_borrowed_secrets_are_refused_over_quic() {
 ///
 /// With `planner_is_router` the planner serves on the router's own session (`planner-server
 /// serve --config router.json5`): its own traffic is local, the robots' passes the ACL.
-async fn the_fleet_drives_on_its_generated_files(link: &'static str, planner_is_router: bool) {
+async fn the_fleet_drives_on_its_generated_files(link: Link, planner_is_router: bool) {
     let ids = ["tb3_0", "tb3_1", "tb3_2"];
     let creds = Credentials::generate(&ids, "fleet", link);
     let router = creds.router().await;
@@ -604,17 +605,17 @@ async fn the_fleet_drives_on_its_generated_files(link: &'static str, planner_is_
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn the_fleet_drives_on_its_generated_files_over_tcp() {
-    the_fleet_drives_on_its_generated_files("tcp", false).await;
+    the_fleet_drives_on_its_generated_files(Link::Tcp, false).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn the_fleet_drives_on_its_generated_files_over_quic() {
-    the_fleet_drives_on_its_generated_files("quic", false).await;
+    the_fleet_drives_on_its_generated_files(Link::Quic, false).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn the_fleet_drives_over_quic_with_the_planner_as_its_router() {
-    the_fleet_drives_on_its_generated_files("quic", true).await;
+    the_fleet_drives_on_its_generated_files(Link::Quic, true).await;
 }
 
 /// Counts the samples that arrive on `key`: probes (the `OK` payload) and frames of `len`
@@ -669,7 +670,7 @@ async fn flood(session: zenoh::Session, key: &'static str, n: usize, len: usize,
 /// with both cores kept busy by other work. CI had crashed twice in the tests that used
 /// `tls/` (`secure_fleet` on 2026-12-17, `credentials_cli` on 2026-12-18, in
 /// `rustls::Error::clone` under `ConnectionCommon::write`).
-async fn a_link_carries_traffic_both_ways_at_once(link: &'static str) {
+async fn a_link_carries_traffic_both_ways_at_once(link: Link) {
     const FRAMES: usize = 6_000;
     const SCAN_BYTES: usize = 2_048;
     const CMD_BYTES: usize = 200;
@@ -747,12 +748,12 @@ async fn a_link_carries_traffic_both_ways_at_once(link: &'static str) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_link_carries_traffic_both_ways_at_once_over_tcp() {
-    a_link_carries_traffic_both_ways_at_once("tcp").await;
+    a_link_carries_traffic_both_ways_at_once(Link::Tcp).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_link_carries_traffic_both_ways_at_once_over_quic() {
-    a_link_carries_traffic_both_ways_at_once("quic").await;
+    a_link_carries_traffic_both_ways_at_once(Link::Quic).await;
 }
 
 /// The fault the generator's warning names, kept runnable: `cargo test -p system-tests --test
@@ -760,5 +761,5 @@ async fn a_link_carries_traffic_both_ways_at_once_over_quic() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 #[ignore = "zenoh 1.10's tls/ link drops or crashes under traffic both ways (eclipse-zenoh/zenoh#2557)"]
 async fn a_link_carries_traffic_both_ways_at_once_over_tls() {
-    a_link_carries_traffic_both_ways_at_once("tls").await;
+    a_link_carries_traffic_both_ways_at_once(Link::Tls).await;
 }

@@ -3,6 +3,8 @@
 
 use std::path::PathBuf;
 
+use crate::Link;
+
 /// How this process takes part in the Zenoh network.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum Mode {
@@ -205,15 +207,14 @@ const FREE_PORT_ATTEMPTS: usize = 8;
 pub async fn open_on_free_loopback_port(
     args: &ZenohArgs,
 ) -> Result<(zenoh::Session, String), TransportError> {
-    let link = match args.listen.first() {
-        Some(e) if e.starts_with("tls/") => "tls",
-        Some(e) if e.starts_with("quic/") => "quic",
-        _ => "tcp",
-    };
+    let link = args
+        .listen
+        .first()
+        .and_then(|e| Link::of(e))
+        .unwrap_or(Link::Tcp);
     let mut last = None;
     for _ in 0..FREE_PORT_ATTEMPTS {
-        // QUIC listens on a UDP port, the others on a TCP one.
-        let free = if link == "quic" {
+        let free = if link.over_udp() {
             std::net::UdpSocket::bind("127.0.0.1:0").and_then(|s| s.local_addr())
         } else {
             std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr())
@@ -221,7 +222,7 @@ pub async fn open_on_free_loopback_port(
         let port = free
             .map_err(|e| TransportError::Open(format!("no free loopback port: {e}")))?
             .port();
-        let endpoint = format!("{link}/127.0.0.1:{port}");
+        let endpoint = link.endpoint(&format!("127.0.0.1:{port}"));
         let attempt = ZenohArgs {
             listen: vec![endpoint.clone()],
             ..args.clone()

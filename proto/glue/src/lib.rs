@@ -3,9 +3,11 @@
 //! settings files, a poison-proof mutex lock, and the planners' status query ([`status`]).
 
 pub mod flags;
+pub mod link;
 pub mod status;
 
 pub use flags::{declare_error, declared_key, Mode, TransportError, ZenohArgs};
+pub use link::Link;
 
 use serde::de::DeserializeOwned;
 use std::path::Path;
