@@ -10,7 +10,8 @@
 #
 # e.g. `deploy/bench/fleet.sh 1000 10`, or `deploy/bench/fleet.sh 200 10 --goal-ahead 100`.
 # BIN (default target/release) and FLEET_PORT (27460) change the setup; PLANNER_FLAGS are
-# added to the planner's command line.
+# added to the planner's command line; PLANNER runs another program in the planner's place
+# with the same flags (e.g. target/release/examples/zenoh_floor, the floor under any planner).
 # Build first: cargo build --release -p planner-server -p fleet-swarm
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -24,9 +25,11 @@ seconds=${2:-10}
 shift $(($# < 2 ? $# : 2))
 bin=${BIN:-target/release}
 fleet_port=${FLEET_PORT:-27460}
-for b in planner-server fleet-swarm; do
-    [ -x "$bin/$b" ] || {
-        echo "$bin/$b is missing: cargo build --release -p planner-server -p fleet-swarm" >&2
+planner_bin=${PLANNER:-$bin/planner-server}
+for b in "$planner_bin" "$bin/fleet-swarm"; do
+    [ -x "$b" ] || {
+        echo "$b is missing: cargo build --release -p planner-server -p fleet-swarm" \
+            "(and --example zenoh_floor for the floor)" >&2
         exit 1
     }
 done
@@ -40,7 +43,7 @@ out=$(mktemp -d)
 trap 'kill $(jobs -p) 2>/dev/null || true; rm -rf "$out"' EXIT
 
 # shellcheck disable=SC2086 # PLANNER_FLAGS is a list of flags
-"${core0[@]}" "$bin/planner-server" serve -m router -l "tcp/127.0.0.1:$fleet_port" \
+"${core0[@]}" "$planner_bin" serve -m router -l "tcp/127.0.0.1:$fleet_port" \
     --no-multicast-scouting ${PLANNER_FLAGS:-} >"$out/planner.log" 2>&1 &
 planner=$!
 sleep 1
