@@ -10,9 +10,11 @@
 #
 # e.g. `deploy/bench/fleet.sh 1000 10`, or `deploy/bench/fleet.sh 200 10 --goal-ahead 100`.
 # BIN (default target/release) and FLEET_PORT (27460) change the setup; PLANNER_FLAGS are
-# added to the planner's command line; PLANNER runs another program in the planner's place
-# with the same flags (e.g. target/release/examples/zenoh_floor, the floor under any planner).
-# Build first: cargo build --release -p planner-server -p fleet-swarm
+# added to the planner's command line; PLANNER runs another program in the planner's place,
+# given `serve` and the same flags (a relative path is from the repository's root), e.g.
+# target/release/examples/zenoh_floor, the floor under the planner's CPU per scan.
+# Build first: cargo build --release -p planner-server -p fleet-swarm (and for the floor
+# cargo build --release -p fleet-swarm --example zenoh_floor)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 pin=yes

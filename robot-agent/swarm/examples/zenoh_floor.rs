@@ -1,9 +1,10 @@
-//! The floor under any planner on zenoh (issue 17): a stand-in that answers every scan of a
+//! The floor under a planner on zenoh (issue 17): a stand-in that answers every scan of a
 //! `fleet-swarm` with a stop command straight from zenoh's subscriber callback, on a
-//! publisher declared before the robots arrive, and drops odometry unread. It plans nothing,
-//! hands nothing to another thread and keeps no state, so its CPU per scan is what zenoh
-//! itself costs for the planner's traffic (two frames in, one out); no planner on the same
-//! transport can spend less. `--no-answer` receives only.
+//! publisher declared before the robots arrive, and drops odometry and goals unread. It
+//! plans nothing, hands nothing to another thread and keeps no state, so its CPU per scan is
+//! what the planner's traffic costs (a scan and an odometry frame in, a command out) in
+//! zenoh and in the two codecs: what a planner on the same transport and settings spends
+//! before it plans. `--no-answer` receives only, and decodes nothing.
 //!
 //! ```text
 //! cargo build --release -p fleet-swarm --example zenoh_floor
@@ -11,6 +12,7 @@
 //! ```
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use anyhow::Result;
@@ -78,6 +80,8 @@ async fn serve(args: FloorArgs) -> Result<()> {
     }
     let publishers = Arc::new(publishers);
     let answer = !args.no_answer;
+    let robots = args.robots;
+    let warned = AtomicBool::new(false);
     let _scans = session
         .declare_subscriber(keys.all("scan"))
         .callback(move |sample| {
@@ -88,6 +92,9 @@ async fn serve(args: FloorArgs) -> Result<()> {
                 return;
             };
             let Some(publisher) = publishers.get(&scan.robot) else {
+                if !warned.swap(true, Ordering::Relaxed) {
+                    tracing::warn!(robot = %scan.robot, "not one of the {robots} robots declared at start (--robots, --id-prefix): its scans go unanswered");
+                }
                 return;
             };
             let command = Message::Command(Command {
@@ -96,7 +103,7 @@ async fn serve(args: FloorArgs) -> Result<()> {
                 epoch: scan.epoch,
                 scan_seq: scan.seq,
                 scan_stamp_ns: scan.stamp_ns,
-                deadline_ns: scan.stamp_ns + DEADLINE_MS * 1_000_000,
+                deadline_ns: scan.stamp_ns.saturating_add(DEADLINE_MS * 1_000_000),
                 v_mps: 0.0,
                 omega_radps: 0.0,
                 release: false,
@@ -107,11 +114,16 @@ async fn serve(args: FloorArgs) -> Result<()> {
         })
         .await
         .map_err(|e| anyhow::anyhow!("declaring the scan subscriber: {e}"))?;
-    let _odom = session
-        .declare_subscriber(keys.all("odom"))
-        .callback(|_| {})
-        .await
-        .map_err(|e| anyhow::anyhow!("declaring the odometry subscriber: {e}"))?;
+    // The planner's other subscriptions that carry traffic while the fleet drives.
+    let mut ignored = Vec::new();
+    for leaf in ["odom", "goal"] {
+        let subscriber = session
+            .declare_subscriber(keys.all(leaf))
+            .callback(|_| {})
+            .await
+            .map_err(|e| anyhow::anyhow!("declaring the {leaf} subscriber: {e}"))?;
+        ignored.push(subscriber);
+    }
     tokio::signal::ctrl_c().await?;
     session
         .close()
