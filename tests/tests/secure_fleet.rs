@@ -19,6 +19,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use system_tests::{wait_for, within, world, Credentials, Planner};
+use zenoh::qos::CongestionControl;
 
 async fn open(args: &ZenohArgs, who: &str) -> zenoh::Session {
     within(Duration::from_secs(15), who, args.open())
@@ -643,24 +644,57 @@ async fn counter(
     (probes, frames, sub)
 }
 
-/// Puts `n` frames of `len` bytes on `key`, 1 ms apart in bursts of `burst`, with the
-/// fleet's own congestion control (a frame that finds the queue full is dropped).
-async fn flood(session: zenoh::Session, key: &'static str, n: usize, len: usize, burst: usize) {
+/// How a test floods a link: `frames` each way, paced or not, with a congestion control.
+#[derive(Clone, Copy, Debug)]
+struct Flood {
+    frames: usize,
+    /// Frames put back to back before a 1 ms tick; `None`: as fast as the puts return.
+    burst: Option<usize>,
+    congestion: CongestionControl,
+    /// The share of frames that must arrive each way, in percent.
+    arrive_pct: usize,
+}
+
+impl Flood {
+    /// The fleet's own traffic, a hundred robots' worth: 2000 frames a second for 3 s,
+    /// dropped when a queue is full, as scans and commands are.
+    const FLEET: Flood = Flood {
+        frames: 6_000,
+        burst: Some(2),
+        congestion: CongestionControl::Drop,
+        arrive_pct: 95,
+    };
+    /// What the fleet sends with `Block` (declarations, liveliness, status replies), at the
+    /// worst: unpaced both ways, so that each queue fills and every put waits for room.
+    /// Nothing may be lost.
+    const BLOCKING: Flood = Flood {
+        frames: 20_000,
+        burst: None,
+        congestion: CongestionControl::Block,
+        arrive_pct: 100,
+    };
+}
+
+/// Puts `flood.frames` frames of `len` bytes on `key`, as `flood` says.
+async fn flood(session: zenoh::Session, key: &'static str, len: usize, flood: Flood) {
     let frame = vec![0x5a_u8; len];
     let mut tick = tokio::time::interval(Duration::from_millis(1));
-    for k in 0..n {
-        if k % burst == 0 {
+    for k in 0..flood.frames {
+        if flood.burst.is_some_and(|b| k % b == 0) {
             tick.tick().await;
         }
-        session.put(key, frame.clone()).await.expect("put");
+        session
+            .put(key, frame.clone())
+            .congestion_control(flood.congestion)
+            .await
+            .expect("put");
     }
 }
 
 /// One robot's link carries scans in and commands out at the same moment, as every link of a
-/// fleet does, a hundred times as often as one robot: 2 kB scans up and 200 B commands down,
-/// 2000 of each a second for 3 s. Nearly every frame arrives (at least 95%: a frame that
-/// finds a queue full on a loaded machine is dropped, as the fleet's are), and the link is
-/// still up afterwards: a probe each way passes.
+/// fleet does: 2 kB scans up and 200 B commands down, flooded as `how` says. At least
+/// `how.arrive_pct` of the frames arrive each way, and the link is still up afterwards: a
+/// probe each way passes.
 ///
 /// zenoh 1.10's `tls/` link fails this (eclipse-zenoh/zenoh#2557): it reads and writes one
 /// rustls connection from two threads without a lock, and the writer finds the state the
@@ -670,8 +704,7 @@ async fn flood(session: zenoh::Session, key: &'static str, n: usize, len: usize,
 /// with both cores kept busy by other work. CI had crashed twice in the tests that used
 /// `tls/` (`secure_fleet` on 2026-12-17, `credentials_cli` on 2026-12-18, in
 /// `rustls::Error::clone` under `ConnectionCommon::write`).
-async fn a_link_carries_traffic_both_ways_at_once(link: Link) {
-    const FRAMES: usize = 6_000;
+async fn a_link_carries_traffic_both_ways_at_once(link: Link, how: Flood) {
     const SCAN_BYTES: usize = 2_048;
     const CMD_BYTES: usize = 200;
     let creds = Credentials::generate(&["tb3_0"], "fleet", link);
@@ -706,39 +739,28 @@ async fn a_link_carries_traffic_both_ways_at_once(link: Link) {
         })
     };
     probe("routes up before the flood").await;
-    let up = tokio::spawn(flood(
-        robot.clone(),
-        "fleet/tb3_0/scan",
-        FRAMES,
-        SCAN_BYTES,
-        2,
-    ));
-    let down = tokio::spawn(flood(
-        planner.clone(),
-        "fleet/tb3_0/cmd",
-        FRAMES,
-        CMD_BYTES,
-        2,
-    ));
+    let up = tokio::spawn(flood(robot.clone(), "fleet/tb3_0/scan", SCAN_BYTES, how));
+    let down = tokio::spawn(flood(planner.clone(), "fleet/tb3_0/cmd", CMD_BYTES, how));
     within(Duration::from_secs(60), "both floods sent", async {
         up.await.expect("scans sent");
         down.await.expect("commands sent");
     })
     .await;
     let arrived = || (scans.load(Ordering::Relaxed), cmds.load(Ordering::Relaxed));
-    let enough = FRAMES * 95 / 100;
+    let frames = how.frames;
+    let enough = frames * how.arrive_pct / 100;
     // The last frames may still be on their way.
     let _ = tokio::time::timeout(Duration::from_secs(5), async {
-        while arrived() != (FRAMES, FRAMES) {
+        while arrived() != (frames, frames) {
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
     })
     .await;
     let (up_n, down_n) = arrived();
-    eprintln!("{link}: of {FRAMES} frames each way, {up_n} scans and {down_n} commands arrived");
+    eprintln!("{link}: of {frames} frames each way, {up_n} scans and {down_n} commands arrived");
     assert!(
         up_n >= enough && down_n >= enough,
-        "{link}: of {FRAMES} frames each way only {up_n} scans and {down_n} commands arrived: a link dropped"
+        "{link}: of {frames} frames each way only {up_n} scans and {down_n} commands arrived: a link dropped"
     );
     probe("the link still up after the flood").await;
     let _ = robot.close().await;
@@ -748,12 +770,32 @@ async fn a_link_carries_traffic_both_ways_at_once(link: Link) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_link_carries_traffic_both_ways_at_once_over_tcp() {
-    a_link_carries_traffic_both_ways_at_once(Link::Tcp).await;
+    a_link_carries_traffic_both_ways_at_once(Link::Tcp, Flood::FLEET).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_link_carries_blocking_floods_both_ways_over_tcp() {
+    a_link_carries_traffic_both_ways_at_once(Link::Tcp, Flood::BLOCKING).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_link_carries_traffic_both_ways_at_once_over_quic() {
-    a_link_carries_traffic_both_ways_at_once(Link::Quic).await;
+    a_link_carries_traffic_both_ways_at_once(Link::Quic, Flood::FLEET).await;
+}
+
+/// zenoh 1.10's `quic/` link under `Block` floods both ways: the router closes both of its
+/// transports at the same instant after `wait_before_close` (5 s: "Unable to push non
+/// droppable network message ... Closing transport!"): in 5 of 6 runs on this VM on
+/// 2026-12-23 (684 to 11 037 of 20 000 frames arrived one way), where `tcp/` carried every
+/// frame in 5 of 5, and 3 of 3 with both cores kept busy. Opening every session from a tokio
+/// runtime of its own, so that quinn's endpoint drivers do not share threads with the
+/// blocked puts, failed the same way: the cause is not that. The fleet's scans and commands are `Drop`, so this is not their
+/// fault; what it sends with `Block` is a few frames. Kept runnable: `cargo test -p
+/// system-tests --test secure_fleet -- --ignored blocking`.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+#[ignore = "zenoh 1.10's quic/ transport closes under Block floods both ways (see its doc)"]
+async fn a_link_carries_blocking_floods_both_ways_over_quic() {
+    a_link_carries_traffic_both_ways_at_once(Link::Quic, Flood::BLOCKING).await;
 }
 
 /// The fault the generator's warning names, kept runnable: `cargo test -p system-tests --test
@@ -761,5 +803,5 @@ async fn a_link_carries_traffic_both_ways_at_once_over_quic() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 #[ignore = "zenoh 1.10's tls/ link drops or crashes under traffic both ways (eclipse-zenoh/zenoh#2557)"]
 async fn a_link_carries_traffic_both_ways_at_once_over_tls() {
-    a_link_carries_traffic_both_ways_at_once(Link::Tls).await;
+    a_link_carries_traffic_both_ways_at_once(Link::Tls, Flood::FLEET).await;
 }
