@@ -22,7 +22,7 @@ use proto::keys::Keys;
 use proto::msg::{self, Command, Message};
 use proto::{PlannerId, RobotId};
 
-/// Answers every scan with a stop command from zenoh's callback: zenoh's own cost per scan.
+/// Answers every scan with a stop command from zenoh's callback, planning nothing.
 #[derive(Parser, Debug)]
 struct FloorArgs {
     /// Ignored: lets `deploy/bench/fleet.sh` start this in place of `planner-server serve`.
@@ -37,7 +37,7 @@ struct FloorArgs {
     /// Key prefix of the fleet.
     #[arg(long, default_value = "fleet")]
     prefix: String,
-    /// Receive scans and odometry, answer nothing.
+    /// Receive scans, odometry and goals; decode and answer nothing.
     #[arg(long)]
     no_answer: bool,
     /// More log output (-v info, -vv debug, -vvv trace).
