@@ -13,7 +13,6 @@
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 
 use anyhow::Result;
 use clap::Parser;
@@ -78,7 +77,6 @@ async fn serve(args: FloorArgs) -> Result<()> {
             .map_err(|e| anyhow::anyhow!("declaring the command publisher of {robot}: {e}"))?;
         publishers.insert(robot, publisher);
     }
-    let publishers = Arc::new(publishers);
     let answer = !args.no_answer;
     let robots = args.robots;
     let warned = AtomicBool::new(false);
