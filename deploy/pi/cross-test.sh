@@ -9,10 +9,11 @@
 #  1. installs what is missing, and only that: the rustup target aarch64-unknown-linux-gnu,
 #     the cross linker and C library (gcc-aarch64-linux-gnu, libc6-dev-arm64-cross), qemu-user,
 #     python3 (apt-get, as root or through sudo);
-#  2. cargo build --profile pi -p robot-agent --target aarch64-unknown-linux-gnu (linker from
+#  2. cargo build --profile pi -p robot-agent --no-default-features (no emulator) --target
+#     aarch64-unknown-linux-gnu (linker from
 #     .cargo/config.toml) and cargo build --release -p planner-server -p robot-agent, --locked;
 #  3. starts `planner-server serve` as the router on a loopback port, runs the aarch64
-#     `robot-agent run --driver sim` on deploy/worlds/paper.toml under
+#     `robot-agent run --driver sim` on the built-in `paper` world under
 #     `qemu-aarch64 -L /usr/aarch64-linux-gnu` as its client, polls `planner-server status
 #     --json` until tb3_0 is at its goal (TIMEOUT_S, default 120 s: qemu is slow), then
 #     SIGTERMs the agent (it stops the robot and prints its summary) and the planner.
@@ -25,7 +26,7 @@ cd "$(dirname "$0")/../.."
 
 target=aarch64-unknown-linux-gnu
 sysroot=/usr/aarch64-linux-gnu
-world=deploy/worlds/paper.toml
+world=paper
 robot=tb3_0
 timeout_s=${TIMEOUT_S:-120}
 export CARGO_TERM_COLOR=${CARGO_TERM_COLOR:-never}
@@ -75,7 +76,7 @@ x86_agent=$target_dir/release/robot-agent
 
 # ---- 2. builds
 t=$(now)
-cargo build --profile pi -p robot-agent --target "$target" --bin robot-agent --locked \
+cargo build --profile pi -p robot-agent --no-default-features --target "$target" --bin robot-agent --locked \
     || fail "cross-build of robot-agent for $target (profile pi)"
 pi_build_s=$(secs "$t" "$(now)")
 t=$(now)

@@ -15,10 +15,10 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-/// A world file shipped in `deploy/worlds/`.
+/// A world file of fleet-sim's `worlds/`.
 pub fn world(name: &str) -> World {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../deploy/worlds")
+        .join("../proto/fleet-sim/worlds")
         .join(name);
     World::from_file(&path).expect("world file")
 }

@@ -4,7 +4,7 @@
 use fleet_glue::flags::open_on_free_loopback_port;
 use fleet_glue::flags::ZenohArgs;
 use planner_server::server::ServerSettings;
-use robot_agent::agent::AgentSettings;
+use robot_agent::settings::AgentFile;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -25,8 +25,8 @@ fn planner_toml_lists_the_defaults() {
 #[test]
 fn agent_toml_lists_the_defaults() {
     let text = std::fs::read_to_string(deploy("agent.toml")).expect("agent.toml");
-    let settings: AgentSettings = toml::from_str(&text).expect("agent.toml parses");
-    assert_eq!(settings, AgentSettings::default());
+    let settings: AgentFile = toml::from_str(&text).expect("agent.toml parses");
+    assert_eq!(settings, AgentFile::default());
     settings.validate().expect("valid");
 }
 

@@ -9,7 +9,7 @@ use std::path::Path;
 
 fn world(name: &str) -> World {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../deploy/worlds")
+        .join("../proto/fleet-sim/worlds")
         .join(name);
     World::from_file(&path).expect("shipped world is valid")
 }

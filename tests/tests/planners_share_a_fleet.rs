@@ -93,7 +93,7 @@ async fn share_a_fleet(routers: &[&Router], router_of: impl Fn(&str) -> usize) {
         planners.insert(id, Planner::start(on(id), &planner(id)).await);
     }
     let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/scans/paper_360.json"),
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../proto/fleet-sim/scans/paper_360.json"),
     )
     .expect("scan file");
     let file: ScanFile = serde_json::from_str(&text).expect("scan file");

@@ -1,5 +1,5 @@
 //! The default configuration on the situations that break robots: every hand-made world of
-//! `deploy/worlds/structured/` (rooms whose walls meet, doorways, wall ends, L and U
+//! fleet-sim's `worlds/structured/` (rooms whose walls meet, doorways, wall ends, L and U
 //! furniture, a pole, a chair, robot swaps and passes) must be driven without touching
 //! anything, every robot to its goal. Judged by the simulator's exact geometry (the Burger's
 //! outline against the obstacles and the other robots), not by the planner's own models.
@@ -17,13 +17,14 @@ use std::path::Path;
 
 use proto::clock::NoClock;
 
-fn structured_dir() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/worlds/structured")
+/// A built-in structured world.
+fn structured(name: &str) -> fleet_sim::world::World {
+    fleet_sim::world::World::open(Path::new(&format!("structured/{name}"))).expect("built in")
 }
 
 #[test]
 fn the_default_configuration_drives_every_structured_world_without_contact() {
-    let worlds = suite_worlds(&structured_dir()).expect("the suite loads");
+    let worlds = suite_worlds(None).expect("the suite loads");
     assert!(worlds.len() >= 15, "{} worlds", worlds.len());
     let runs_total: usize = worlds.iter().map(|w| w.robots.len()).sum();
     assert!(runs_total >= 30, "{runs_total} robot runs");
@@ -54,8 +55,7 @@ fn the_default_configuration_drives_every_structured_world_without_contact() {
 /// remove, kept visible so that the comparison stays honest.
 #[test]
 fn the_papers_controller_is_stuck_in_the_closed_room() {
-    let world = fleet_sim::world::World::from_file(&structured_dir().join("closed_room.toml"))
-        .expect("world loads");
+    let world = structured("closed_room");
     let config = SimConfig {
         max_time_s: 20.0,
         perception: PerceptionSettings {
@@ -85,8 +85,7 @@ fn a_blank_lidar_beside_walls_stops_the_robot_and_an_open_field_does_not() {
     use planner_core::safety::QpStatus;
     use planner_server::sim::Lockstep;
 
-    let world = fleet_sim::world::World::from_file(&structured_dir().join("l_corner.toml"))
-        .expect("world loads");
+    let world = structured("l_corner");
     let config = SimConfig {
         max_time_s: 40.0,
         ..SimConfig::default()
@@ -136,8 +135,7 @@ fn a_blank_lidar_beside_walls_stops_the_robot_and_an_open_field_does_not() {
     let runs = lockstep.finish();
     assert!(!runs[0].summary.collided && !runs[0].summary.reached);
 
-    let open = fleet_sim::world::World::from_file(&structured_dir().join("open_field.toml"))
-        .expect("world loads");
+    let open = structured("open_field");
     let runs = run(&open, &config, &NoClock).expect("valid settings");
     let s = &runs[0].summary;
     assert!(s.reached && !s.collided && s.sensor_faults == 0, "{s:?}");

@@ -15,6 +15,7 @@ use robot_agent::ros2::graph::{self, Attachment, Distro};
 use robot_agent::ros2::link::{GraphSettings, Transport};
 use robot_agent::ros2::msgs;
 use robot_agent::ros2::tb3_sim::{run_tb3_sim, LidarModel, Tb3SimSettings, Tb3SimStats};
+use robot_agent::settings::AgentFile;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use system_tests::{wait_for, within, world, AgentTask, Planner, Router};
@@ -96,7 +97,7 @@ impl RosAgent {
     async fn start(
         robot_router: &Router,
         fleet_router: &Router,
-        settings: &AgentSettings,
+        settings: &AgentFile,
         robot: &str,
         goal: [f64; 2],
         clock: MonotonicClock,
@@ -131,7 +132,7 @@ impl RosAgent {
             fleet_session,
             robot,
             driver,
-            settings.clone(),
+            settings.agent.clone(),
             clock,
             goal,
             goodbye,
@@ -159,15 +160,18 @@ fn graph(transport: Transport, distro: Distro, namespace: &str) -> GraphSettings
 
 /// Agent settings for robot `start` of a world under `prefix`: its odometry origin is its
 /// start pose, as a user measures `--initial-pose`.
-fn agent_settings(prefix: &str, graph: &GraphSettings, start: Pose2) -> AgentSettings {
-    AgentSettings {
-        prefix: prefix.into(),
+fn agent_settings(prefix: &str, graph: &GraphSettings, start: Pose2) -> AgentFile {
+    AgentFile {
+        agent: AgentSettings {
+            prefix: prefix.into(),
+            ..AgentSettings::default()
+        },
         ros2: graph.clone(),
         base: BaseSettings {
             initial_pose: [start.x_m, start.y_m, start.theta_rad],
             ..BaseSettings::default()
         },
-        ..AgentSettings::default()
+        ..AgentFile::default()
     }
 }
 
@@ -217,7 +221,7 @@ impl Chain {
             agent,
             goal,
             clock,
-            hold_ns: settings.hold_ns(),
+            hold_ns: settings.agent.hold_ns(),
         }
     }
 

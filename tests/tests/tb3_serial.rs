@@ -14,6 +14,7 @@ use proto::keys::Keys;
 use proto::RobotId;
 use robot_agent::agent::{self, AgentSettings, AgentStats};
 use robot_agent::base::BaseSettings;
+use robot_agent::settings::AgentFile;
 use robot_agent::tb3::driver::{Tb3Driver, Tb3Stats};
 use robot_agent::tb3::Tb3Settings;
 use std::sync::{Arc, Mutex};
@@ -39,7 +40,7 @@ struct Tb3Agent {
 }
 
 impl Tb3Agent {
-    async fn start(router: &Router, settings: AgentSettings, robot: &str, goal: [f64; 2]) -> Self {
+    async fn start(router: &Router, settings: AgentFile, robot: &str, goal: [f64; 2]) -> Self {
         let session = within(
             Duration::from_secs(10),
             "agent's session",
@@ -64,14 +65,14 @@ impl Tb3Agent {
                 .expect("driver dropped");
         };
         let clock = MonotonicClock::starting_now();
-        let task = AgentTask::spawn(session, robot, driver, settings, clock, goal, goodbye);
+        let task = AgentTask::spawn(session, robot, driver, settings.agent, clock, goal, goodbye);
         Self { task, tb3 }
     }
 }
 
 /// Settings for the agent: the emulator's ports, a short gyro calibration, the robot's start
 /// pose as its odometry origin.
-fn agent_settings(prefix: &str, emulator: &Tb3Emulator, model: LidarModel) -> AgentSettings {
+fn agent_settings(prefix: &str, emulator: &Tb3Emulator, model: LidarModel) -> AgentFile {
     settings_with_imu(prefix, emulator, model, false)
 }
 
@@ -81,10 +82,13 @@ fn settings_with_imu(
     emulator: &Tb3Emulator,
     model: LidarModel,
     use_imu: bool,
-) -> AgentSettings {
+) -> AgentFile {
     let start = world("paper.toml").robots[0].start;
-    AgentSettings {
-        prefix: prefix.into(),
+    AgentFile {
+        agent: AgentSettings {
+            prefix: prefix.into(),
+            ..AgentSettings::default()
+        },
         base: BaseSettings {
             initial_pose: [start.x_m, start.y_m, start.theta_rad],
             ..BaseSettings::default()
@@ -97,7 +101,7 @@ fn settings_with_imu(
             use_imu,
             ..Tb3Settings::default()
         },
-        ..AgentSettings::default()
+        ..AgentFile::default()
     }
 }
 
@@ -360,7 +364,7 @@ async fn a_board_that_stops_answering_ends_the_agent_and_the_wheels_stop() {
         &session,
         robot,
         &mut driver,
-        &settings,
+        &settings.agent,
         &clock,
         Some(goal),
         stats,

@@ -1,0 +1,705 @@
+//! The agent loop on the robot: publish scans and odometry, declare liveliness, pass every
+//! command through the [`CommandGate`], drive, and stop on its own when commands stop.
+//!
+//! The hardware sits behind [`Driver`], so a ROS 2 driver can replace the simulator without
+//! touching this loop. The robot's clock is passed in ([`Clock`]).
+
+use crate::gate::{CommandGate, GateStats, Verdict};
+use fleet_glue::{declare_error, declared_key, lock, TransportError};
+use fleet_sim::sim::Simulator;
+use fleet_sim::world::World;
+use proto::clock::Clock;
+use proto::keys::Keys;
+use proto::msg::{self, BaseReport, Goal, Message, Odom, Scan};
+use proto::{LaserScan, Pose2, RobotId};
+use serde::Deserialize;
+use std::collections::VecDeque;
+use std::future::Future;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// Odometry as a driver reports it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OdomReading {
+    pub pose: Pose2,
+    pub v_mps: f64,
+    pub omega_radps: f64,
+}
+
+/// Why a driver failed.
+#[derive(Debug, thiserror::Error)]
+pub enum DriverError {
+    #[error("driver: {0}")]
+    Failed(String),
+}
+
+/// Why the agent loop ended other than by its shutdown signal.
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    #[error(transparent)]
+    Driver(#[from] DriverError),
+}
+
+/// The robot's hardware, or a simulation of it.
+pub trait Driver: Send {
+    /// Brings the robot up to `now_ns` on its clock (a simulator integrates to it, hardware
+    /// reads its sensors). Returns a scan when a LiDAR revolution has completed.
+    fn advance(&mut self, now_ns: u64) -> Result<Option<LaserScan>, DriverError>;
+    fn odometry(&self) -> OdomReading;
+    /// The velocity to drive at from `now_ns` on. Called on every loop turn and every
+    /// command, changed or not: the driver decides what reaches the hardware.
+    fn set_velocity(
+        &mut self,
+        v_mps: f64,
+        omega_radps: f64,
+        now_ns: u64,
+    ) -> Result<(), DriverError>;
+    /// Stops the robot for good: the agent is leaving. A driver that sends commands over a
+    /// link sends the stop whatever it sent before.
+    fn stop(&mut self, now_ns: u64) -> Result<(), DriverError> {
+        self.set_velocity(0.0, 0.0, now_ns)
+    }
+    /// Notified when the driver has a scan ready, so that the agent passes it on at once
+    /// rather than at its next loop turn. `None`: scans come only at loop turns.
+    fn scan_ready(&self) -> Option<Arc<tokio::sync::Notify>> {
+        None
+    }
+    /// Why the driver does not trust the LiDAR revolution `advance` returned last, if it does
+    /// not (packets refused, a turn too slow or too fast): it travels with the scan, and the
+    /// planner answers with a stop. Drivers that cannot tell say nothing.
+    fn lidar_fault(&self) -> Option<String> {
+        None
+    }
+    /// What the base itself reports (battery, status), when the driver reads it; it travels
+    /// with the odometry to the planner's status.
+    fn base_report(&self) -> Option<BaseReport> {
+        None
+    }
+}
+
+/// A robot of a simulated world that may be shared with other robots' drivers: whichever
+/// driver advances first moves the whole world.
+#[derive(Debug)]
+pub struct SimDriver {
+    world: Arc<Mutex<Simulator>>,
+    index: usize,
+    scan_period_ns: u64,
+    next_scan_ns: u64,
+}
+
+impl SimDriver {
+    /// Robot `index` of a shared simulated world. Its first scan is at time 0.
+    pub fn new(world: Arc<Mutex<Simulator>>, index: usize) -> Self {
+        let rate_hz = lock(&world).world.lidar.rate_hz;
+        Self {
+            world,
+            index,
+            scan_period_ns: (1e9 / rate_hz).round() as u64,
+            next_scan_ns: 0,
+        }
+    }
+
+    /// A world of its own holding only robot `id` of `world`: what one agent process
+    /// simulates. Other robots of the file are other processes' business.
+    pub fn alone(world: &World, id: &RobotId, seed: u64, physics_dt_s: f64) -> Option<Self> {
+        let mut own = world.clone();
+        own.robots.retain(|r| &r.id == id);
+        if own.robots.is_empty() {
+            return None;
+        }
+        let sim = Simulator::new(own, seed, physics_dt_s);
+        Some(Self::new(Arc::new(Mutex::new(sim)), 0))
+    }
+
+    pub fn world(&self) -> &Arc<Mutex<Simulator>> {
+        &self.world
+    }
+
+    /// Which robot of the world this driver drives.
+    pub fn index(&self) -> usize {
+        self.index
+    }
+}
+
+impl Driver for SimDriver {
+    fn advance(&mut self, now_ns: u64) -> Result<Option<LaserScan>, DriverError> {
+        let mut sim = lock(&self.world);
+        let now_s = now_ns as f64 * 1e-9;
+        let half_step_s = 0.5 * sim.physics_dt_s();
+        while sim.time_s + half_step_s < now_s {
+            sim.step();
+        }
+        if now_ns < self.next_scan_ns {
+            return Ok(None);
+        }
+        // A late loop skips revolutions rather than bursting them out.
+        while self.next_scan_ns <= now_ns {
+            self.next_scan_ns += self.scan_period_ns;
+        }
+        Ok(Some(sim.scan(self.index)))
+    }
+
+    fn odometry(&self) -> OdomReading {
+        let sim = lock(&self.world);
+        let r = &sim.robots[self.index];
+        OdomReading {
+            pose: r.pose,
+            v_mps: r.command.0,
+            omega_radps: r.command.1,
+        }
+    }
+
+    fn set_velocity(
+        &mut self,
+        v_mps: f64,
+        omega_radps: f64,
+        _now_ns: u64,
+    ) -> Result<(), DriverError> {
+        lock(&self.world).set_command(self.index, v_mps, omega_radps);
+        Ok(())
+    }
+}
+
+/// Settings of the agent loop: the top-level keys of `agent.toml` (its driver tables are
+/// `robot-agent`'s); every field has a default.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AgentSettings {
+    /// Key prefix of the fleet. Default `fleet`.
+    pub prefix: String,
+    /// Longest time a command is driven without a fresh one, ms. Default 300 (1.5 LiDAR
+    /// periods at 5 Hz: one lost answer is ridden through, two stop the robot).
+    pub hold_ms: u64,
+    /// Odometry publishing rate, Hz. Default 20.
+    pub odom_rate_hz: f64,
+    /// Rate of the loop that drives the robot and checks the hold, Hz. Default 100.
+    pub control_rate_hz: f64,
+    /// How often the robot re-announces its goal, s, so that a restarted planner picks it up.
+    /// Default 1.
+    pub goal_announce_s: f64,
+    /// Shortest time between two log lines about rejected messages, s. Default 1.
+    pub reject_log_interval_s: f64,
+    /// The oldest a command's scan may be when the command arrives, ms on the robot's own
+    /// clock, whatever deadline the planner wrote. Default 200 (one LiDAR period at 5 Hz; the
+    /// planner's own deadline is 150).
+    pub max_command_age_ms: u64,
+}
+
+impl Default for AgentSettings {
+    fn default() -> Self {
+        Self {
+            prefix: "fleet".into(),
+            hold_ms: 300,
+            odom_rate_hz: 20.0,
+            control_rate_hz: 100.0,
+            goal_announce_s: 1.0,
+            reject_log_interval_s: 1.0,
+            max_command_age_ms: 200,
+        }
+    }
+}
+
+/// A refused agent setting.
+#[derive(Debug, thiserror::Error)]
+#[error("agent setting `{field}`: {reason}")]
+pub struct SettingError {
+    pub field: &'static str,
+    pub reason: String,
+}
+
+impl AgentSettings {
+    pub fn validate(&self) -> Result<(), SettingError> {
+        let positive = |field: &'static str, v: f64| {
+            proto::positive(field, v).map_err(|e| SettingError {
+                field,
+                reason: format!("must be a positive number, got {}", e.value),
+            })
+        };
+        Keys::new(&self.prefix).map_err(|e| SettingError {
+            field: "prefix",
+            reason: e.to_string(),
+        })?;
+        positive("hold_ms", self.hold_ms as f64)?;
+        positive("odom_rate_hz", self.odom_rate_hz)?;
+        positive("control_rate_hz", self.control_rate_hz)?;
+        positive("goal_announce_s", self.goal_announce_s)?;
+        positive("reject_log_interval_s", self.reject_log_interval_s)?;
+        positive("max_command_age_ms", self.max_command_age_ms as f64)?;
+        Ok(())
+    }
+
+    pub fn hold_ns(&self) -> u64 {
+        self.hold_ms.saturating_mul(1_000_000)
+    }
+}
+
+/// Stops the robot when dropped, unless the agent stopped it itself: any way out of the
+/// agent loop (an error returned with `?`, a panic unwinding) leaves the base commanded to
+/// zero.
+struct StopOnExit<'a> {
+    driver: &'a mut dyn Driver,
+    clock: &'a dyn Clock,
+    done: bool,
+}
+
+impl Drop for StopOnExit<'_> {
+    fn drop(&mut self) {
+        if !self.done {
+            if let Err(e) = self.driver.stop(self.clock.now_ns()) {
+                tracing::error!(error = %e, "could not stop the robot on the way out");
+            }
+        }
+    }
+}
+
+/// Latencies kept for the figures: the most recent ones.
+const LATENCY_WINDOW: usize = 10_000;
+
+/// What an agent has done so far; shared with whoever started it.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct AgentStats {
+    pub gate: GateStats,
+    pub scans_published: u64,
+    pub odom_published: u64,
+    /// Frames on the goal key that did not decode.
+    pub goals_undecodable: u64,
+    /// The goal the robot holds.
+    pub goal: Option<[f64; 2]>,
+    /// Robot clock of the last watchdog stop.
+    pub last_stop_ns: Option<u64>,
+    /// The velocity being driven.
+    pub velocity: (f64, f64),
+    /// The planner whose commands the gate takes.
+    pub following: Option<proto::PlannerId>,
+    /// Scan published to its command received, robot clock, ns, for applied commands (the
+    /// most recent [`LATENCY_WINDOW`]).
+    pub latencies_ns: VecDeque<u64>,
+}
+
+/// What `robot-agent run` reports when it exits, as `--json` prints it.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct AgentSummary {
+    pub robot: String,
+    pub scans_published: u64,
+    pub odom_published: u64,
+    pub gate: GateStats,
+    /// The planner followed last.
+    pub following: Option<String>,
+    /// Every command not applied (the gate's refusals summed).
+    pub rejected: u64,
+    /// Scan published to its command received, for applied commands, ms.
+    pub latency_p50_ms: f64,
+    pub latency_p99_ms: f64,
+    pub latency_max_ms: f64,
+    pub latency_samples: usize,
+}
+
+impl AgentStats {
+    /// The exit summary of robot `robot`.
+    pub fn summary(&self, robot: &RobotId) -> AgentSummary {
+        let (p50, p99, max) = self.latency_p50_p99_max_ns();
+        AgentSummary {
+            robot: robot.to_string(),
+            scans_published: self.scans_published,
+            odom_published: self.odom_published,
+            gate: self.gate,
+            following: self.following.as_ref().map(ToString::to_string),
+            rejected: self.gate.rejected(),
+            latency_p50_ms: p50 as f64 * 1e-6,
+            latency_p99_ms: p99 as f64 * 1e-6,
+            latency_max_ms: max as f64 * 1e-6,
+            latency_samples: self.latencies_ns.len(),
+        }
+    }
+
+    /// `(p50, p99, max)` of the kept latencies, ns; zeros when there are none.
+    pub fn latency_p50_p99_max_ns(&self) -> (u64, u64, u64) {
+        proto::stats::p50_p99_max(self.latencies_ns.iter().copied())
+    }
+}
+
+/// Counts events and lets one log line through per interval.
+#[derive(Debug)]
+struct LogLimiter {
+    interval_ns: u64,
+    next_ns: u64,
+    suppressed: u64,
+}
+
+impl LogLimiter {
+    fn new(interval_s: f64) -> Self {
+        Self {
+            interval_ns: (interval_s * 1e9) as u64,
+            next_ns: 0,
+            suppressed: 0,
+        }
+    }
+
+    /// `Some(n)` when a line may be logged, `n` being how many were held back before it.
+    fn allow(&mut self, now_ns: u64) -> Option<u64> {
+        if now_ns >= self.next_ns {
+            self.next_ns = now_ns.saturating_add(self.interval_ns);
+            Some(std::mem::take(&mut self.suppressed))
+        } else {
+            self.suppressed += 1;
+            None
+        }
+    }
+}
+
+/// The goal the agent holds and re-announces. `seq` orders goals from every source: the
+/// newest wins.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct HeldGoal {
+    seq: u64,
+    xy: [f64; 2],
+}
+
+type Inbox = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+/// A robot's end of the wire contract: its publishers, its subscriptions and its liveliness
+/// token (declared last, so that a planner that sees the robot can already reach it).
+#[derive(Debug)]
+pub struct RobotLink {
+    pub scan: zenoh::pubsub::Publisher<'static>,
+    pub odom: zenoh::pubsub::Publisher<'static>,
+    pub goal: zenoh::pubsub::Publisher<'static>,
+    pub commands: Inbox,
+    pub goals: Inbox,
+    /// The planners' liveliness tokens: the gate lets go of a planner when its token goes.
+    pub planners: Inbox,
+    _token: zenoh::liveliness::LivelinessToken,
+}
+
+impl RobotLink {
+    pub async fn declare(
+        session: &zenoh::Session,
+        keys: &Keys,
+        robot: &RobotId,
+    ) -> Result<Self, TransportError> {
+        // Not express: a frame still goes out at once on an idle link (zenoh waits for more
+        // only while frames keep coming), and a router carrying many robots can batch them
+        // towards the planner, one write for many.
+        let publisher = |key: String| async move {
+            let declared = declared_key(session, &key)?;
+            session
+                .declare_publisher(declared)
+                .await
+                .map_err(declare_error("publisher", &key))
+        };
+        let subscriber = |key: String| async move {
+            session
+                .declare_subscriber(key.clone())
+                .await
+                .map_err(declare_error("subscriber", &key))
+        };
+        let scan = publisher(keys.scan(robot)).await?;
+        let odom = publisher(keys.odom(robot)).await?;
+        let goal = publisher(keys.goal(robot)).await?;
+        let commands = subscriber(keys.cmd(robot)).await?;
+        let goals = subscriber(keys.goal(robot)).await?;
+        let planners_key = keys.all_planners_alive();
+        let planners = session
+            .liveliness()
+            .declare_subscriber(planners_key.clone())
+            .await
+            .map_err(declare_error("liveliness subscriber", &planners_key))?;
+        let alive_key = keys.alive(robot);
+        let token = session
+            .liveliness()
+            .declare_token(alive_key.clone())
+            .await
+            .map_err(declare_error("liveliness token", &alive_key))?;
+        Ok(Self {
+            scan,
+            odom,
+            goal,
+            commands,
+            goals,
+            planners,
+            _token: token,
+        })
+    }
+}
+
+/// Runs the agent of `robot` on `session` until `shutdown` resolves, then stops the robot.
+///
+/// `goal` is the robot's starting mission (seq 0): any goal an operator sends is newer.
+#[allow(clippy::too_many_arguments)]
+pub async fn run_agent(
+    session: &zenoh::Session,
+    robot: RobotId,
+    driver: &mut dyn Driver,
+    settings: &AgentSettings,
+    clock: &dyn Clock,
+    goal: Option<[f64; 2]>,
+    stats: Arc<Mutex<AgentStats>>,
+    shutdown: impl Future<Output = ()>,
+) -> Result<AgentStats, AgentError> {
+    let keys = Keys::new(&settings.prefix).map_err(|e| TransportError::Setting {
+        field: "prefix",
+        value: settings.prefix.clone(),
+        reason: e.to_string(),
+    })?;
+    let link = RobotLink::declare(session, &keys, &robot).await?;
+    let (scan_pub, odom_pub, goal_pub) = (&link.scan, &link.odom, &link.goal);
+    let (cmd_sub, goal_sub, planners_sub) = (&link.commands, &link.goals, &link.planners);
+    tracing::info!(%robot, prefix = %settings.prefix, hold_ms = settings.hold_ms, "agent up");
+
+    // A fresh epoch per run: answers to a previous run of this agent are refused.
+    let epoch: u64 = rand::random();
+    let mut gate = CommandGate::new(
+        robot.clone(),
+        settings.hold_ns(),
+        settings.max_command_age_ms.saturating_mul(1_000_000),
+        epoch,
+    );
+    // Whatever ends this function (its shutdown, an error, a panic), the base is stopped.
+    let mut guard = StopOnExit {
+        driver,
+        clock,
+        done: false,
+    };
+    let driver = &mut *guard.driver;
+    let mut held_goal = goal.map(|xy| HeldGoal { seq: 0, xy });
+    let mut reject_log = LogLimiter::new(settings.reject_log_interval_s);
+    let (mut scan_seq, mut odom_seq) = (0u64, 0u64);
+    let odom_period_ns = (1e9 / settings.odom_rate_hz) as u64;
+    let goal_period_ns = (settings.goal_announce_s * 1e9) as u64;
+    let (mut next_odom_ns, mut next_goal_ns) = (0u64, 0u64);
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / settings.control_rate_hz));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    tokio::pin!(shutdown);
+    let scan_ready = driver.scan_ready();
+    let scan_ready = || async {
+        match &scan_ready {
+            Some(notify) => notify.notified().await,
+            None => std::future::pending().await,
+        }
+    };
+
+    loop {
+        let turn = tokio::select! {
+            _ = &mut shutdown => break,
+            sample = cmd_sub.recv_async() => {
+                let Ok(sample) = sample else { break };
+                let now_ns = clock.now_ns();
+                let mut latency_ns = None;
+                let switches = gate.stats().planner_switches;
+                let verdict = match msg::decode(&sample.payload().to_bytes()) {
+                    Ok(Message::Command(cmd)) => {
+                        latency_ns = Some(now_ns.saturating_sub(cmd.scan_stamp_ns));
+                        Some(gate.offer(&cmd, now_ns))
+                    }
+                    _ => {
+                        gate.note_undecodable();
+                        None
+                    }
+                };
+                if gate.stats().planner_switches != switches {
+                    tracing::info!(%robot, planner = ?gate.following(), "following another planner");
+                }
+                if verdict != Some(Verdict::Applied) {
+                    if let Some(held_back) = reject_log.allow(now_ns) {
+                        let s = gate.stats();
+                        tracing::warn!(%robot, ?verdict, held_back, late = s.late, stale = s.stale,
+                            duplicate = s.duplicate, other_planner = s.other_planner, undecodable = s.undecodable,
+                            "command rejected");
+                    }
+                }
+                let (v, omega) = gate.velocity(now_ns);
+                driver.set_velocity(v, omega, now_ns)?;
+                let mut st = lock(&stats);
+                st.gate = gate.stats();
+                st.velocity = (v, omega);
+                st.following = gate.following().cloned();
+                if let (Some(Verdict::Applied), Some(l)) = (verdict, latency_ns) {
+                    if st.latencies_ns.len() == LATENCY_WINDOW {
+                        st.latencies_ns.pop_front();
+                    }
+                    st.latencies_ns.push_back(l);
+                }
+                false
+            }
+            sample = planners_sub.recv_async() => {
+                let Ok(sample) = sample else { break };
+                if sample.kind() == zenoh::sample::SampleKind::Delete {
+                    if let Some(planner) = keys.planner_of(sample.key_expr().as_str()) {
+                        tracing::info!(%robot, %planner, "planner gone");
+                        gate.planner_gone(&planner);
+                        lock(&stats).following = gate.following().cloned();
+                    }
+                }
+                false
+            }
+            sample = goal_sub.recv_async() => {
+                let Ok(sample) = sample else { break };
+                match msg::decode(&sample.payload().to_bytes()) {
+                    Ok(Message::Goal(g)) if g.robot == robot && g.x_m.is_finite() && g.y_m.is_finite() => {
+                        if held_goal.is_none_or(|h| g.seq > h.seq) {
+                            tracing::info!(%robot, x_m = g.x_m, y_m = g.y_m, seq = g.seq, "new goal");
+                            held_goal = Some(HeldGoal { seq: g.seq, xy: [g.x_m, g.y_m] });
+                            lock(&stats).goal = Some([g.x_m, g.y_m]);
+                        }
+                    }
+                    Ok(Message::Goal(_)) => {}
+                    _ => lock(&stats).goals_undecodable += 1,
+                }
+                false
+            }
+            _ = tick.tick() => true,
+            _ = scan_ready() => true,
+        };
+        if turn {
+            let now_ns = clock.now_ns();
+            let scan = driver.advance(now_ns)?;
+            let odom = driver.odometry();
+            if let Some(scan) = scan {
+                // Odometry of the scan's instant goes first, so that a planner reading
+                // the newest odometry plans from the pose the scan was taken at.
+                publish(
+                    odom_pub,
+                    &odom_message(&robot, odom_seq, now_ns, &odom, driver.base_report()),
+                )
+                .await;
+                odom_seq += 1;
+                next_odom_ns = now_ns + odom_period_ns;
+                let frame = Message::Scan(Scan {
+                    robot: robot.clone(),
+                    epoch,
+                    seq: scan_seq,
+                    stamp_ns: now_ns,
+                    scan,
+                    lidar_fault: driver.lidar_fault(),
+                });
+                // Before the put: an answer can come back before the put returns.
+                gate.published(scan_seq);
+                publish(scan_pub, &frame).await;
+                scan_seq += 1;
+            } else if now_ns >= next_odom_ns {
+                publish(
+                    odom_pub,
+                    &odom_message(&robot, odom_seq, now_ns, &odom, driver.base_report()),
+                )
+                .await;
+                odom_seq += 1;
+                next_odom_ns = now_ns + odom_period_ns;
+            }
+            if let (Some(g), true) = (held_goal, now_ns >= next_goal_ns) {
+                let frame = Message::Goal(Goal {
+                    robot: robot.clone(),
+                    seq: g.seq,
+                    x_m: g.xy[0],
+                    y_m: g.xy[1],
+                });
+                publish(goal_pub, &frame).await;
+                next_goal_ns = now_ns + goal_period_ns;
+            }
+            let (v, omega) = gate.velocity(now_ns);
+            driver.set_velocity(v, omega, now_ns)?;
+            let mut st = lock(&stats);
+            if st.gate.watchdog_stops != gate.stats().watchdog_stops {
+                tracing::warn!(%robot, "no fresh command within the hold time: robot stopped");
+            }
+            st.gate = gate.stats();
+            st.last_stop_ns = gate.last_stop_ns();
+            st.scans_published = scan_seq;
+            st.odom_published = odom_seq;
+            st.velocity = (v, omega);
+            st.goal = held_goal.map(|g| g.xy);
+        }
+    }
+    driver.stop(clock.now_ns())?;
+    guard.done = true;
+    let mut st = lock(&stats);
+    st.velocity = (0.0, 0.0);
+    st.gate = gate.stats();
+    tracing::info!(%robot, applied = st.gate.applied, rejected = st.gate.rejected(),
+        watchdog_stops = st.gate.watchdog_stops, scans = st.scans_published, "agent down");
+    Ok(st.clone())
+}
+
+fn odom_message(
+    robot: &RobotId,
+    seq: u64,
+    stamp_ns: u64,
+    odom: &OdomReading,
+    base: Option<BaseReport>,
+) -> Message {
+    Message::Odom(Odom {
+        robot: robot.clone(),
+        seq,
+        stamp_ns,
+        pose: odom.pose,
+        v_mps: odom.v_mps,
+        omega_radps: odom.omega_radps,
+        base,
+    })
+}
+
+/// Puts one frame; a failed put is logged, never fatal: the next period sends a fresh one.
+pub async fn publish(publisher: &zenoh::pubsub::Publisher<'_>, message: &Message) {
+    match msg::encode(message) {
+        Ok(bytes) => {
+            if let Err(e) = publisher.put(bytes).await {
+                tracing::warn!(key = %publisher.key_expr(), error = %e, "put failed");
+            }
+        }
+        Err(e) => tracing::error!(key = %publisher.key_expr(), error = %e, "cannot encode"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_log_limiter_lets_one_line_per_interval() {
+        let mut l = LogLimiter::new(1.0);
+        assert_eq!(l.allow(0), Some(0));
+        assert_eq!(l.allow(500_000_000), None);
+        assert_eq!(l.allow(900_000_000), None);
+        assert_eq!(l.allow(1_000_000_000), Some(2));
+    }
+
+    #[test]
+    fn settings_name_the_bad_field() {
+        let s = AgentSettings {
+            odom_rate_hz: 0.0,
+            ..Default::default()
+        };
+        let err = s.validate().expect_err("refused");
+        assert!(err.to_string().contains("odom_rate_hz"), "{err}");
+        assert!(AgentSettings::default().validate().is_ok());
+    }
+
+    #[test]
+    fn the_sim_driver_scans_at_the_lidar_rate_and_integrates_to_the_clock() {
+        let text = r#"
+            name = "one"
+            [[robots]]
+            id = "tb3_0"
+            start = [0.0, 0.0, 0.0]
+            goal = [1.0, 0.0]
+        "#;
+        let world = World::from_toml(std::path::Path::new("one.toml"), text).expect("world");
+        let id = RobotId::new("tb3_0").expect("id");
+        let mut d = SimDriver::alone(&world, &id, 0, 0.01).expect("robot in world");
+        assert!(d.advance(0).expect("advance").is_some(), "first scan at 0");
+        d.set_velocity(0.2, 0.0, 0).expect("drive");
+        let period_ns = (1e9 / world.lidar.rate_hz) as u64;
+        assert!(d.advance(period_ns / 2).expect("advance").is_none());
+        assert!(d.advance(period_ns).expect("advance").is_some());
+        let odom = d.odometry();
+        let expect_m = 0.2 * period_ns as f64 * 1e-9;
+        assert!(
+            (odom.pose.x_m - expect_m).abs() < 0.2 * 0.011,
+            "x {}",
+            odom.pose.x_m
+        );
+        let other = RobotId::new("tb3_9").expect("id");
+        assert!(SimDriver::alone(&world, &other, 0, 0.01).is_none());
+    }
+}
