@@ -82,7 +82,7 @@ fn the_papers_controller_is_stuck_in_the_closed_room() {
 #[test]
 fn a_blank_lidar_beside_walls_stops_the_robot_and_an_open_field_does_not() {
     use planner_core::planner::RobotPlanner;
-    use planner_core::safety::QpStatus;
+    use planner_core::safety::StepStatus;
     use planner_server::sim::Lockstep;
 
     let world = structured("l_corner");
@@ -107,7 +107,7 @@ fn a_blank_lidar_beside_walls_stops_the_robot_and_an_open_field_does_not() {
         let step = planner.plan(&d.scan, &d.pose, goal, &[], (t * 1e9) as u64, &NoClock);
         if t >= blank_from_s {
             assert!(
-                matches!(step.command.status, QpStatus::SensorFault(_)),
+                matches!(step.command.status, StepStatus::SensorFault(_)),
                 "at {t:.1} s: {:?}",
                 step.command
             );

@@ -3,6 +3,7 @@
 //! TurtleBot3, on it; on the fleet's side a router and the planner; the agent between them with
 //! one session on each. Every await is under a timeout, scouting is off, ports are free ones.
 
+use fleet_glue::lock_unpoisoned;
 use fleet_sim::sim::Simulator;
 use planner_server::server::ServerSettings;
 use proto::clock::{Clock, MonotonicClock};
@@ -22,10 +23,6 @@ use system_tests::{wait_for, within, world, AgentTask, Planner, Router};
 use zenoh::Wait;
 
 const MS: u64 = 1_000_000;
-
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    fleet_glue::lock(m)
-}
 
 /// A `tb3-sim` on the robot's router, in a task of its own.
 struct SimRobot {
@@ -76,7 +73,7 @@ impl SimRobot {
     }
 
     fn stats(&self) -> Tb3SimStats {
-        lock(&self.stats).clone()
+        lock_unpoisoned(&self.stats).clone()
     }
 
     async fn stop(self) {
@@ -141,7 +138,10 @@ impl RosAgent {
     }
 
     fn stats(&self) -> (AgentStats, Ros2Stats) {
-        (lock(&self.task.stats).clone(), lock(&self.ros).clone())
+        (
+            lock_unpoisoned(&self.task.stats).clone(),
+            lock_unpoisoned(&self.ros).clone(),
+        )
     }
 
     async fn stop(self) {
@@ -400,7 +400,7 @@ async fn three_namespaced_robots_share_one_graph() {
         robots.push((sim, agent));
     }
     wait_for(Duration::from_secs(90), "every robot at its goal", || {
-        let sim = lock(&shared);
+        let sim = lock_unpoisoned(&shared);
         w.robots
             .iter()
             .enumerate()
@@ -408,7 +408,7 @@ async fn three_namespaced_robots_share_one_graph() {
     })
     .await;
     {
-        let sim = lock(&shared);
+        let sim = lock_unpoisoned(&shared);
         for (i, r) in sim.robots.iter().enumerate() {
             eprintln!(
                 "{}: closest approach {:.3} m",

@@ -7,7 +7,7 @@
 //! (noise, bad CRCs, corrupt LiDAR packets) on both lines; and once with a LiDAR turning far
 //! too slowly, whose scans the driver refuses and the planner answers with stops.
 
-use fleet_glue::lock;
+use fleet_glue::lock_unpoisoned;
 use planner_server::server::{query_status_until_answered, ServerSettings};
 use proto::clock::MonotonicClock;
 use proto::keys::Keys;
@@ -173,8 +173,8 @@ impl Chain {
         tokio::time::sleep(Duration::from_millis(100)).await;
         self.planner.kill().await;
         let state = self.emulator.stop();
-        let agent = lock(&stats).clone();
-        let tb3 = lock(&tb3).clone();
+        let agent = lock_unpoisoned(&stats).clone();
+        let tb3 = lock_unpoisoned(&tb3).clone();
         (self.name, state, agent, tb3)
     }
 }

@@ -3,7 +3,6 @@
 //! plan step. No I/O, no async, no command line: settings and time are handed in, so the same
 //! code runs behind Zenoh, in simulation and in the tests.
 
-pub mod choice;
 pub mod footprint;
 pub mod memory;
 pub mod perception;

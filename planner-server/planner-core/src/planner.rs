@@ -8,8 +8,8 @@ use crate::perception::{
 };
 use crate::safety::clearance::body_center;
 use crate::safety::{
-    barrier_value, plan_command, sensor_fault_stop, Neighbour, QpStatus, SafetyCommand,
-    SafetyError, SafetySettings, SafetyWorkspace, Scene,
+    barrier_value, plan_command, sensor_fault_stop, Neighbour, SafetyCommand, SafetyError,
+    SafetySettings, SafetyWorkspace, Scene, StepStatus,
 };
 use nalgebra::Point2;
 use proto::clock::Clock;
@@ -61,19 +61,19 @@ impl PlanStep {
 }
 
 /// A QP outcome as the wire carries it (without its reason text).
-pub fn wire_status(s: &QpStatus) -> PlanStatus {
+pub fn wire_status(s: &StepStatus) -> PlanStatus {
     match s {
-        QpStatus::Solved => PlanStatus::Solved,
-        QpStatus::Infeasible => PlanStatus::Infeasible,
-        QpStatus::SolverError(_) => PlanStatus::SolverError,
-        QpStatus::AtGoal => PlanStatus::AtGoal,
-        QpStatus::SensorFault(_) => PlanStatus::SensorFault,
-        QpStatus::Stuck => PlanStatus::Stuck,
+        StepStatus::Solved => PlanStatus::Solved,
+        StepStatus::Infeasible => PlanStatus::Infeasible,
+        StepStatus::SolverError(_) => PlanStatus::SolverError,
+        StepStatus::AtGoal => PlanStatus::AtGoal,
+        StepStatus::SensorFault(_) => PlanStatus::SensorFault,
+        StepStatus::Stuck => PlanStatus::Stuck,
     }
 }
 
 /// The name of a QP outcome: [`PlanStatus::name`] of its [`wire_status`].
-pub fn status_name(s: &QpStatus) -> &'static str {
+pub fn status_name(s: &StepStatus) -> &'static str {
     wire_status(s).name()
 }
 
@@ -191,7 +191,7 @@ impl RobotPlanner {
     /// Plans on `scan`, taken at `world_from_robot` at `stamp_ns` (the robot's clock),
     /// towards `goal` (world frame, m), with the fleet's other robots as `neighbours`.
     ///
-    /// A scan that cannot be trusted gives a stop with status [`QpStatus::SensorFault`],
+    /// A scan that cannot be trusted gives a stop with status [`StepStatus::SensorFault`],
     /// never "no obstacles": inconsistent geometry, or too few valid returns with evidence
     /// that the LiDAR is blank (it never returned anything, or remembered obstacles near it
     /// return nothing any more). Too few returns without such evidence is open space: beams
@@ -330,7 +330,7 @@ impl RobotPlanner {
         )
     }
 
-    /// A stop with status [`QpStatus::SensorFault`] for `reason`, without planning: for a scan
+    /// A stop with status [`StepStatus::SensorFault`] for `reason`, without planning: for a scan
     /// that the robot's own driver does not trust. The memory is left as it was.
     pub fn refuse(&mut self, reason: String, clock: &dyn Clock) -> PlanStep {
         let start_ns = clock.now_ns();
@@ -460,7 +460,7 @@ mod tests {
     fn fault_of(scan: &LaserScan, pose: &Pose2) -> Option<String> {
         let step = planner().plan(scan, pose, [3.0, 0.0], &[], 0, &NoClock);
         match step.command.status {
-            QpStatus::SensorFault(reason) => {
+            StepStatus::SensorFault(reason) => {
                 assert_eq!((step.command.v_mps, step.command.omega_radps), (0.0, 0.0));
                 assert!(step.command.fallback);
                 Some(reason)
@@ -579,7 +579,7 @@ mod tests {
             0,
             &NoClock,
         );
-        assert_eq!(step.command.status, QpStatus::Solved);
+        assert_eq!(step.command.status, StepStatus::Solved);
         let mut t = SCAN_NS;
         let mut x = 0.0;
         let mut last = None;
@@ -597,7 +597,12 @@ mod tests {
             ));
         }
         let last = last.expect("planned");
-        assert_eq!(last.command.status, QpStatus::Solved, "{:?}", last.command);
+        assert_eq!(
+            last.command.status,
+            StepStatus::Solved,
+            "{:?}",
+            last.command
+        );
         assert!(last.command.v_mps > 0.1, "{:?}", last.command);
         // Beside a wall 0.6 m ahead, the LiDAR goes blank: a fault, at once.
         let mut p = planner();
@@ -618,7 +623,7 @@ mod tests {
             &NoClock,
         );
         match &step.command.status {
-            QpStatus::SensorFault(reason) => assert!(reason.contains("blank"), "{reason}"),
+            StepStatus::SensorFault(reason) => assert!(reason.contains("blank"), "{reason}"),
             other => panic!("expected a fault, got {other:?}"),
         }
         assert_eq!((step.command.v_mps, step.command.omega_radps), (0.0, 0.0));
@@ -631,7 +636,7 @@ mod tests {
             60 * 1_000_000_000,
             &NoClock,
         );
-        assert!(matches!(later.command.status, QpStatus::SensorFault(_)));
+        assert!(matches!(later.command.status, StepStatus::SensorFault(_)));
     }
 
     /// A pole that drops under the LiDAR's minimum range stays an obstacle: its row holds
@@ -728,7 +733,7 @@ mod tests {
         let cells = p.memory().len();
         let step = p.refuse("20 of 60 LiDAR packets refused".into(), &NoClock);
         assert!(
-            matches!(step.command.status, QpStatus::SensorFault(ref r) if r.contains("refused"))
+            matches!(step.command.status, StepStatus::SensorFault(ref r) if r.contains("refused"))
         );
         assert_eq!((step.command.v_mps, step.command.omega_radps), (0.0, 0.0));
         assert_eq!(p.memory().len(), cells);

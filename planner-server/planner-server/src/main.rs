@@ -5,7 +5,6 @@ use clap::{Args, Parser, Subcommand};
 use fleet_glue::flags::{parse_pose, parse_xy};
 use fleet_glue::{shutdown_signal, Link, ZenohArgs};
 use fleet_sim::world::World;
-use planner_core::choice::Choice;
 use planner_core::perception::{
     DbscanSettings, ModelKind, ModelSettings, PerceptionSettings, PieceSettings,
 };
@@ -15,6 +14,7 @@ use planner_server::report;
 use planner_server::runs::{self, RunTransport};
 use planner_server::server::{self, ServerSettings};
 use planner_server::sim::SimConfig;
+use proto::choice::Choice;
 use proto::clock::MonotonicClock;
 use proto::keys::Keys;
 use proto::msg::Goal;

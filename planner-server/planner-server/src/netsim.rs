@@ -16,11 +16,11 @@ use agent_core::agent::{
 };
 use agent_core::gate::{CommandGate, Verdict};
 use fleet_glue::flags::{open_on_free_loopback_port, Mode, TransportError, ZenohArgs};
-use fleet_glue::lock;
+use fleet_glue::lock_unpoisoned;
 use fleet_sim::sim::Simulator;
 use fleet_sim::world::World;
 use planner_core::planner::PlanStep;
-use planner_core::safety::QpStatus;
+use planner_core::safety::StepStatus;
 use proto::clock::MonotonicClock;
 use proto::keys::Keys;
 use proto::msg::{self, Goal, Message, Odom, Scan};
@@ -101,10 +101,10 @@ struct Recorder {
 impl PlanObserver for Recorder {
     fn on_plan(&self, robot: &RobotId, scan: &Scan, pose: &Pose2, step: &PlanStep) {
         let clearance_m = match (&self.world, self.index_of.iter().position(|r| r == robot)) {
-            (Some(world), Some(i)) => lock(world).clearance_m(i),
+            (Some(world), Some(i)) => lock_unpoisoned(world).clearance_m(i),
             _ => f64::NAN,
         };
-        lock(&self.plans).push(Recorded {
+        lock_unpoisoned(&self.plans).push(Recorded {
             robot: robot.clone(),
             scan_seq: scan.seq,
             stamp_ns: scan.stamp_ns,
@@ -119,7 +119,7 @@ impl Recorder {
     /// The first plan made for `robot`'s scan `scan_seq`, forgetting every plan of it (a
     /// scan sent again is planned again).
     fn take(&self, robot: &RobotId, scan_seq: u64) -> Option<PlanStep> {
-        let mut plans = lock(&self.plans);
+        let mut plans = lock_unpoisoned(&self.plans);
         let mut first = None;
         plans.retain(|p| {
             let this = &p.robot == robot && p.scan_seq == scan_seq;
@@ -132,9 +132,9 @@ impl Recorder {
     }
 
     fn reached(&self, robot: &RobotId) -> bool {
-        lock(&self.plans)
+        lock_unpoisoned(&self.plans)
             .iter()
-            .any(|p| &p.robot == robot && p.step.command.status == QpStatus::AtGoal)
+            .any(|p| &p.robot == robot && p.step.command.status == StepStatus::AtGoal)
     }
 }
 
@@ -475,7 +475,7 @@ impl AgentFleet {
         args: impl Fn(usize) -> ZenohArgs,
         hold_back: &[usize],
     ) -> Result<Self, NetSimError> {
-        let ids: Vec<RobotId> = lock(&world)
+        let ids: Vec<RobotId> = lock_unpoisoned(&world)
             .world
             .robots
             .iter()
@@ -509,7 +509,7 @@ impl AgentFleet {
         let session = args.open().await?;
         let stats = self.stats[i].clone();
         let mut driver = SimDriver::new(self.world.clone(), i);
-        let goal = lock(&self.world).world.robots[i].goal;
+        let goal = lock_unpoisoned(&self.world).world.robots[i].goal;
         let (settings, id, clock) = (settings.clone(), self.ids[i].clone(), self.clock);
         let (halt, mut halted) = tokio::sync::watch::channel(false);
         let task = tokio::spawn(async move {
@@ -561,13 +561,13 @@ impl AgentFleet {
 
     /// Robot `i`'s distance from its goal, m.
     pub fn distance_to_goal_m(&self, i: usize) -> f64 {
-        let sim = lock(&self.world);
+        let sim = lock_unpoisoned(&self.world);
         let (p, g) = (sim.robots[i].pose, sim.world.robots[i].goal);
         (p.x_m - g[0]).hypot(p.y_m - g[1])
     }
 
     pub fn stats(&self, i: usize) -> AgentStats {
-        lock(&self.stats[i]).clone()
+        lock_unpoisoned(&self.stats[i]).clone()
     }
 }
 
@@ -606,11 +606,10 @@ async fn realtime(
     .await;
     let start = Instant::now();
     while seen.is_ok() {
-        let done = world
-            .robots
-            .iter()
-            .enumerate()
-            .all(|(i, r)| recorder.reached(&r.id) || lock(shared).robots[i].collided);
+        let done =
+            world.robots.iter().enumerate().all(|(i, r)| {
+                recorder.reached(&r.id) || lock_unpoisoned(shared).robots[i].collided
+            });
         if done || start.elapsed().as_secs_f64() > config.max_time_s {
             break;
         }
@@ -621,8 +620,8 @@ async fn realtime(
     let late: Vec<u64> = (0..fleet.ids.len())
         .map(|i| fleet.stats(i).gate.late)
         .collect();
-    let plans = std::mem::take(&mut *lock(&recorder.plans));
-    let sim = lock(shared);
+    let plans = std::mem::take(&mut *lock_unpoisoned(&recorder.plans));
+    let sim = lock_unpoisoned(shared);
     let runs = world
         .robots
         .iter()

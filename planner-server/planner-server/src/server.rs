@@ -15,12 +15,12 @@ use crate::neighbours::FleetPoses;
 use crate::ready::ReadyQueue;
 use crate::transit::ArrivalDelay;
 use fleet_glue::flags::{declare_error, declared_key, TransportError};
-use fleet_glue::lock;
+use fleet_glue::lock_unpoisoned;
 pub use fleet_glue::status::query_status;
 use planner_core::footprint::FootprintSpec;
 use planner_core::perception::PerceptionSettings;
 use planner_core::planner::{wire_status, PlanError, PlanStep, RobotPlanner};
-use planner_core::safety::{QpStatus, SafetySettings};
+use planner_core::safety::{SafetySettings, StepStatus};
 use proto::clock::MonotonicClock;
 use proto::keys::Keys;
 use proto::msg::{self, Command, Message, Odom, RobotStatus, Scan, Status, Telemetry};
@@ -361,17 +361,17 @@ struct Shared {
 impl Shared {
     /// Whether this planner plans `robot`: the one the live planners' rendezvous gives it to.
     fn owns(&self, robot: &RobotId) -> bool {
-        proto::share::owner(lock(&self.planners).iter(), robot) == Some(&self.planner_id)
+        proto::share::owner(lock_unpoisoned(&self.planners).iter(), robot) == Some(&self.planner_id)
     }
 
     fn slot(&self, robot: &RobotId) -> Option<Arc<RobotSlot>> {
-        lock(&self.robots).get(robot).cloned()
+        lock_unpoisoned(&self.robots).get(robot).cloned()
     }
 
     fn reject(&self, robot: Option<&RobotId>, key: &str, why: &str) {
         let counted = robot
             .and_then(|r| self.slot(r))
-            .map(|slot| lock(&slot.state).counters.rejected += 1)
+            .map(|slot| lock_unpoisoned(&slot.state).counters.rejected += 1)
             .is_some();
         if !counted {
             self.rejected_unattributed.fetch_add(1, Ordering::Relaxed);
@@ -381,15 +381,15 @@ impl Shared {
 
     fn status(&self) -> Status {
         let now = Instant::now();
-        let goals = lock(&self.goals).clone();
-        let slots: BTreeMap<String, Arc<RobotSlot>> = lock(&self.robots)
+        let goals = lock_unpoisoned(&self.goals).clone();
+        let slots: BTreeMap<String, Arc<RobotSlot>> = lock_unpoisoned(&self.robots)
             .iter()
             .map(|(id, slot)| (id.to_string(), slot.clone()))
             .collect();
         let robots = slots
             .values()
             .map(|slot| {
-                let st = lock(&slot.state);
+                let st = lock_unpoisoned(&slot.state);
                 let sorted = st.solve_ns.sorted();
                 let pick = |q: f64| quantile_sorted(&sorted, q);
                 RobotStatus {
@@ -524,7 +524,7 @@ pub async fn serve(
             if planner == s.planner_id {
                 return;
             }
-            let mut planners = lock(&s.planners);
+            let mut planners = lock_unpoisoned(&s.planners);
             let changed = match sample.kind() {
                 SampleKind::Put => planners.insert(planner.clone()),
                 SampleKind::Delete => planners.remove(&planner),
@@ -566,7 +566,7 @@ pub async fn serve(
                     .ok_or("scan from a robot without a live token")?;
                 let now = Instant::now();
                 let admitted = {
-                    let mut st = lock(&slot.state);
+                    let mut st = lock_unpoisoned(&slot.state);
                     st.counters.scans_received += 1;
                     st.last_scan_at = Some(now);
                     let held = Duration::from_nanos(st.arrival.observe(
@@ -613,7 +613,7 @@ pub async fn serve(
                     Some(Admitted::Queue(served_ns)) => s.ready.push(slot, served_ns),
                     Some(Admitted::InPlaceOf(out)) => {
                         // Out of the queue already: its scan is shed.
-                        let mut st = lock(&out.state);
+                        let mut st = lock_unpoisoned(&out.state);
                         st.counters.scans_shed += u64::from(st.newest_scan.take().is_some());
                         st.queued = false;
                     }
@@ -635,7 +635,7 @@ pub async fn serve(
                 let slot = s
                     .slot(&odom.robot)
                     .ok_or("odometry from a robot without a live token")?;
-                let mut st = lock(&slot.state);
+                let mut st = lock_unpoisoned(&slot.state);
                 // Kept in stamp order; a frame older than the newest is late news and is
                 // dropped. Seq 0 is a restarted agent: a new clock.
                 if odom.seq == 0 {
@@ -646,7 +646,7 @@ pub async fn serve(
                         st.odom.pop_front();
                     }
                     let now = Instant::now();
-                    lock(&s.poses).update(
+                    lock_unpoisoned(&s.poses).update(
                         &odom.robot,
                         odom.pose,
                         odom.v_mps,
@@ -664,14 +664,14 @@ pub async fn serve(
 
     let _goals = subscribe_fleet(&session, &shared, "goal", |s, robot, message| match message {
         Message::Goal(g) if Some(&g.robot) == robot => {
-            let mut goals = lock(&s.goals);
+            let mut goals = lock_unpoisoned(&s.goals);
             let newer = goals.get(&g.robot).is_none_or(|(seq, _)| g.seq > *seq);
             if newer {
                 tracing::info!(robot = %g.robot, x_m = g.x_m, y_m = g.y_m, seq = g.seq, "goal set");
                 goals.insert(g.robot.clone(), (g.seq, [g.x_m, g.y_m]));
                 drop(goals);
                 if let Some(slot) = s.slot(&g.robot) {
-                    lock(&slot.state).at_goal = false;
+                    lock_unpoisoned(&slot.state).at_goal = false;
                 }
             }
             Ok(())
@@ -718,7 +718,7 @@ pub async fn serve(
             answers.retain(|st| st.planner != s.planner_id);
             statuses = answers;
         }
-        let mut goals = lock(&s.goals);
+        let mut goals = lock_unpoisoned(&s.goals);
         for r in statuses.iter().flat_map(|st| &st.robots) {
             if let Some(xy) = r.goal {
                 let newer = goals.get(&r.robot).is_none_or(|(seq, _)| r.goal_seq > *seq);
@@ -793,12 +793,12 @@ impl Drop for PlanningThreads {
                 tracing::error!("a planning thread panicked");
             }
         }
-        lock(&self.0.robots).clear();
+        lock_unpoisoned(&self.0.robots).clear();
     }
 }
 
 fn join(shared: &Arc<Shared>, robot: RobotId) {
-    let mut robots = lock(&shared.robots);
+    let mut robots = lock_unpoisoned(&shared.robots);
     if robots.contains_key(&robot) {
         return;
     }
@@ -816,9 +816,9 @@ fn join(shared: &Arc<Shared>, robot: RobotId) {
 }
 
 fn leave(shared: &Shared, robot: &RobotId) {
-    if let Some(slot) = lock(&shared.robots).remove(robot) {
+    if let Some(slot) = lock_unpoisoned(&shared.robots).remove(robot) {
         slot.gone.store(true, Ordering::Relaxed);
-        lock(&shared.poses).remove(robot);
+        lock_unpoisoned(&shared.poses).remove(robot);
         tracing::info!(%robot, "robot left");
     }
 }
@@ -970,7 +970,7 @@ fn plan_thread(shared: &Shared) {
             continue;
         }
         let (planned, took) = {
-            let mut work = lock(&slot.work);
+            let mut work = lock_unpoisoned(&slot.work);
             if work.is_none() {
                 match robot_work(shared, &slot.id) {
                     Ok(w) => *work = Some(w),
@@ -988,7 +988,7 @@ fn plan_thread(shared: &Shared) {
                     (planned, started.elapsed())
                 }
                 None => {
-                    lock(&slot.state).queued = false;
+                    lock_unpoisoned(&slot.state).queued = false;
                     continue;
                 }
             }
@@ -1037,7 +1037,7 @@ fn plan_scan(
     let settings = &shared.settings;
     let deadline_ns = settings.deadline_ms * 1_000_000;
     let (scan, arrived, held, odom) = {
-        let mut st = lock(&slot.state);
+        let mut st = lock_unpoisoned(&slot.state);
         let Some((scan, arrived, held)) = st.newest_scan.take() else {
             st.queued = false;
             return Planned::Done;
@@ -1067,7 +1067,7 @@ fn plan_scan(
     if release {
         tracing::info!(robot = %slot.id, "handing the robot over to another planner");
     }
-    let goal = lock(&shared.goals).get(&slot.id).copied();
+    let goal = lock_unpoisoned(&shared.goals).get(&slot.id).copied();
     // Without a pose or a goal there is nothing to command: the robot's own watchdog keeps
     // it stopped.
     let (Some(odom), Some((goal_seq, goal))) = (odom, goal) else {
@@ -1077,7 +1077,7 @@ fn plan_scan(
         work.goal_seq = goal_seq;
         work.planner.new_goal();
     }
-    let neighbours = lock(&shared.poses).near(&slot.id, &odom.pose, arrived);
+    let neighbours = lock_unpoisoned(&shared.poses).near(&slot.id, &odom.pose, arrived);
     let planner = &mut work.planner;
     // A revolution its own driver does not trust is not planned on: a stop, as for a scan
     // the planner itself cannot trust.
@@ -1146,20 +1146,20 @@ fn plan_scan(
             }
         }
     }
-    let mut st = lock(&slot.state);
+    let mut st = lock_unpoisoned(&slot.state);
     if late {
         st.counters.deadline_misses += 1;
     } else {
         st.counters.commands_sent += 1;
     }
     st.counters.fallbacks += u64::from(step.command.fallback);
-    st.counters.qp_infeasible += u64::from(step.command.status == QpStatus::Infeasible);
-    if let QpStatus::SensorFault(reason) = &step.command.status {
+    st.counters.qp_infeasible += u64::from(step.command.status == StepStatus::Infeasible);
+    if let StepStatus::SensorFault(reason) = &step.command.status {
         st.counters.sensor_faults += 1;
         st.last_sensor_fault = Some(reason.clone());
     }
-    st.at_goal = step.command.status == QpStatus::AtGoal;
-    st.stuck = step.command.status == QpStatus::Stuck;
+    st.at_goal = step.command.status == StepStatus::AtGoal;
+    st.stuck = step.command.status == StepStatus::Stuck;
     st.recoveries = work.planner.recoveries();
     st.solve_ns.push(step.plan_ns);
     Planned::Done

@@ -11,7 +11,7 @@ use nalgebra::Point2;
 use planner_core::footprint::FootprintSpec;
 use planner_core::perception::{ObstacleModel, PerceptionSettings};
 use planner_core::planner::{status_name, PlanError, PlanStep, RobotPlanner};
-use planner_core::safety::{Neighbour, QpStatus, SafetySettings};
+use planner_core::safety::{Neighbour, SafetySettings, StepStatus};
 use proto::{LaserScan, Pose2};
 use serde::Serialize;
 
@@ -247,15 +247,15 @@ impl RobotRun {
         run.plan_ns.push(step.plan_ns);
         run.qp_ns.push(step.qp_ns);
         match cmd.status {
-            QpStatus::Infeasible => run.summary.qp_infeasible += 1,
-            QpStatus::SolverError(_) => run.summary.solver_errors += 1,
-            QpStatus::AtGoal => {
+            StepStatus::Infeasible => run.summary.qp_infeasible += 1,
+            StepStatus::SolverError(_) => run.summary.solver_errors += 1,
+            StepStatus::AtGoal => {
                 run.summary.reached = true;
                 run.summary.time_s = t;
             }
-            QpStatus::SensorFault(_) => run.summary.sensor_faults += 1,
-            QpStatus::Stuck => run.summary.stuck = true,
-            QpStatus::Solved => {}
+            StepStatus::SensorFault(_) => run.summary.sensor_faults += 1,
+            StepStatus::Stuck => run.summary.stuck = true,
+            StepStatus::Solved => {}
         }
         run.summary.fallbacks += usize::from(cmd.fallback);
         if cmd.min_h.is_finite() {

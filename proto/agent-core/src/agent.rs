@@ -5,7 +5,7 @@
 //! touching this loop. The robot's clock is passed in ([`Clock`]).
 
 use crate::gate::{CommandGate, GateStats, Verdict};
-use fleet_glue::{declare_error, declared_key, lock, TransportError};
+use fleet_glue::{declare_error, declared_key, lock_unpoisoned, TransportError};
 use fleet_sim::sim::Simulator;
 use fleet_sim::world::World;
 use proto::clock::Clock;
@@ -92,7 +92,7 @@ pub struct SimDriver {
 impl SimDriver {
     /// Robot `index` of a shared simulated world. Its first scan is at time 0.
     pub fn new(world: Arc<Mutex<Simulator>>, index: usize) -> Self {
-        let rate_hz = lock(&world).world.lidar.rate_hz;
+        let rate_hz = lock_unpoisoned(&world).world.lidar.rate_hz;
         Self {
             world,
             index,
@@ -125,7 +125,7 @@ impl SimDriver {
 
 impl Driver for SimDriver {
     fn advance(&mut self, now_ns: u64) -> Result<Option<LaserScan>, DriverError> {
-        let mut sim = lock(&self.world);
+        let mut sim = lock_unpoisoned(&self.world);
         let now_s = now_ns as f64 * 1e-9;
         let half_step_s = 0.5 * sim.physics_dt_s();
         while sim.time_s + half_step_s < now_s {
@@ -142,7 +142,7 @@ impl Driver for SimDriver {
     }
 
     fn odometry(&self) -> OdomReading {
-        let sim = lock(&self.world);
+        let sim = lock_unpoisoned(&self.world);
         let r = &sim.robots[self.index];
         OdomReading {
             pose: r.pose,
@@ -157,7 +157,7 @@ impl Driver for SimDriver {
         omega_radps: f64,
         _now_ns: u64,
     ) -> Result<(), DriverError> {
-        lock(&self.world).set_command(self.index, v_mps, omega_radps);
+        lock_unpoisoned(&self.world).set_command(self.index, v_mps, omega_radps);
         Ok(())
     }
 }
@@ -511,7 +511,7 @@ pub async fn run_agent(
                 }
                 let (v, omega) = gate.velocity(now_ns);
                 driver.set_velocity(v, omega, now_ns)?;
-                let mut st = lock(&stats);
+                let mut st = lock_unpoisoned(&stats);
                 st.gate = gate.stats();
                 st.velocity = (v, omega);
                 st.following = gate.following().cloned();
@@ -529,7 +529,7 @@ pub async fn run_agent(
                     if let Some(planner) = keys.planner_of(sample.key_expr().as_str()) {
                         tracing::info!(%robot, %planner, "planner gone");
                         gate.planner_gone(&planner);
-                        lock(&stats).following = gate.following().cloned();
+                        lock_unpoisoned(&stats).following = gate.following().cloned();
                     }
                 }
                 false
@@ -541,11 +541,11 @@ pub async fn run_agent(
                         if held_goal.is_none_or(|h| g.seq > h.seq) {
                             tracing::info!(%robot, x_m = g.x_m, y_m = g.y_m, seq = g.seq, "new goal");
                             held_goal = Some(HeldGoal { seq: g.seq, xy: [g.x_m, g.y_m] });
-                            lock(&stats).goal = Some([g.x_m, g.y_m]);
+                            lock_unpoisoned(&stats).goal = Some([g.x_m, g.y_m]);
                         }
                     }
                     Ok(Message::Goal(_)) => {}
-                    _ => lock(&stats).goals_undecodable += 1,
+                    _ => lock_unpoisoned(&stats).goals_undecodable += 1,
                 }
                 false
             }
@@ -599,7 +599,7 @@ pub async fn run_agent(
             }
             let (v, omega) = gate.velocity(now_ns);
             driver.set_velocity(v, omega, now_ns)?;
-            let mut st = lock(&stats);
+            let mut st = lock_unpoisoned(&stats);
             if st.gate.watchdog_stops != gate.stats().watchdog_stops {
                 tracing::warn!(%robot, "no fresh command within the hold time: robot stopped");
             }
@@ -613,7 +613,7 @@ pub async fn run_agent(
     }
     driver.stop(clock.now_ns())?;
     guard.done = true;
-    let mut st = lock(&stats);
+    let mut st = lock_unpoisoned(&stats);
     st.velocity = (0.0, 0.0);
     st.gate = gate.stats();
     tracing::info!(%robot, applied = st.gate.applied, rejected = st.gate.rejected(),

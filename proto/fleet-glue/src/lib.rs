@@ -63,7 +63,7 @@ pub fn init_tracing(verbose: u8) {
 
 /// Locks a mutex, recovering it if a panicking thread poisoned it: every value behind our
 /// locks is valid after any single update.
-pub fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+pub fn lock_unpoisoned<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 

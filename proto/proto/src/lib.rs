@@ -8,6 +8,7 @@
 //! with the Waffle's and Waffle Pi's outlines ([`waffle`]).
 
 pub mod burger;
+pub mod choice;
 pub mod clock;
 pub mod keys;
 pub mod lidar;

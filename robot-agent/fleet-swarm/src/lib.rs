@@ -3,7 +3,7 @@
 //! back; then the raw Zenoh round trip of a frame of the same size, as the floor.
 
 use fleet_glue::status::query_status;
-use fleet_glue::{declare_error, declared_key, lock, TransportError, ZenohArgs};
+use fleet_glue::{declare_error, declared_key, lock_unpoisoned, TransportError, ZenohArgs};
 use proto::clock::{Clock, MonotonicClock};
 use proto::keys::Keys;
 use proto::msg::{self, Goal, Message, Odom, Scan};
@@ -231,14 +231,14 @@ pub async fn run_swarm(
                 if let Ok(Message::Command(c)) = msg::decode(&sample.payload().to_bytes()) {
                     if c.scan_stamp_ns >= w.load(Ordering::Relaxed) {
                         let first = {
-                            let mut r = lock(&mine);
+                            let mut r = lock_unpoisoned(&mine);
                             if let Some(last) = r.last_ns {
                                 r.max_gap_ns = r.max_gap_ns.max(now_ns.saturating_sub(last));
                             }
                             r.last_ns = Some(now_ns);
                             r.answer(c.scan_seq)
                         };
-                        let mut t = lock(&t);
+                        let mut t = lock_unpoisoned(&t);
                         *t.by_planner.entry(c.planner.to_string()).or_insert(0) += 1;
                         if first {
                             t.latencies_ns.push(now_ns.saturating_sub(c.scan_stamp_ns));
@@ -365,12 +365,12 @@ pub async fn run_swarm(
     tokio::time::sleep(Duration::from_millis(500)).await;
     // While the robots are still there.
     let planners = planner_figures(&sessions[0], &keys, &settings.id_prefix).await;
-    let mut t = std::mem::take(&mut *lock(&tally));
+    let mut t = std::mem::take(&mut *lock_unpoisoned(&tally));
     let window_start = window_start_ns.load(Ordering::Relaxed);
     let max_gap_ns = robot_tallies
         .iter()
         .map(|r| {
-            let r = lock(r);
+            let r = lock_unpoisoned(r);
             // A robot that went quiet before the end waited at least until then.
             let tail = window_end_ns.saturating_sub(r.last_ns.unwrap_or(window_start));
             r.max_gap_ns.max(tail)

@@ -528,11 +528,11 @@ fn run(args: RunArgs) -> Result<()> {
         )
         .await?;
         let summary = report.summary(&robot);
-        let ros = ros_session.is_some().then(|| fleet_glue::lock(&ros_stats).clone());
+        let ros = ros_session.is_some().then(|| fleet_glue::lock_unpoisoned(&ros_stats).clone());
         // The tb3 driver's threads say goodbye to the hardware (zero, torque off, LiDAR
         // stop) when it is dropped: before the summary, so that it counts them.
         drop(driver);
-        let tb3 = (args.driver == DriverKind::Tb3).then(|| fleet_glue::lock(&tb3_stats).clone());
+        let tb3 = (args.driver == DriverKind::Tb3).then(|| fleet_glue::lock_unpoisoned(&tb3_stats).clone());
         if args.json {
             let mut v = serde_json::to_value(&summary)?;
             if let (Some(r), Some(o)) = (&ros, v.as_object_mut()) {

@@ -3,7 +3,7 @@
 //! loopback (scouting off); nothing answers it, which does not matter here.
 
 use fleet_glue::flags::{Mode, ZenohArgs};
-use fleet_glue::lock;
+use fleet_glue::lock_unpoisoned;
 use proto::clock::MonotonicClock;
 use proto::{LaserScan, Pose2, RobotId};
 use robot_agent::agent::{
@@ -31,7 +31,7 @@ struct FailingDriver {
 impl Driver for FailingDriver {
     fn advance(&mut self, _now_ns: u64) -> Result<Option<LaserScan>, DriverError> {
         let turns = {
-            let mut b = lock(&self.base);
+            let mut b = lock_unpoisoned(&self.base);
             b.turns += 1;
             b.turns
         };
@@ -54,13 +54,13 @@ impl Driver for FailingDriver {
 
     fn set_velocity(&mut self, v: f64, omega: f64, _now_ns: u64) -> Result<(), DriverError> {
         // As if the robot were driving: a command was applied before the failure.
-        let mut b = lock(&self.base);
+        let mut b = lock_unpoisoned(&self.base);
         b.velocity = if b.turns < 3 { (0.2, 0.1) } else { (v, omega) };
         Ok(())
     }
 
     fn stop(&mut self, _now_ns: u64) -> Result<(), DriverError> {
-        let mut b = lock(&self.base);
+        let mut b = lock_unpoisoned(&self.base);
         b.velocity = (0.0, 0.0);
         b.stopped = true;
         Ok(())
@@ -131,14 +131,14 @@ async fn run_agent_over(
 async fn a_driver_error_mid_drive_stops_the_base() {
     let (base, driver_error) = run_until_the_driver_breaks(false).await;
     assert!(driver_error, "the loop returns the driver's error");
-    let b = lock(&base);
+    let b = lock_unpoisoned(&base);
     assert!(b.stopped && b.velocity == (0.0, 0.0), "{b:?}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_panic_in_the_driver_stops_the_base() {
     let (base, _) = run_until_the_driver_breaks(true).await;
-    let b = lock(&base);
+    let b = lock_unpoisoned(&base);
     assert!(b.stopped && b.velocity == (0.0, 0.0), "{b:?}");
 }
 
@@ -146,7 +146,7 @@ async fn a_panic_in_the_driver_stops_the_base() {
 async fn the_shutdown_signal_stops_the_base() {
     let (base, driver_error) = run_agent_over(u32::MAX, false, Duration::from_millis(300)).await;
     assert!(!driver_error);
-    let b = lock(&base);
+    let b = lock_unpoisoned(&base);
     assert!(b.turns > 3, "the loop ran: {b:?}");
     assert!(b.stopped && b.velocity == (0.0, 0.0), "{b:?}");
 }

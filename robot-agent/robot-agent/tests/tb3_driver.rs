@@ -126,7 +126,7 @@ fn a_silent_agent_loop_stops_the_robot_and_its_old_motion_never_returns() {
 }
 
 fn crate_stats(stats: &Mutex<Tb3Stats>) -> Tb3Stats {
-    fleet_glue::lock(stats).clone()
+    fleet_glue::lock_unpoisoned(stats).clone()
 }
 
 /// The board's line goes quiet for 0.7 s while the agent keeps asking for the same motion:

@@ -51,7 +51,7 @@ impl ModelKind {
     }
 }
 
-impl crate::choice::Choice for ModelKind {
+impl proto::choice::Choice for ModelKind {
     const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
         (ModelKind::CircleCentroid, "circle-centroid", "The paper's circle baseline: centroid, radius to the farthest point"),
         (ModelKind::CircleMin, "circle-min", "The minimum enclosing circle (Welzl)"),

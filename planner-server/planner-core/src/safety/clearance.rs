@@ -33,7 +33,7 @@
 use super::guidance::{guide, Disc, GuidanceWorkspace};
 use super::progress::Mode;
 use super::qp_vw::{solve_vw_exact_in, PolygonScratch, VwProblem, VwWorkspace};
-use super::{clf, speed_for_distance, QpSolver, QpStatus, SafetyCommand, SafetySettings};
+use super::{clf, speed_for_distance, QpSolver, SafetyCommand, SafetySettings, StepStatus};
 use crate::perception::distance::{circle_clearance, ellipse_clearance, Clearance};
 use crate::perception::{ModelKind, ObstacleModel};
 use nalgebra::{Point2, Vector2};
@@ -197,7 +197,7 @@ pub fn clearance_command(
     }
 
     if speed_mps == 0.0 {
-        return SafetyCommand::stopped(QpStatus::AtGoal, 0.0, 0.0, min_h, lyapunov.v);
+        return SafetyCommand::stopped(StepStatus::AtGoal, 0.0, 0.0, min_h, lyapunov.v);
     }
 
     let guidance = guide(
@@ -222,7 +222,7 @@ pub fn clearance_command(
         &s.progress,
     );
     if mode == Mode::Stuck {
-        let mut stop = SafetyCommand::stopped(QpStatus::Stuck, 0.0, omega_ref, min_h, lyapunov.v);
+        let mut stop = SafetyCommand::stopped(StepStatus::Stuck, 0.0, omega_ref, min_h, lyapunov.v);
         // A decision, not the fallback of a failed solve.
         stop.fallback = false;
         return stop;
@@ -250,18 +250,18 @@ pub fn clearance_command(
         Ok(u) => {
             let worst = problem.min_row(u.v_mps, u.omega_radps);
             if worst < -s.row_tolerance {
-                QpStatus::SolverError("the solver's command breaks a barrier row".into())
+                StepStatus::SolverError("the solver's command breaks a barrier row".into())
             } else {
-                QpStatus::Solved
+                StepStatus::Solved
             }
         }
         Err(status) => status.clone(),
     };
     match (status, solution) {
-        (QpStatus::Solved, Ok(u)) => SafetyCommand {
+        (StepStatus::Solved, Ok(u)) => SafetyCommand {
             v_mps: u.v_mps,
             omega_radps: u.omega_radps,
-            status: QpStatus::Solved,
+            status: StepStatus::Solved,
             fallback: false,
             omega_ref_radps: omega_ref,
             min_h,
@@ -401,7 +401,7 @@ mod tests {
             &s,
             &mut ClearanceWorkspace::default(),
         );
-        assert_eq!(cmd.status, QpStatus::Solved);
+        assert_eq!(cmd.status, StepStatus::Solved);
         // h = 0.03 m: the row allows v <= alpha h = 0.06 m/s (plus the small turn term).
         assert!(cmd.v_mps <= 0.07, "{cmd:?}");
         assert!((cmd.min_h - 0.03).abs() < 1e-9, "{cmd:?}");
@@ -424,7 +424,7 @@ mod tests {
             &s,
             &mut ClearanceWorkspace::default(),
         );
-        assert_eq!(cmd.status, QpStatus::Solved);
+        assert_eq!(cmd.status, StepStatus::Solved);
         // Both body centres sit behind their wheel axes: 0.45 m plus both offsets apart.
         let centres_m = 0.45 - 2.0 * s.footprint_offset_m;
         let gap = centres_m - 2.0 * s.footprint_radius_m - s.clearance_margin_m;
@@ -507,6 +507,6 @@ mod tests {
             &s,
             &mut ClearanceWorkspace::default(),
         );
-        assert_eq!(cmd.status, QpStatus::Solved);
+        assert_eq!(cmd.status, StepStatus::Solved);
     }
 }

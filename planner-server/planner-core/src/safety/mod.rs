@@ -5,7 +5,7 @@
 //!   model, `v` and `omega` decided together, rows for the fleet's other robots, and a
 //!   reference that follows the way to the goal ([`guidance`]). Its decisions are written in
 //!   [`clearance`].
-//! - **`paper`**, the seed paper's eqs. (8)-(12), kept for its tables ([`safe_command`]).
+//! - **`paper`**, the seed paper's eqs. (8)-(12), kept for its tables ([`paper_command`]).
 //!
 //! # The paper's controller (DESIGN section 5)
 //!
@@ -25,7 +25,7 @@
 //!   `h = h0 + hdot0` with `v` held fixed. Scaling `h` does not change its constraint
 //!   `L_f h + L_g h omega + c2 h >= 0`, so the two forms agree (tested). This inflation is
 //!   not a clearance near the tips of an elongated ellipse: the reason the default differs.
-//! - **Failure.** An infeasible QP or a solver failure is a [`QpStatus`], never a panic and
+//! - **Failure.** An infeasible QP or a solver failure is a [`StepStatus`], never a panic and
 //!   never the unfiltered `u_ref`: the command is the fallback, brake (`v = 0`) and turn in
 //!   place away from the nearest obstacle (the paper's robot is a disc about its axis).
 
@@ -144,11 +144,11 @@ pub enum Controller {
 
 impl Controller {
     pub fn name(self) -> &'static str {
-        crate::choice::Choice::choice_name(self)
+        proto::choice::Choice::choice_name(self)
     }
 }
 
-impl crate::choice::Choice for Controller {
+impl proto::choice::Choice for Controller {
     const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
         (Controller::Clearance, "clearance", "The default: the footprint's exact clearance from every model, `v` and `omega` decided together, rows for the fleet's other robots"),
         (Controller::Paper, "paper", "The paper's: fixed speed, `omega` alone, eq. (12)'s inflation by `d_safe`, obstacles only from the LiDAR. Kept for the paper's tables"),
@@ -161,7 +161,7 @@ impl std::fmt::Display for Controller {
     }
 }
 
-impl crate::choice::Choice for QpSolver {
+impl proto::choice::Choice for QpSolver {
     const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
         (
             QpSolver::Exact,
@@ -178,7 +178,7 @@ impl crate::choice::Choice for QpSolver {
 
 impl std::fmt::Display for QpSolver {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(crate::choice::Choice::choice_name(*self))
+        f.write_str(proto::choice::Choice::choice_name(*self))
     }
 }
 
@@ -355,7 +355,7 @@ impl SafetySettings {
 
 /// How the QP of one step ended.
 #[derive(Clone, Debug, PartialEq)]
-pub enum QpStatus {
+pub enum StepStatus {
     /// Solved; every barrier row holds within `row_tolerance`.
     Solved,
     /// No `omega` within the bounds satisfies every barrier row.
@@ -374,14 +374,20 @@ pub enum QpStatus {
 
 /// A stop for a reason other than the QP: the scan could not be trusted.
 pub fn sensor_fault_stop(reason: String) -> SafetyCommand {
-    SafetyCommand::stopped(QpStatus::SensorFault(reason), 0.0, 0.0, f64::NAN, f64::NAN)
+    SafetyCommand::stopped(
+        StepStatus::SensorFault(reason),
+        0.0,
+        0.0,
+        f64::NAN,
+        f64::NAN,
+    )
 }
 
 impl SafetyCommand {
     /// `v = 0`, turning at `omega_radps` (0 to stand still): at the goal, or the fallback for
     /// any other `status`.
     pub(crate) fn stopped(
-        status: QpStatus,
+        status: StepStatus,
         omega_radps: f64,
         omega_ref_radps: f64,
         min_h: f64,
@@ -390,7 +396,7 @@ impl SafetyCommand {
         Self {
             v_mps: 0.0,
             omega_radps,
-            fallback: status != QpStatus::AtGoal,
+            fallback: status != StepStatus::AtGoal,
             status,
             omega_ref_radps,
             min_h,
@@ -405,7 +411,7 @@ impl SafetyCommand {
 pub struct SafetyCommand {
     pub v_mps: f64,
     pub omega_radps: f64,
-    pub status: QpStatus,
+    pub status: StepStatus,
     /// True when the command is the brake-and-turn fallback.
     pub fallback: bool,
     /// The reference command the QP filtered.
@@ -474,7 +480,7 @@ pub fn plan_command(
 ) -> SafetyCommand {
     match settings.controller {
         Controller::Paper => {
-            safe_command(state, goal, scene.models, settings, &mut workspace.paper)
+            paper_command(state, goal, scene.models, settings, &mut workspace.paper)
         }
         Controller::Clearance => {
             clearance_command(state, goal, scene, settings, &mut workspace.clearance)
@@ -486,7 +492,7 @@ pub fn plan_command(
 /// among `obstacles`. `settings` must be valid ([`SafetySettings::validate`]). `workspace`
 /// keeps the Clarabel solver between steps of one robot, so that a step does not pay for
 /// setting one up (BENCHMARKS.md, "The QP alone").
-pub fn safe_command(
+pub fn paper_command(
     state: &Pose2,
     goal: [f64; 2],
     obstacles: &[ObstacleModel],
@@ -503,7 +509,13 @@ pub fn safe_command(
     let v_mps = speed_for_distance(distance_m, settings);
     let lyapunov = clf(state, v_mps, goal);
     if v_mps == 0.0 {
-        return SafetyCommand::stopped(QpStatus::AtGoal, 0.0, omega_ref, f64::INFINITY, lyapunov.v);
+        return SafetyCommand::stopped(
+            StepStatus::AtGoal,
+            0.0,
+            omega_ref,
+            f64::INFINITY,
+            lyapunov.v,
+        );
     }
     let barriers: Vec<Barrier> = obstacles
         .iter()
@@ -533,18 +545,18 @@ pub fn safe_command(
                 .iter()
                 .any(|&(g, c)| g * sol.omega + c < -settings.row_tolerance * (1.0 + c.abs()));
             if breaks {
-                QpStatus::SolverError("the solver's command breaks a barrier row".into())
+                StepStatus::SolverError("the solver's command breaks a barrier row".into())
             } else {
-                QpStatus::Solved
+                StepStatus::Solved
             }
         }
         Err(status) => status.clone(),
     };
     match (status, solution) {
-        (QpStatus::Solved, Ok(sol)) => SafetyCommand {
+        (StepStatus::Solved, Ok(sol)) => SafetyCommand {
             v_mps,
             omega_radps: sol.omega,
-            status: QpStatus::Solved,
+            status: StepStatus::Solved,
             fallback: false,
             omega_ref_radps: omega_ref,
             min_h,
@@ -593,7 +605,7 @@ mod tests {
 
     /// One step from a fresh solver with the default settings.
     fn command(state: &Pose2, goal: [f64; 2], obstacles: &[ObstacleModel]) -> SafetyCommand {
-        safe_command(
+        paper_command(
             state,
             goal,
             obstacles,
@@ -660,8 +672,8 @@ mod tests {
           for qp_solver in [QpSolver::Exact, QpSolver::Clarabel] {
             let s = SafetySettings { qp_solver, ..SafetySettings::default() };
             let state = Pose2::new(x, y, theta);
-            let cmd = safe_command(&state, [gx, gy], &obstacles, &s, &mut QpWorkspace::default());
-            if cmd.status == QpStatus::AtGoal {
+            let cmd = paper_command(&state, [gx, gy], &obstacles, &s, &mut QpWorkspace::default());
+            if cmd.status == StepStatus::AtGoal {
                 prop_assert_eq!((cmd.v_mps, cmd.omega_radps), (0.0, 0.0));
                 continue;
             }
@@ -680,30 +692,30 @@ mod tests {
             };
             let best = brute_force(&problem);
             match (&cmd.status, best) {
-                (QpStatus::Solved, Some(w)) => {
+                (StepStatus::Solved, Some(w)) => {
                     prop_assert!((cmd.omega_radps - w).abs() < 1e-3, "qp {} vs brute force {}", cmd.omega_radps, w);
                     for &(g, c) in &problem.rows {
                         prop_assert!(g * cmd.omega_radps + c >= -1e-6 * (1.0 + c.abs()), "row {g} {c}");
                     }
                     prop_assert!(!cmd.fallback);
                 }
-                (QpStatus::Infeasible, None) | (QpStatus::SolverError(_), _) => {
+                (StepStatus::Infeasible, None) | (StepStatus::SolverError(_), _) => {
                     prop_assert!(cmd.fallback);
                     prop_assert_eq!(cmd.v_mps, 0.0);
                     prop_assert_eq!(cmd.omega_radps.abs(), s.omega_max_radps);
                 }
                 // The grid can miss a feasible sliver, or the solver declare infeasible a
                 // set thinner than its tolerance: both only when the set is a near-point.
-                (QpStatus::Infeasible, Some(w)) => {
+                (StepStatus::Infeasible, Some(w)) => {
                     let slack = problem.rows.iter().map(|&(g, c)| g * w + c).fold(f64::INFINITY, f64::min);
                     prop_assert!(slack < 1e-6, "infeasible but brute force found {w} with slack {slack}");
                 }
-                (QpStatus::Solved, None) => {
+                (StepStatus::Solved, None) => {
                     let w = cmd.omega_radps;
                     let slack = problem.rows.iter().map(|&(g, c)| g * w + c).fold(f64::INFINITY, f64::min);
                     prop_assert!(slack > -1e-6, "solved but rows break: {slack}");
                 }
-                (QpStatus::AtGoal | QpStatus::SensorFault(_) | QpStatus::Stuck, _) => unreachable!(),
+                (StepStatus::AtGoal | StepStatus::SensorFault(_) | StepStatus::Stuck, _) => unreachable!(),
             }
           }
         }
@@ -716,7 +728,7 @@ mod tests {
         // h < 0 and L_g h = 0 there, so no omega can satisfy the row.
         let obstacles = [model(ModelKind::CircleMin, 0.0, 0.0, 0.5, 0.5, 0.0)];
         let cmd = command(&Pose2::new(0.0, 0.0, 0.0), [2.0, 0.0], &obstacles);
-        assert_eq!(cmd.status, QpStatus::Infeasible);
+        assert_eq!(cmd.status, StepStatus::Infeasible);
         assert!(cmd.fallback);
         assert_eq!(cmd.v_mps, 0.0);
         assert_eq!(cmd.omega_radps.abs(), s.omega_max_radps);
@@ -734,7 +746,7 @@ mod tests {
     fn free_space_follows_the_reference_and_the_goal_stops_the_robot() {
         let s = SafetySettings::default();
         let cmd = command(&Pose2::new(0.0, 0.0, 0.0), [-1.2, 1.2], &[]);
-        assert_eq!(cmd.status, QpStatus::Solved);
+        assert_eq!(cmd.status, StepStatus::Solved);
         let want = cmd
             .omega_ref_radps
             .clamp(-s.omega_max_radps, s.omega_max_radps);
@@ -747,7 +759,7 @@ mod tests {
         let near = command(&Pose2::new(-1.0, 1.0, 2.3), [-1.2, 1.2], &[]);
         assert!(near.v_mps < s.cruise_speed_mps && near.v_mps > 0.0);
         let there = command(&Pose2::new(-1.19, 1.2, 0.0), [-1.2, 1.2], &[]);
-        assert_eq!(there.status, QpStatus::AtGoal);
+        assert_eq!(there.status, StepStatus::AtGoal);
         assert_eq!((there.v_mps, there.omega_radps), (0.0, 0.0));
     }
 
@@ -757,7 +769,7 @@ mod tests {
         // demands omega <= -2.5 (worked by hand), within the bound.
         let obstacles = [model(ModelKind::EllipseMvee, 0.6, 0.05, 0.1, 0.05, 0.0)];
         let cmd = command(&Pose2::new(0.0, 0.0, 0.0), [2.0, 0.0], &obstacles);
-        assert_eq!(cmd.status, QpStatus::Solved);
+        assert_eq!(cmd.status, StepStatus::Solved);
         assert!(cmd.omega_ref_radps.abs() < 1e-9);
         assert!(
             cmd.omega_radps < -1e-3,
@@ -814,6 +826,6 @@ mod tests {
             clf_rhs: 0.0,
             rows: vec![],
         };
-        assert!(matches!(solve_qp(&p), Err(QpStatus::SolverError(_))));
+        assert!(matches!(solve_qp(&p), Err(StepStatus::SolverError(_))));
     }
 }

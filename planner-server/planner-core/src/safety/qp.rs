@@ -1,7 +1,7 @@
 //! The QP of eq. (11) in the form Clarabel takes: minimise `1/2 x^T P x + q^T x` subject to
 //! `A x + s = b`, `s >= 0`, over `x = [omega, delta]`.
 
-use super::QpStatus;
+use super::StepStatus;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -28,14 +28,14 @@ pub struct QpSolution {
 }
 
 /// Solves `problem` with Clarabel. Infeasibility and solver failures are returned as the
-/// [`QpStatus`] they are, never as a panic.
-pub fn solve_qp(problem: &QpProblem) -> Result<QpSolution, QpStatus> {
+/// [`StepStatus`] they are, never as a panic.
+pub fn solve_qp(problem: &QpProblem) -> Result<QpSolution, StepStatus> {
     check_finite(problem)?;
     let QpData { p, q, a, b, delta0 } = qp_data(problem);
     let cones = [SupportedConeT::NonnegativeConeT(b.len())];
     let settings = settings()?;
     let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
-        .map_err(|e| QpStatus::SolverError(format!("setup: {e}")))?;
+        .map_err(|e| StepStatus::SolverError(format!("setup: {e}")))?;
     solver.solve();
     read_solution(&solver, problem, delta0)
 }
@@ -47,7 +47,7 @@ pub fn solve_qp(problem: &QpProblem) -> Result<QpSolution, QpStatus> {
 /// answer is `omega_ref` clamped to it, or infeasible when it is empty. O(rows), and exact
 /// where an interior-point solver stops ~1e-5 inside an active bound. Clarabel
 /// ([`solve_qp`]) stays for QPs that are not of this form.
-pub fn solve_exact(problem: &QpProblem) -> Result<QpSolution, QpStatus> {
+pub fn solve_exact(problem: &QpProblem) -> Result<QpSolution, StepStatus> {
     check_finite(problem)?;
     let (mut lo, mut hi) = (-problem.omega_max, problem.omega_max);
     for &(g, c) in &problem.rows {
@@ -57,13 +57,13 @@ pub fn solve_exact(problem: &QpProblem) -> Result<QpSolution, QpStatus> {
             hi = hi.min(-c / g);
         } else if c < 0.0 {
             // A row with no omega in it holds or fails whatever the robot does.
-            return Err(QpStatus::Infeasible);
+            return Err(StepStatus::Infeasible);
         }
     }
     // A set thinner than rounding is a point, not an empty set.
     let tolerance = 1e-12 * (1.0 + lo.abs().max(hi.abs()));
     if lo > hi + tolerance || lo.is_nan() || hi.is_nan() {
-        return Err(QpStatus::Infeasible);
+        return Err(StepStatus::Infeasible);
     }
     let omega = if lo > hi {
         0.5 * (lo + hi)
@@ -126,15 +126,15 @@ fn qp_data(problem: &QpProblem) -> QpData {
     QpData { p, q, a, b, delta0 }
 }
 
-fn settings() -> Result<clarabel::solver::DefaultSettings<f64>, QpStatus> {
+fn settings() -> Result<clarabel::solver::DefaultSettings<f64>, StepStatus> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .build()
-        .map_err(|e| QpStatus::SolverError(format!("settings: {e:?}")))
+        .map_err(|e| StepStatus::SolverError(format!("settings: {e:?}")))
 }
 
-fn check_finite(problem: &QpProblem) -> Result<(), QpStatus> {
+fn check_finite(problem: &QpProblem) -> Result<(), StepStatus> {
     let values = [
         problem.omega_ref,
         problem.omega_max,
@@ -148,7 +148,7 @@ fn check_finite(problem: &QpProblem) -> Result<(), QpStatus> {
             .iter()
             .any(|(g, c)| !(g.is_finite() && c.is_finite()))
     {
-        return Err(QpStatus::SolverError("non-finite QP data".into()));
+        return Err(StepStatus::SolverError("non-finite QP data".into()));
     }
     Ok(())
 }
@@ -157,16 +157,16 @@ fn read_solution(
     solver: &DefaultSolver<f64>,
     problem: &QpProblem,
     delta0: f64,
-) -> Result<QpSolution, QpStatus> {
+) -> Result<QpSolution, StepStatus> {
     match solver.solution.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(QpSolution {
             omega: solver.solution.x[0].clamp(-problem.omega_max, problem.omega_max),
             delta: delta0 + solver.solution.x[1],
         }),
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-            Err(QpStatus::Infeasible)
+            Err(StepStatus::Infeasible)
         }
-        other => Err(QpStatus::SolverError(format!("{other:?}"))),
+        other => Err(StepStatus::SolverError(format!("{other:?}"))),
     }
 }
 
@@ -187,7 +187,7 @@ impl std::fmt::Debug for QpWorkspace {
 
 impl QpWorkspace {
     /// Same answer as [`solve_qp`], reusing the previous solver when it can.
-    pub fn solve(&mut self, problem: &QpProblem) -> Result<QpSolution, QpStatus> {
+    pub fn solve(&mut self, problem: &QpProblem) -> Result<QpSolution, StepStatus> {
         check_finite(problem)?;
         let data = qp_data(problem);
         let rows = problem.rows.len();
@@ -208,7 +208,7 @@ impl QpWorkspace {
                     // A kept solver keeps the equilibration of the problem it was built for;
                     // after a degenerate one (a zero row) that scaling can stall the next
                     // solve. A failure is therefore retried once on a fresh solver.
-                    Err(QpStatus::SolverError(_)) => {}
+                    Err(StepStatus::SolverError(_)) => {}
                     answer => return answer,
                 }
             }
@@ -216,7 +216,7 @@ impl QpWorkspace {
         let cones = [SupportedConeT::NonnegativeConeT(data.b.len())];
         let mut solver =
             DefaultSolver::new(&data.p, &data.q, &data.a, &data.b, &cones, settings()?)
-                .map_err(|e| QpStatus::SolverError(format!("setup: {e}")))?;
+                .map_err(|e| StepStatus::SolverError(format!("setup: {e}")))?;
         solver.solve();
         let answer = read_solution(&solver, problem, data.delta0);
         self.solver = Some((rows, solver));
@@ -271,7 +271,7 @@ mod tests {
                         prop_assert!(g * e.omega + c >= -1e-9 * (1.0 + c.abs()));
                     }
                 }
-                (Err(QpStatus::Infeasible), Err(QpStatus::Infeasible)) => {}
+                (Err(StepStatus::Infeasible), Err(StepStatus::Infeasible)) => {}
                 // Clarabel's tolerances may call a sliver of a set either way; the exact
                 // path is right by construction, so only check that the set is a sliver.
                 (e, c) => {
@@ -300,9 +300,9 @@ mod tests {
         assert_eq!((s.omega, s.delta), (0.5, 0.7));
         let mut q = p.clone();
         q.rows.push((1.0, -0.6)); // omega >= 0.6: empty
-        assert_eq!(solve_exact(&q), Err(QpStatus::Infeasible));
+        assert_eq!(solve_exact(&q), Err(StepStatus::Infeasible));
         q.rows = vec![(0.0, -1e-3)];
-        assert_eq!(solve_exact(&q), Err(QpStatus::Infeasible));
+        assert_eq!(solve_exact(&q), Err(StepStatus::Infeasible));
         q.rows = vec![(0.0, 0.0)];
         assert_eq!(solve_exact(&q).map(|s| s.omega), Ok(2.0));
     }

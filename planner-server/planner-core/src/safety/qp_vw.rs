@@ -9,7 +9,7 @@
 //! form (a projection onto a convex polygon); [`VwWorkspace`] with Clarabel is the
 //! independent solver the property tests hold it to.
 
-use super::QpStatus;
+use super::StepStatus;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -46,7 +46,7 @@ impl VwProblem {
             .fold(f64::INFINITY, f64::min)
     }
 
-    fn check_finite(&self) -> Result<(), QpStatus> {
+    fn check_finite(&self) -> Result<(), StepStatus> {
         let scalars = [
             self.v_ref,
             self.omega_ref,
@@ -66,7 +66,7 @@ impl VwProblem {
         {
             Ok(())
         } else {
-            Err(QpStatus::SolverError(
+            Err(StepStatus::SolverError(
                 "non-finite or non-positive QP data".into(),
             ))
         }
@@ -85,7 +85,7 @@ pub struct PolygonScratch {
 /// bound box cut by every row's half-plane: a convex polygon, built by clipping the box one
 /// half-plane at a time. The optimum is the reference if it lies inside, else the closest
 /// point of the polygon's boundary. O(rows x vertices); empty polygon: infeasible.
-pub fn solve_vw_exact(problem: &VwProblem) -> Result<VwSolution, QpStatus> {
+pub fn solve_vw_exact(problem: &VwProblem) -> Result<VwSolution, StepStatus> {
     solve_vw_exact_in(problem, &mut PolygonScratch::default())
 }
 
@@ -93,7 +93,7 @@ pub fn solve_vw_exact(problem: &VwProblem) -> Result<VwSolution, QpStatus> {
 pub fn solve_vw_exact_in(
     problem: &VwProblem,
     scratch: &mut PolygonScratch,
-) -> Result<VwSolution, QpStatus> {
+) -> Result<VwSolution, StepStatus> {
     problem.check_finite()?;
     let (sv, sw) = (problem.v_weight.sqrt(), problem.omega_weight.sqrt());
     let (v_lo, v_hi, w_hi) = (
@@ -109,7 +109,7 @@ pub fn solve_vw_exact_in(
         let (ax, by) = (a / sv, b / sw);
         if ax == 0.0 && by == 0.0 {
             if c < 0.0 {
-                return Err(QpStatus::Infeasible);
+                return Err(StepStatus::Infeasible);
             }
             continue;
         }
@@ -133,7 +133,7 @@ pub fn solve_vw_exact_in(
         }
         std::mem::swap(polygon, clipped);
         if polygon.is_empty() {
-            return Err(QpStatus::Infeasible);
+            return Err(StepStatus::Infeasible);
         }
     }
     let target = [problem.v_ref * sv, problem.omega_ref * sw];
@@ -237,30 +237,30 @@ fn vw_data(problem: &VwProblem) -> VwData {
     VwData { p, q, a, b }
 }
 
-fn vw_settings() -> Result<clarabel::solver::DefaultSettings<f64>, QpStatus> {
+fn vw_settings() -> Result<clarabel::solver::DefaultSettings<f64>, StepStatus> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .build()
-        .map_err(|e| QpStatus::SolverError(format!("settings: {e:?}")))
+        .map_err(|e| StepStatus::SolverError(format!("settings: {e:?}")))
 }
 
-fn read_vw(solver: &DefaultSolver<f64>, problem: &VwProblem) -> Result<VwSolution, QpStatus> {
+fn read_vw(solver: &DefaultSolver<f64>, problem: &VwProblem) -> Result<VwSolution, StepStatus> {
     match solver.solution.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(VwSolution {
             v_mps: solver.solution.x[0].clamp(problem.v_min, problem.v_max),
             omega_radps: solver.solution.x[1].clamp(-problem.omega_max, problem.omega_max),
         }),
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-            Err(QpStatus::Infeasible)
+            Err(StepStatus::Infeasible)
         }
-        other => Err(QpStatus::SolverError(format!("{other:?}"))),
+        other => Err(StepStatus::SolverError(format!("{other:?}"))),
     }
 }
 
 impl VwWorkspace {
     /// Solves `problem` with Clarabel, reusing the previous solver when it can.
-    pub fn solve(&mut self, problem: &VwProblem) -> Result<VwSolution, QpStatus> {
+    pub fn solve(&mut self, problem: &VwProblem) -> Result<VwSolution, StepStatus> {
         problem.check_finite()?;
         let data = vw_data(problem);
         let rows = problem.rows.len();
@@ -275,7 +275,7 @@ impl VwWorkspace {
                 solver.solve();
                 // A kept solver keeps its first problem's equilibration, which can stall on a
                 // later one: a failure is retried once on a fresh solver.
-                if !matches!(read_vw(solver, problem), Err(QpStatus::SolverError(_))) {
+                if !matches!(read_vw(solver, problem), Err(StepStatus::SolverError(_))) {
                     return read_vw(solver, problem);
                 }
             }
@@ -283,7 +283,7 @@ impl VwWorkspace {
         let cones = [SupportedConeT::NonnegativeConeT(data.b.len())];
         let mut solver =
             DefaultSolver::new(&data.p, &data.q, &data.a, &data.b, &cones, vw_settings()?)
-                .map_err(|e| QpStatus::SolverError(format!("setup: {e}")))?;
+                .map_err(|e| StepStatus::SolverError(format!("setup: {e}")))?;
         solver.solve();
         let answer = read_vw(&solver, problem);
         self.solver = Some((rows, solver));
@@ -369,7 +369,7 @@ mod tests {
                         prop_assert!(cost(&p, e) <= cost(&p, &g) + 1e-9, "exact {e:?} grid {g:?}");
                     }
                 }
-                (Err(QpStatus::Infeasible), Err(QpStatus::Infeasible)) => {
+                (Err(StepStatus::Infeasible), Err(StepStatus::Infeasible)) => {
                     prop_assert!(brute_force(&p).is_none());
                 }
                 // Clarabel may call a sliver of a set either way; then the set is a sliver.
@@ -403,9 +403,9 @@ mod tests {
         assert!((s.v_mps - 0.05).abs() < 1e-12 && (s.omega_radps - 1.0).abs() < 1e-12);
         // A row no command meets: infeasible.
         let e = solve_vw_exact(&problem(0.2, 0.0, vec![[0.0, 0.0, -1.0]]));
-        assert_eq!(e, Err(QpStatus::Infeasible));
+        assert_eq!(e, Err(StepStatus::Infeasible));
         let e = solve_vw_exact(&problem(0.2, 0.0, vec![[-1.0, 0.0, -0.01]]));
-        assert_eq!(e, Err(QpStatus::Infeasible));
+        assert_eq!(e, Err(StepStatus::Infeasible));
         // Stopping exactly on the boundary of a row (c = 0) is feasible.
         let s = solve_vw_exact(&problem(0.2, 0.0, vec![[-1.0, 0.0, 0.0]])).expect("feasible");
         assert_eq!(s.v_mps, 0.0);
@@ -414,12 +414,15 @@ mod tests {
     #[test]
     fn bad_data_is_a_solver_error() {
         let mut p = problem(0.2, 0.0, vec![[f64::NAN, 0.0, 1.0]]);
-        assert!(matches!(solve_vw_exact(&p), Err(QpStatus::SolverError(_))));
+        assert!(matches!(
+            solve_vw_exact(&p),
+            Err(StepStatus::SolverError(_))
+        ));
         p.rows.clear();
         p.v_weight = 0.0;
         assert!(matches!(
             VwWorkspace::default().solve(&p),
-            Err(QpStatus::SolverError(_))
+            Err(StepStatus::SolverError(_))
         ));
     }
 }

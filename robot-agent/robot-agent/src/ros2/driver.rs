@@ -14,7 +14,7 @@ use super::liveliness::Qos;
 use super::msgs::{self, Twist, TwistStamped};
 use crate::agent::{Driver, DriverError, OdomReading};
 use crate::base::{BaseSettings, CmdVelSchedule, FreshOdometry, LidarMount, VelocityLimits};
-use fleet_glue::lock;
+use fleet_glue::lock_unpoisoned;
 use proto::lidar::LidarModel;
 use proto::{LaserScan, Pose2};
 use std::sync::{Arc, Mutex};
@@ -148,7 +148,7 @@ impl Ros2Driver {
     /// command, or the repeated stop, may get through.
     fn publish(&mut self, v_mps: f64, omega_radps: f64) {
         let result = self.cmd_vel.put(v_mps, omega_radps);
-        let mut st = lock(&self.stats);
+        let mut st = lock_unpoisoned(&self.stats);
         match result {
             Ok(()) => st.cmd_vel_published += 1,
             Err(e) => {
@@ -160,7 +160,7 @@ impl Ros2Driver {
 }
 
 fn note_problem(stats: &Mutex<Ros2Stats>, problem: String, count: impl FnOnce(&mut Ros2Stats)) {
-    let mut st = lock(stats);
+    let mut st = lock_unpoisoned(stats);
     count(&mut st);
     tracing::debug!(%problem, "ROS sample dropped");
     st.last_problem = Some(problem);
@@ -178,8 +178,8 @@ fn take_scan(
 ) {
     match sample.map(|m| convert::scan_from_ros_as(&m, mount, lidar)) {
         Ok(Ok(scan)) => {
-            lock(inbox).scan = Some(scan);
-            lock(stats).scans_received += 1;
+            lock_unpoisoned(inbox).scan = Some(scan);
+            lock_unpoisoned(stats).scans_received += 1;
             ready.notify_one();
         }
         Ok(Err(refusal)) => note_problem(stats, refusal.to_string(), |s| s.scans_refused += 1),
@@ -195,8 +195,8 @@ fn take_odom(
 ) {
     match sample.map(|m| convert::odom_from_ros(&m, world_from_odom)) {
         Ok(Ok(odom)) => {
-            lock(inbox).odom = Some(odom);
-            lock(stats).odom_received += 1;
+            lock_unpoisoned(inbox).odom = Some(odom);
+            lock_unpoisoned(stats).odom_received += 1;
         }
         Ok(Err(refusal)) => note_problem(stats, refusal.to_string(), |s| s.odom_refused += 1),
         Err(e) => note_problem(stats, format!("odom: {e}"), |s| s.odom_undecodable += 1),
@@ -206,7 +206,7 @@ fn take_odom(
 impl Driver for Ros2Driver {
     fn advance(&mut self, now_ns: u64) -> Result<Option<LaserScan>, DriverError> {
         let (scan, odom) = {
-            let mut inbox = lock(&self.inbox);
+            let mut inbox = lock_unpoisoned(&self.inbox);
             (inbox.scan.take(), inbox.odom.take())
         };
         if let Some(odom) = odom {
@@ -288,8 +288,8 @@ mod tests {
             &stats,
             &ready,
         );
-        assert_eq!(lock(&stats).scans_received, 1);
-        let scan = lock(&inbox).scan.take();
+        assert_eq!(lock_unpoisoned(&stats).scans_received, 1);
+        let scan = lock_unpoisoned(&inbox).scan.take();
         scan.expect("a scan is waiting")
     }
 

@@ -10,7 +10,7 @@ use super::link::{unix_now_ns, GraphSettings, Ros2Error, RosNode, SampleError};
 use super::liveliness::Qos;
 use super::msgs::{self, Twist, TwistStamped};
 use crate::agent::{Driver, SimDriver};
-use fleet_glue::lock;
+use fleet_glue::lock_unpoisoned;
 use proto::clock::Clock;
 use proto::{burger, LaserScan, Pose2};
 use std::collections::VecDeque;
@@ -202,7 +202,7 @@ pub async fn run_tb3_sim(
 ) -> Result<Tb3SimStats, Tb3SimError> {
     let index = sim.index();
     let (robot, start, rate_hz) = {
-        let w = &lock(sim.world()).world;
+        let w = &lock_unpoisoned(sim.world()).world;
         (
             w.robots[index].id.clone(),
             w.robots[index].start,
@@ -223,10 +223,10 @@ pub async fn run_tb3_sim(
         let (command, stats, clock) = (command.clone(), stats.clone(), clock.clone());
         let on_cmd = move |cmd: Result<(f64, f64), SampleError>| {
             let at_ns = clock.now_ns();
-            let mut st = lock(&stats);
+            let mut st = lock_unpoisoned(&stats);
             match cmd {
                 Ok((v, omega)) => {
-                    *lock(&command) = firmware_velocity(v, omega);
+                    *lock_unpoisoned(&command) = firmware_velocity(v, omega);
                     st.cmd_vel_received += 1;
                     // A repeat of the last command (the agent's repeated stop) answers no
                     // scan: only a changed command is the answer to the scan before it.
@@ -285,10 +285,10 @@ pub async fn run_tb3_sim(
         }
         // The simulated world runs on the clock itself, so that robots sharing a world agree.
         let now_ns = clock.now_ns();
-        let (v, omega) = *lock(&command);
+        let (v, omega) = *lock_unpoisoned(&command);
         let _ = sim.set_velocity(v, omega, now_ns);
         if settings.lidar == LidarModel::Lds02 {
-            lock(sim.world()).world.lidar.beams = lds02_beams(scan_index);
+            lock_unpoisoned(sim.world()).world.lidar.beams = lds02_beams(scan_index);
         }
         let scan = sim.advance(now_ns).unwrap_or(None);
         let reading = sim.odometry();
@@ -299,7 +299,7 @@ pub async fn run_tb3_sim(
             if let Err(e) = odom_pub.put(&msg, unix_ns) {
                 tracing::warn!(error = %e, "odom not published");
             }
-            lock(&stats).odom_published += 1;
+            lock_unpoisoned(&stats).odom_published += 1;
             next_odom_ns = now_ns + odom_period_ns;
         }
         if let Some(scan) = scan {
@@ -308,20 +308,20 @@ pub async fn run_tb3_sim(
                 tracing::warn!(error = %e, "scan not published");
             }
             scan_index += 1;
-            let mut st = lock(&stats);
+            let mut st = lock_unpoisoned(&stats);
             st.scans_published += 1;
             st.last_scan_ns = now_ns;
             st.answered_previous = std::mem::replace(&mut st.answered, false);
         }
-        let world_sim = lock(sim.world());
+        let world_sim = lock_unpoisoned(sim.world());
         let r = &world_sim.robots[index];
-        let mut st = lock(&stats);
+        let mut st = lock_unpoisoned(&stats);
         st.pose = r.pose;
         st.collided = r.collided;
         st.min_clearance_m = r.min_clearance_m;
         st.path_length_m = r.path_length_m;
     }
-    let st = lock(&stats).clone();
+    let st = lock_unpoisoned(&stats).clone();
     tracing::info!(%robot, collided = st.collided, min_clearance_m = st.min_clearance_m,
         cmd_vel = st.cmd_vel_received, "simulated TurtleBot3 down");
     Ok(st)

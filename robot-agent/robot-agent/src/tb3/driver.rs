@@ -7,7 +7,7 @@ use super::opencr::{self, DxlClient, LinkStats, OpencrError};
 use super::Tb3Settings;
 use crate::agent::{Driver, DriverError, OdomReading};
 use crate::base::{BaseSettings, CmdVelSchedule, FreshOdometry, VelocityLimits};
-use fleet_glue::lock;
+use fleet_glue::lock_unpoisoned;
 use proto::{LaserScan, Pose2};
 use serialport::{SerialPort, TTYPort};
 use std::io::{Read, Write};
@@ -107,7 +107,7 @@ impl Shared {
     /// Notes a problem for the summary; logs it unless it repeats the last one within a
     /// second (a board that refuses every write would otherwise flood the log).
     fn problem(&self, problem: String) {
-        let mut logged = lock(&self.logged);
+        let mut logged = lock_unpoisoned(&self.logged);
         let now = Instant::now();
         let repeat = logged.as_ref().is_some_and(|(last, at)| {
             *last == problem && now.duration_since(*at) < Duration::from_secs(1)
@@ -116,7 +116,7 @@ impl Shared {
             tracing::warn!(%problem, "tb3");
             *logged = Some((problem.clone(), now));
         }
-        lock(&self.stats).last_problem = Some(problem);
+        lock_unpoisoned(&self.stats).last_problem = Some(problem);
     }
 }
 
@@ -273,7 +273,7 @@ impl Tb3Driver {
                     let run = std::panic::AssertUnwindSafe(|| board.run());
                     if std::panic::catch_unwind(run).is_err() {
                         // The heartbeat died with the thread: the firmware stops the wheels.
-                        lock(&shared.inbox).failure =
+                        lock_unpoisoned(&shared.inbox).failure =
                             Some("the OpenCR thread panicked; the firmware stops the wheels 500 ms after the last heartbeat".into());
                     }
                 })
@@ -288,7 +288,8 @@ impl Tb3Driver {
                         lidar_loop(lidar, &shared, &scan_ready, lidar_timeout)
                     });
                     if std::panic::catch_unwind(run).is_err() {
-                        lock(&shared.inbox).failure = Some("the LiDAR thread panicked".into());
+                        lock_unpoisoned(&shared.inbox).failure =
+                            Some("the LiDAR thread panicked".into());
                     }
                 })
                 .map_err(|e| Tb3Error::Thread("LiDAR", e))?,
@@ -298,7 +299,7 @@ impl Tb3Driver {
 
     fn want(&mut self, v_mps: f64, omega_radps: f64, now_ns: u64, force: bool) {
         let send = self.schedule.offer(v_mps, omega_radps, now_ns) || force;
-        let mut w = lock(&self.shared.wanted);
+        let mut w = lock_unpoisoned(&self.shared.wanted);
         w.fed_at = Some(Instant::now());
         let changed = (w.v_mps, w.omega_radps) != (v_mps, omega_radps);
         if changed || send {
@@ -313,7 +314,7 @@ impl Tb3Driver {
 }
 
 fn record_identity(stats: &Mutex<Tb3Stats>, info: &DeviceInfo) {
-    let mut s = lock(stats);
+    let mut s = lock_unpoisoned(stats);
     s.model_number = info.model_number;
     s.model_info = info.model_info;
     s.firmware_version = info.firmware_version;
@@ -323,7 +324,7 @@ impl Drop for Tb3Driver {
     fn drop(&mut self) {
         self.shared.stop.store(true, Ordering::SeqCst);
         {
-            let mut w = lock(&self.shared.wanted);
+            let mut w = lock_unpoisoned(&self.shared.wanted);
             w.v_mps = 0.0;
             w.omega_radps = 0.0;
         }
@@ -338,9 +339,9 @@ impl Drop for Tb3Driver {
 
 impl Driver for Tb3Driver {
     fn advance(&mut self, now_ns: u64) -> Result<Option<LaserScan>, DriverError> {
-        lock(&self.shared.wanted).fed_at = Some(Instant::now());
+        lock_unpoisoned(&self.shared.wanted).fed_at = Some(Instant::now());
         let (scan, odom, failure) = {
-            let mut inbox = lock(&self.shared.inbox);
+            let mut inbox = lock_unpoisoned(&self.shared.inbox);
             (inbox.scan.take(), inbox.odom.take(), inbox.failure.take())
         };
         if let Some(failure) = failure {
@@ -355,7 +356,7 @@ impl Driver for Tb3Driver {
         self.lidar_fault = fault;
         let admitted = self.odom.admit(scan, now_ns);
         if admitted.is_none() {
-            let mut st = lock(&self.shared.stats);
+            let mut st = lock_unpoisoned(&self.shared.stats);
             st.scans_without_odometry += 1;
             st.last_problem = Some("scan held back: no fresh odometry".into());
         }
@@ -391,7 +392,7 @@ impl Driver for Tb3Driver {
     }
 
     fn base_report(&self) -> Option<proto::msg::BaseReport> {
-        let st = lock(&self.shared.stats);
+        let st = lock_unpoisoned(&self.shared.stats);
         (st.sensor_reads > 0).then_some(proto::msg::BaseReport {
             battery_v: st.battery_v as f32,
             status: st.device_status,
@@ -431,7 +432,7 @@ impl<P: Read + Write> BoardLoop<P> {
         while !self.shared.stop.load(Ordering::SeqCst) {
             let now = Instant::now();
             let (v, omega, repeat, fed, alive) = {
-                let mut w = lock(&self.shared.wanted);
+                let mut w = lock_unpoisoned(&self.shared.wanted);
                 let alive = w
                     .fed_at
                     .is_some_and(|t| now.saturating_duration_since(t) <= silence);
@@ -446,7 +447,7 @@ impl<P: Read + Write> BoardLoop<P> {
             if fed && alive == silent {
                 silent = !alive;
                 if silent {
-                    lock(&self.shared.stats).agent_silences += 1;
+                    lock_unpoisoned(&self.shared.stats).agent_silences += 1;
                     self.shared.problem(format!(
                         "the agent's loop has not run for {} ms: robot stopped, heartbeat held",
                         self.settings.agent_silence_ms
@@ -465,7 +466,7 @@ impl<P: Read + Write> BoardLoop<P> {
             if alive && !zero_stuck && now >= next_heartbeat {
                 heartbeat = heartbeat.wrapping_add(1);
                 if self.ask(&table::heartbeat_write(heartbeat), &mut last_answer) {
-                    lock(&self.shared.stats).heartbeats += 1;
+                    lock_unpoisoned(&self.shared.stats).heartbeats += 1;
                     // After a lapse long enough for the firmware's watchdog to have zeroed
                     // its command (a stall of this machine, lost heartbeats), write the
                     // command again: the firmware does not restore it.
@@ -473,7 +474,7 @@ impl<P: Read + Write> BoardLoop<P> {
                         >= Duration::from_millis(super::FIRMWARE_HEARTBEAT_TIMEOUT_MS)
                         && written.is_some_and(|(wv, wo, _)| (wv, wo) != (0.0, 0.0))
                     {
-                        lock(&self.shared.stats).commands_rewritten += 1;
+                        lock_unpoisoned(&self.shared.stats).commands_rewritten += 1;
                         written = None;
                     }
                     last_heartbeat_ok = now;
@@ -487,7 +488,7 @@ impl<P: Read + Write> BoardLoop<P> {
             if due && now >= retry_at {
                 if self.ask(&table::cmd_vel_write(v, omega), &mut last_answer) {
                     written = Some(target);
-                    lock(&self.shared.stats).cmd_vel_writes += 1;
+                    lock_unpoisoned(&self.shared.stats).cmd_vel_writes += 1;
                 } else {
                     retry_at = now + RETRY_PAUSE;
                 }
@@ -508,7 +509,7 @@ impl<P: Read + Write> BoardLoop<P> {
                 let wrote_zero = written.is_some_and(|(wv, wo, _)| (wv, wo) == (0.0, 0.0));
                 if let Some(echo) = echo.filter(|_| wrote_zero) {
                     if echo != [0; 6] {
-                        lock(&self.shared.stats).commands_rewritten += 1;
+                        lock_unpoisoned(&self.shared.stats).commands_rewritten += 1;
                         self.shared.problem(
                             "the OpenCR held a motion where a zero was written: written again"
                                 .into(),
@@ -524,7 +525,7 @@ impl<P: Read + Write> BoardLoop<P> {
                     last_answer.elapsed().as_millis()
                 );
                 self.shared.problem(failure.clone());
-                lock(&self.shared.inbox).failure = Some(failure);
+                lock_unpoisoned(&self.shared.inbox).failure = Some(failure);
                 break;
             }
             let mut until = if alive {
@@ -539,7 +540,7 @@ impl<P: Read + Write> BoardLoop<P> {
             if due {
                 until = until.min(retry_at.max(Instant::now() + Duration::from_millis(1)));
             }
-            let w = lock(&self.shared.wanted);
+            let w = lock_unpoisoned(&self.shared.wanted);
             if self.shared.stop.load(Ordering::SeqCst) {
                 break;
             }
@@ -557,7 +558,7 @@ impl<P: Read + Write> BoardLoop<P> {
     /// Sends one instruction; false (and the problem noted) if it failed.
     fn ask(&mut self, instruction: &tb3_hw::dxl::Instruction, last_answer: &mut Instant) -> bool {
         let result = self.client.transact(instruction);
-        lock(&self.shared.stats).opencr = self.client.stats();
+        lock_unpoisoned(&self.shared.stats).opencr = self.client.stats();
         match result {
             Ok(_) => {
                 *last_answer = Instant::now();
@@ -582,7 +583,7 @@ impl<P: Read + Write> BoardLoop<P> {
         last_answer: &mut Instant,
     ) -> Option<[i32; 6]> {
         let result = self.client.read(table::READ_START, table::READ_LEN);
-        lock(&self.shared.stats).opencr = self.client.stats();
+        lock_unpoisoned(&self.shared.stats).opencr = self.client.stats();
         let block = match result {
             Ok(block) => block,
             Err(e) => {
@@ -622,8 +623,8 @@ impl<P: Read + Write> BoardLoop<P> {
             v_mps: t.v_mps,
             omega_radps: t.omega_radps,
         };
-        lock(&self.shared.inbox).odom = Some(reading);
-        let mut st = lock(&self.shared.stats);
+        lock_unpoisoned(&self.shared.inbox).odom = Some(reading);
+        let mut st = lock_unpoisoned(&self.shared.stats);
         st.sensor_reads += 1;
         st.battery_v = sensors.battery_voltage_v();
         st.device_status = sensors.device_status;
@@ -637,7 +638,7 @@ impl<P: Read + Write> BoardLoop<P> {
         if !self.ask(&table::cmd_vel_write(0.0, 0.0), &mut last) {
             tracing::error!(port = self.client.port_name(), "the zero command did not reach the OpenCR; the firmware stops the wheels 500 ms after the last heartbeat");
         } else {
-            lock(&self.shared.stats).cmd_vel_writes += 1;
+            lock_unpoisoned(&self.shared.stats).cmd_vel_writes += 1;
         }
         if self.settings.torque_off_on_exit && !self.ask(&table::torque_write(false), &mut last) {
             tracing::warn!(
@@ -679,7 +680,7 @@ fn lidar_loop<L: Read + Write>(
                     shared.problem(reason.clone());
                 }
                 previous = Some(stats);
-                lock(&shared.inbox).scan = Some((scan, fault));
+                lock_unpoisoned(&shared.inbox).scan = Some((scan, fault));
                 ready.notify_one();
                 last_revolution = Instant::now();
                 warned = false;
@@ -696,11 +697,11 @@ fn lidar_loop<L: Read + Write>(
             Err(e) => {
                 let failure = format!("reading the LiDAR: {e}");
                 shared.problem(failure.clone());
-                lock(&shared.inbox).failure = Some(failure);
+                lock_unpoisoned(&shared.inbox).failure = Some(failure);
                 break;
             }
         }
-        lock(&shared.stats).lidar = lidar.stats();
+        lock_unpoisoned(&shared.stats).lidar = lidar.stats();
     }
     if let Err(e) = lidar.stop() {
         tracing::warn!(error = %e, "the LiDAR's stop command was not sent");
