@@ -2,6 +2,7 @@
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
+use fleet_glue::choice::choice;
 use fleet_glue::flags::{parse_pose, parse_xy};
 use fleet_glue::{shutdown_signal, Link, ZenohArgs};
 use fleet_sim::world::World;
@@ -14,23 +15,11 @@ use planner_server::report;
 use planner_server::runs::{self, RunTransport};
 use planner_server::server::{self, ServerSettings};
 use planner_server::sim::SimConfig;
-use proto::choice::Choice;
 use proto::clock::MonotonicClock;
 use proto::keys::Keys;
 use proto::msg::Goal;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-
-/// The command-line parser of a [`Choice`]: its names, each with its line of help.
-fn choice<T: Choice + Clone>() -> impl clap::builder::TypedValueParser<Value = T> {
-    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
-    PossibleValuesParser::new(
-        T::CHOICES
-            .iter()
-            .map(|(_, name, help)| PossibleValue::new(*name).help(*help)),
-    )
-    .map(|name| T::from_choice_name(&name).unwrap_or(T::CHOICES[0].0))
-}
 
 fn write(path: &Path, text: &str) -> Result<()> {
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))

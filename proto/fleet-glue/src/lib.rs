@@ -2,6 +2,7 @@
 //! session is opened from them ([`flags`]), transport errors, Ctrl-C and SIGTERM, logging,
 //! settings files, a poison-proof mutex lock, and the planners' status query ([`status`]).
 
+pub mod choice;
 pub mod flags;
 pub mod link;
 pub mod status;
