@@ -1,7 +1,10 @@
 //! The off-board planner around the planning core (`planner-core`): the Zenoh server for a
 //! fleet ([`server`]), simulated runs in process ([`sim`]) or over Zenoh with the real agent
 //! loop ([`netsim`]), the evaluation suites ([`eval`]), reports and figures ([`report`]), the
-//! `inspect` input files ([`inspect`]) and the plan-step bench ([`bench`]).
+//! `inspect` input files ([`inspect`]) and the plan-step bench ([`bench`]); and the rules the
+//! command line applies, for every front end to share: which obstacle models a fleet is not
+//! served with ([`served_model`]) and how an operator's goal outranks the goals before it
+//! ([`operator_goal`]).
 
 pub mod bench;
 pub mod credentials;
@@ -9,9 +12,11 @@ pub mod eval;
 pub mod inspect;
 pub mod neighbours;
 pub mod netsim;
+pub mod operator_goal;
 pub mod ready;
 pub mod report;
 pub mod runs;
+pub mod served_model;
 pub mod server;
 pub mod sim;
 pub mod transit;

@@ -173,16 +173,25 @@ mod tests {
     #[test]
     fn a_waiting_pop_wakes_on_a_push_and_on_close() {
         let q = Arc::new(ReadyQueue::default());
+        let (popped, first) = std::sync::mpsc::channel();
         let consumer = {
             let q = q.clone();
-            std::thread::spawn(move || (q.pop(), q.pop()))
+            std::thread::spawn(move || {
+                let _ = popped.send(q.pop());
+                q.pop()
+            })
         };
+        // Most likely the consumer is asleep in `pop` by now; if not, it finds 7 at once.
         std::thread::sleep(Duration::from_millis(20));
         q.push(7, 0);
-        std::thread::sleep(Duration::from_millis(20));
-        q.close();
-        let (first, second) = consumer.join().expect("consumer");
+        let first = first
+            .recv_timeout(Duration::from_secs(10))
+            .expect("the push wakes the waiting pop");
         assert_eq!(first, Some(7));
+        // The queue is empty now: the consumer's second pop waits (or is about to), and
+        // closing must end it either way.
+        q.close();
+        let second = consumer.join().expect("consumer");
         assert_eq!(second, None);
     }
 

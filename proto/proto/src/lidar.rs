@@ -10,6 +10,7 @@
 //!   at its word does not know the zone exists. [`LidarModel::with_rated_window`] rewrites a
 //!   scan with the rated window for that reason.
 
+use crate::choice::Choice;
 use crate::LaserScan;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -39,11 +40,7 @@ impl LidarModel {
 
     /// The canonical spelling, as files and flags write it.
     pub fn name(self) -> &'static str {
-        match self {
-            Self::Lds01 => "lds-01",
-            Self::Lds02 => "lds-02",
-            Self::Lds03 => "lds-03",
-        }
+        self.choice_name()
     }
 
     /// `(min, max)` in metres: the range the vendor rates the sensor for.
@@ -117,6 +114,27 @@ impl LidarModel {
     }
 }
 
+/// The canonical names; [`FromStr`] also reads each without regard to case, `-` or `_`.
+impl Choice for LidarModel {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
+        (
+            LidarModel::Lds01,
+            "lds-01",
+            "HLS-LFCD LDS-01, read by hls_lfcd_lds_driver (rated 0.12-3.5 m)",
+        ),
+        (
+            LidarModel::Lds02,
+            "lds-02",
+            "LDS-02, an LDROBOT LD08, read by ld08_driver (rated 0.16-8.0 m)",
+        ),
+        (
+            LidarModel::Lds03,
+            "lds-03",
+            "LDS-03, a coin D4, read by coin_d4_driver (rated 0.05-12 m)",
+        ),
+    ];
+}
+
 impl fmt::Display for LidarModel {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
@@ -127,17 +145,18 @@ impl FromStr for LidarModel {
     type Err = UnknownLidarModel;
 
     fn from_str(name: &str) -> Result<Self, Self::Err> {
-        let plain: String = name
-            .chars()
-            .filter(|c| !matches!(c, '-' | '_'))
-            .map(|c| c.to_ascii_lowercase())
-            .collect();
-        match plain.as_str() {
-            "lds01" => Ok(Self::Lds01),
-            "lds02" => Ok(Self::Lds02),
-            "lds03" => Ok(Self::Lds03),
-            _ => Err(UnknownLidarModel(name.to_owned())),
-        }
+        let plain = |s: &str| -> String {
+            s.chars()
+                .filter(|c| !matches!(c, '-' | '_'))
+                .map(|c| c.to_ascii_lowercase())
+                .collect()
+        };
+        let wanted = plain(name);
+        Self::CHOICES
+            .iter()
+            .find(|(_, choice, _)| plain(choice) == wanted)
+            .map(|(model, _, _)| *model)
+            .ok_or_else(|| UnknownLidarModel(name.to_owned()))
     }
 }
 
@@ -174,6 +193,15 @@ mod tests {
             assert_eq!(model.name().parse::<LidarModel>(), Ok(model));
             assert_eq!(model.to_string(), model.name());
         }
+        // The choice table holds every model once, oldest first, under its canonical name.
+        let listed: Vec<LidarModel> = LidarModel::CHOICES.iter().map(|c| c.0).collect();
+        assert_eq!(listed, LidarModel::ALL);
+        assert_eq!(LidarModel::Lds02.name(), "lds-02");
+        assert_eq!(
+            LidarModel::from_choice_name("lds-03"),
+            Some(LidarModel::Lds03)
+        );
+        assert_eq!(LidarModel::from_choice_name("lds03"), None);
         let e = "ld19".parse::<LidarModel>().expect_err("refused");
         assert!(e.to_string().contains("ld19") && e.to_string().contains("lds-02"));
         assert!("".parse::<LidarModel>().is_err());

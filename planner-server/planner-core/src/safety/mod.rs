@@ -6,32 +6,20 @@
 //!   reference that follows the way to the goal ([`guidance`]). Its decisions are written in
 //!   [`clearance`].
 //! - **`paper`**, the seed paper's eqs. (8)-(12), kept for its tables ([`paper_command`]).
+//!   What it keeps of the paper, what it adds and why it is not the default are written in
+//!   [`paper`].
 //!
-//! # The paper's controller (DESIGN section 5)
-//!
-//! - **Control.** As in the paper, the forward speed `v` is not a decision variable: it is
-//!   the cruise speed, scaled down near the goal. The QP decides `omega` and the CLF slack
-//!   `delta`, so the decision vector is `x = [omega, delta]`.
-//! - **Reference command.** With `V` of eq. (10), `L_g V = 0` when only `omega` is
-//!   controlled: the CLF row constrains `delta` alone and cannot steer. Steering comes from
-//!   `u_ref`, a proportional heading controller towards the goal, which the QP follows as
-//!   closely as the barriers allow (`(omega - omega_ref)^2` in the cost, weight `H`).
-//! - **Goal.** A unicycle at constant speed cannot stop on a point: inside
-//!   `slow_radius_m` the speed scales with the distance (never below `min_speed_fraction`
-//!   of cruise), and inside `goal_tolerance_m` the command is zero.
-//! - **Barriers.** Each obstacle model is an ellipse (circles have `a = b`) inflated by
-//!   `d_safe = robot_radius_m + margin_m` on both semi-axes, as eq. (12) does. Circles use
-//!   eq. (9) with `(r + d_safe)^2` in place of `d_safe^2`, ellipses eq. (12); both are
-//!   `h = h0 + hdot0` with `v` held fixed. Scaling `h` does not change its constraint
-//!   `L_f h + L_g h omega + c2 h >= 0`, so the two forms agree (tested). This inflation is
-//!   not a clearance near the tips of an elongated ellipse: the reason the default differs.
-//! - **Failure.** An infeasible QP or a solver failure is a [`StepStatus`], never a panic and
-//!   never the unfiltered `u_ref`: the command is the fallback, brake (`v = 0`) and turn in
-//!   place away from the nearest obstacle (the paper's robot is a disc about its axis).
+//! This module holds what both share: the settings ([`SafetySettings`]), a step's command and
+//! status ([`SafetyCommand`], [`StepStatus`]), the speed for a distance to the goal
+//! ([`speed_for_distance`]), and the dispatch to the selected controller ([`plan_command`],
+//! [`barrier_value`]). The barrier functions of eqs. (9), (10) and (12) are in `barrier`, the
+//! paper's one-variable QP in `qp`, the clearance controller's QP over `v` and `omega` in
+//! [`qp_vw`], its reference heading in [`guidance`] and its progress watch in [`progress`].
 
 mod barrier;
 pub mod clearance;
 pub mod guidance;
+pub mod paper;
 pub mod progress;
 mod qp;
 pub mod qp_vw;
@@ -39,12 +27,13 @@ pub mod qp_vw;
 pub use barrier::{cbf_circle, cbf_ellipse, clf, Barrier, Lyapunov};
 pub use clearance::{clearance_command, ClearanceWorkspace, Neighbour, Scene};
 pub use guidance::GuidanceSettings;
+pub use paper::{barrier_for, paper_command};
 pub use progress::{Mode, ProgressSettings, ProgressWatch};
 pub use qp::{solve_exact, solve_qp, QpProblem, QpSolution, QpWorkspace};
 pub use qp_vw::{solve_vw_exact, VwProblem, VwSolution, VwWorkspace};
 
-use crate::perception::{ModelKind, ObstacleModel};
-use proto::{wrap_angle, Pose2};
+use crate::perception::ObstacleModel;
+use proto::Pose2;
 
 /// Errors of the safety layer: only settings can be wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -437,22 +426,6 @@ pub fn speed_for_distance(distance_m: f64, s: &SafetySettings) -> f64 {
     }
 }
 
-/// The barrier of one obstacle model at `state` with speed `v_mps` held fixed.
-pub fn barrier_for(
-    model: &ObstacleModel,
-    state: &Pose2,
-    v_mps: f64,
-    s: &SafetySettings,
-) -> Barrier {
-    let e = model.ellipse;
-    match model.kind {
-        ModelKind::CircleCentroid | ModelKind::CircleMin => {
-            cbf_circle(state, v_mps, &e.center, e.a_m + s.d_safe_m())
-        }
-        _ => cbf_ellipse(state, v_mps, &e.inflated(s.d_safe_m())),
-    }
-}
-
 /// The barrier value of `model` for a robot at `state` under the selected controller: eq.
 /// (9)/(12)'s `h` with `v_mps` held fixed for the paper's, the footprint's clearance beyond
 /// the margin (m) for the clearance controller.
@@ -488,295 +461,9 @@ pub fn plan_command(
     }
 }
 
-/// One step of the paper's safety filter: the command for a robot at `state` going to `goal`
-/// among `obstacles`. `settings` must be valid ([`SafetySettings::validate`]). `workspace`
-/// keeps the Clarabel solver between steps of one robot, so that a step does not pay for
-/// setting one up (BENCHMARKS.md, "The QP alone").
-pub fn paper_command(
-    state: &Pose2,
-    goal: [f64; 2],
-    obstacles: &[ObstacleModel],
-    settings: &SafetySettings,
-    workspace: &mut QpWorkspace,
-) -> SafetyCommand {
-    let (dx, dy) = (goal[0] - state.x_m, goal[1] - state.y_m);
-    let distance_m = dx.hypot(dy);
-    let heading_error = wrap_angle(dy.atan2(dx) - state.theta_rad);
-    // Not clamped here: the QP's bound rows clamp it. A reference exactly on the bound makes
-    // that bound weakly active (zero multiplier), where an interior-point solver converges
-    // slowly and stops ~1e-4 rad/s inside.
-    let omega_ref = settings.heading_gain * heading_error;
-    let v_mps = speed_for_distance(distance_m, settings);
-    let lyapunov = clf(state, v_mps, goal);
-    if v_mps == 0.0 {
-        return SafetyCommand::stopped(
-            StepStatus::AtGoal,
-            0.0,
-            omega_ref,
-            f64::INFINITY,
-            lyapunov.v,
-        );
-    }
-    let barriers: Vec<Barrier> = obstacles
-        .iter()
-        .map(|m| barrier_for(m, state, v_mps, settings))
-        .collect();
-    let min_h = barriers.iter().map(|b| b.h).fold(f64::INFINITY, f64::min);
-    let problem = QpProblem {
-        omega_ref,
-        omega_max: settings.omega_max_radps,
-        h_weight: settings.h_weight,
-        p_weight: settings.p_weight,
-        clf_rhs: lyapunov.lf_v + settings.c1 * lyapunov.v,
-        // Each CBF row: lf_h + lg_h * omega + c2 h >= 0.
-        rows: barriers
-            .iter()
-            .map(|b| (b.lg_h, b.lf_h + settings.c2 * b.h))
-            .collect(),
-    };
-    let solution = match settings.qp_solver {
-        QpSolver::Exact => solve_exact(&problem),
-        QpSolver::Clarabel => workspace.solve(&problem),
-    };
-    let status = match &solution {
-        Ok(sol) => {
-            let breaks = problem
-                .rows
-                .iter()
-                .any(|&(g, c)| g * sol.omega + c < -settings.row_tolerance * (1.0 + c.abs()));
-            if breaks {
-                StepStatus::SolverError("the solver's command breaks a barrier row".into())
-            } else {
-                StepStatus::Solved
-            }
-        }
-        Err(status) => status.clone(),
-    };
-    match (status, solution) {
-        (StepStatus::Solved, Ok(sol)) => SafetyCommand {
-            v_mps,
-            omega_radps: sol.omega,
-            status: StepStatus::Solved,
-            fallback: false,
-            omega_ref_radps: omega_ref,
-            min_h,
-            clf_v: lyapunov.v,
-            delta: sol.delta,
-        },
-        (status, _) => SafetyCommand::stopped(
-            status,
-            turn_away(state, obstacles, settings),
-            omega_ref,
-            min_h,
-            lyapunov.v,
-        ),
-    }
-}
-
-/// Full-rate turn away from the nearest obstacle's centre (left when it is dead ahead or
-/// there is none).
-fn turn_away(state: &Pose2, obstacles: &[ObstacleModel], s: &SafetySettings) -> f64 {
-    let nearest = obstacles.iter().min_by(|a, b| {
-        let d = |m: &ObstacleModel| {
-            (m.ellipse.center.x - state.x_m).hypot(m.ellipse.center.y - state.y_m) - m.ellipse.a_m
-        };
-        d(a).total_cmp(&d(b))
-    });
-    let Some(m) = nearest else {
-        return s.omega_max_radps;
-    };
-    let bearing = wrap_angle(
-        (m.ellipse.center.y - state.y_m).atan2(m.ellipse.center.x - state.x_m) - state.theta_rad,
-    );
-    // Obstacle to the left (bearing > 0): turn right, and vice versa.
-    if bearing > 0.0 {
-        -s.omega_max_radps
-    } else {
-        s.omega_max_radps
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::perception::Ellipse;
-    use nalgebra::Point2;
-    use proptest::prelude::*;
-
-    /// One step from a fresh solver with the default settings.
-    fn command(state: &Pose2, goal: [f64; 2], obstacles: &[ObstacleModel]) -> SafetyCommand {
-        paper_command(
-            state,
-            goal,
-            obstacles,
-            &SafetySettings::default(),
-            &mut QpWorkspace::default(),
-        )
-    }
-
-    fn model(kind: ModelKind, x: f64, y: f64, a: f64, b: f64, phi: f64) -> ObstacleModel {
-        ObstacleModel {
-            kind,
-            ellipse: Ellipse {
-                center: Point2::new(x, y),
-                a_m: a,
-                b_m: b,
-                phi_rad: phi,
-            },
-            coverage: 1.0,
-        }
-    }
-
-    /// The best omega by exhaustive search: the closest to omega_ref (the QP's cost, since
-    /// delta is decoupled) among grid values that satisfy every row.
-    fn brute_force(problem: &QpProblem) -> Option<f64> {
-        let n = 200_000;
-        (0..=n)
-            .map(|i| -problem.omega_max + 2.0 * problem.omega_max * i as f64 / n as f64)
-            .filter(|w| problem.rows.iter().all(|&(g, c)| g * w + c >= 0.0))
-            .min_by(|a, b| {
-                (a - problem.omega_ref)
-                    .abs()
-                    .total_cmp(&(b - problem.omega_ref).abs())
-            })
-    }
-
-    fn obstacle_strategy() -> impl Strategy<Value = ObstacleModel> {
-        (
-            prop::sample::select(vec![ModelKind::CircleMin, ModelKind::EllipseMvee]),
-            -1.5f64..1.5,
-            -1.5f64..1.5,
-            0.02f64..0.3,
-            0.2f64..1.0,
-            -1.6f64..1.6,
-        )
-            .prop_map(|(kind, x, y, a, ratio, phi)| {
-                let b = if kind == ModelKind::CircleMin {
-                    a
-                } else {
-                    a * ratio
-                };
-                model(kind, x, y, a, b, phi)
-            })
-    }
-
-    proptest! {
-        #![proptest_config(ProptestConfig::with_cases(crate::testing::proptest_cases(200)))]
-
-        #[test]
-        fn qp_matches_brute_force_and_every_row_holds(
-            x in -1.0f64..1.0, y in -1.0f64..1.0, theta in -3.2f64..3.2,
-            gx in -2.0f64..2.0, gy in -2.0f64..2.0,
-            obstacles in prop::collection::vec(obstacle_strategy(), 0..6),
-        ) {
-          for qp_solver in [QpSolver::Exact, QpSolver::Clarabel] {
-            let s = SafetySettings { qp_solver, ..SafetySettings::default() };
-            let state = Pose2::new(x, y, theta);
-            let cmd = paper_command(&state, [gx, gy], &obstacles, &s, &mut QpWorkspace::default());
-            if cmd.status == StepStatus::AtGoal {
-                prop_assert_eq!((cmd.v_mps, cmd.omega_radps), (0.0, 0.0));
-                continue;
-            }
-            let v = cmd.v_mps.max(speed_for_distance((gx - x).hypot(gy - y), &s));
-            let problem = QpProblem {
-                omega_ref: cmd.omega_ref_radps,
-                omega_max: s.omega_max_radps,
-                h_weight: s.h_weight,
-                p_weight: s.p_weight,
-                clf_rhs: 0.0,
-                rows: obstacles
-                    .iter()
-                    .map(|m| barrier_for(m, &state, v, &s))
-                    .map(|b| (b.lg_h, b.lf_h + s.c2 * b.h))
-                    .collect(),
-            };
-            let best = brute_force(&problem);
-            match (&cmd.status, best) {
-                (StepStatus::Solved, Some(w)) => {
-                    prop_assert!((cmd.omega_radps - w).abs() < 1e-3, "qp {} vs brute force {}", cmd.omega_radps, w);
-                    for &(g, c) in &problem.rows {
-                        prop_assert!(g * cmd.omega_radps + c >= -1e-6 * (1.0 + c.abs()), "row {g} {c}");
-                    }
-                    prop_assert!(!cmd.fallback);
-                }
-                (StepStatus::Infeasible, None) | (StepStatus::SolverError(_), _) => {
-                    prop_assert!(cmd.fallback);
-                    prop_assert_eq!(cmd.v_mps, 0.0);
-                    prop_assert_eq!(cmd.omega_radps.abs(), s.omega_max_radps);
-                }
-                // The grid can miss a feasible sliver, or the solver declare infeasible a
-                // set thinner than its tolerance: both only when the set is a near-point.
-                (StepStatus::Infeasible, Some(w)) => {
-                    let slack = problem.rows.iter().map(|&(g, c)| g * w + c).fold(f64::INFINITY, f64::min);
-                    prop_assert!(slack < 1e-6, "infeasible but brute force found {w} with slack {slack}");
-                }
-                (StepStatus::Solved, None) => {
-                    let w = cmd.omega_radps;
-                    let slack = problem.rows.iter().map(|&(g, c)| g * w + c).fold(f64::INFINITY, f64::min);
-                    prop_assert!(slack > -1e-6, "solved but rows break: {slack}");
-                }
-                (StepStatus::AtGoal | StepStatus::SensorFault(_) | StepStatus::Stuck, _) => unreachable!(),
-            }
-          }
-        }
-    }
-
-    #[test]
-    fn inside_an_obstacle_with_no_escape_gives_the_fallback_not_u_ref() {
-        let s = SafetySettings::default();
-        // The robot sits on the centre of a big circle, heading for a goal straight ahead:
-        // h < 0 and L_g h = 0 there, so no omega can satisfy the row.
-        let obstacles = [model(ModelKind::CircleMin, 0.0, 0.0, 0.5, 0.5, 0.0)];
-        let cmd = command(&Pose2::new(0.0, 0.0, 0.0), [2.0, 0.0], &obstacles);
-        assert_eq!(cmd.status, StepStatus::Infeasible);
-        assert!(cmd.fallback);
-        assert_eq!(cmd.v_mps, 0.0);
-        assert_eq!(cmd.omega_radps.abs(), s.omega_max_radps);
-    }
-
-    #[test]
-    fn turns_away_from_an_obstacle_on_the_left() {
-        let obstacles = [model(ModelKind::CircleMin, 0.0, 0.05, 0.3, 0.3, 0.0)];
-        let cmd = command(&Pose2::new(0.0, 0.0, 0.0), [2.0, 0.0], &obstacles);
-        assert!(cmd.fallback);
-        assert!(cmd.omega_radps < 0.0, "obstacle on the left: turn right");
-    }
-
-    #[test]
-    fn free_space_follows_the_reference_and_the_goal_stops_the_robot() {
-        let s = SafetySettings::default();
-        let cmd = command(&Pose2::new(0.0, 0.0, 0.0), [-1.2, 1.2], &[]);
-        assert_eq!(cmd.status, StepStatus::Solved);
-        let want = cmd
-            .omega_ref_radps
-            .clamp(-s.omega_max_radps, s.omega_max_radps);
-        assert!(
-            (cmd.omega_radps - want).abs() < 1e-6,
-            "{} vs {want}",
-            cmd.omega_radps
-        );
-        assert_eq!(cmd.v_mps, s.cruise_speed_mps);
-        let near = command(&Pose2::new(-1.0, 1.0, 2.3), [-1.2, 1.2], &[]);
-        assert!(near.v_mps < s.cruise_speed_mps && near.v_mps > 0.0);
-        let there = command(&Pose2::new(-1.19, 1.2, 0.0), [-1.2, 1.2], &[]);
-        assert_eq!(there.status, StepStatus::AtGoal);
-        assert_eq!((there.v_mps, there.omega_radps), (0.0, 0.0));
-    }
-
-    #[test]
-    fn a_barrier_ahead_bends_the_command_away_from_u_ref() {
-        // Goal straight ahead, obstacle slightly left of the path, 0.6 m out: its row
-        // demands omega <= -2.5 (worked by hand), within the bound.
-        let obstacles = [model(ModelKind::EllipseMvee, 0.6, 0.05, 0.1, 0.05, 0.0)];
-        let cmd = command(&Pose2::new(0.0, 0.0, 0.0), [2.0, 0.0], &obstacles);
-        assert_eq!(cmd.status, StepStatus::Solved);
-        assert!(cmd.omega_ref_radps.abs() < 1e-9);
-        assert!(
-            cmd.omega_radps < -1e-3,
-            "should turn right, got {}",
-            cmd.omega_radps
-        );
-    }
 
     #[test]
     fn settings_are_validated_by_field() {

@@ -9,6 +9,7 @@
 //! The reference gives only their outline (`@ros2_lv/<domain>/<zid>/...`), not how names,
 //! empty namespaces, enclaves or QoS are written, so they are left until that is sourced.
 
+use proto::choice::Choice;
 use std::fmt;
 
 /// The type-hash field of an rmw_zenoh key on Humble, which has no type hashes
@@ -48,26 +49,34 @@ impl Distro {
     }
 }
 
+/// The names settings files (serde's `lowercase`) and `--ros-distro` use; the default first.
+impl Choice for Distro {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
+        (
+            Distro::Jazzy,
+            "jazzy",
+            "RIHS01 type hashes in publisher keys; turtlebot3_node's cmd_vel is TwistStamped",
+        ),
+        (
+            Distro::Humble,
+            "humble",
+            "No type hashes (TypeHashNotSupported); turtlebot3_node's cmd_vel is Twist",
+        ),
+    ];
+}
+
 impl std::str::FromStr for Distro {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "humble" => Ok(Distro::Humble),
-            "jazzy" => Ok(Distro::Jazzy),
-            _ => Err(format!(
-                "`{s}` is not a ROS 2 distro: try `jazzy` or `humble`"
-            )),
-        }
+        Distro::from_choice_name(s)
+            .ok_or_else(|| format!("`{s}` is not a ROS 2 distro: try `jazzy` or `humble`"))
     }
 }
 
 impl fmt::Display for Distro {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Distro::Humble => "humble",
-            Distro::Jazzy => "jazzy",
-        })
+        f.write_str(self.choice_name())
     }
 }
 
@@ -415,6 +424,24 @@ mod tests {
     const TWIST: &str = "geometry_msgs/msg/Twist";
     const TWIST_HASH: &str =
         "RIHS01_9c45bf16fe0983d80e3cfe750d6835843d265a9a6c46bd2e609fcddde6fb8d2a";
+
+    /// The flag, the settings file and the errors spell a distro alike.
+    #[test]
+    fn distro_names_are_the_settings_files() {
+        use serde::de::value::{Error as DeError, StrDeserializer};
+        use serde::de::IntoDeserializer;
+        use serde::Deserialize;
+        assert_eq!(Distro::CHOICES.len(), 2);
+        for &(distro, name, _) in Distro::CHOICES {
+            let d: StrDeserializer<'_, DeError> = name.into_deserializer();
+            assert_eq!(Distro::deserialize(d), Ok(distro), "{name}");
+            assert_eq!(name.parse::<Distro>(), Ok(distro));
+            assert_eq!(distro.to_string(), name);
+        }
+        assert_eq!(Distro::CHOICES[0].0, Distro::Jazzy);
+        let e = "rolling".parse::<Distro>().expect_err("refused");
+        assert!(e.contains("`rolling`") && e.contains("humble"), "{e}");
+    }
 
     /// The reference's example key, with and without a namespace.
     #[test]

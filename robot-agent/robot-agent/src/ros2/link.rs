@@ -6,6 +6,7 @@
 use super::cdr::{CdrError, CdrMessage};
 use super::graph::{self, Attachment, AttachmentError, Distro, GraphError};
 use super::liveliness::{self, LivelinessError, NodeIdentity, Qos, TopicEndpoint, Zid};
+use proto::choice::Choice;
 use proto::lidar::LidarModel;
 use serde::Deserialize;
 use std::marker::PhantomData;
@@ -23,26 +24,35 @@ pub enum Transport {
     Bridge,
 }
 
+/// The names settings files (serde's `kebab-case`) and `--ros-transport` use; the default
+/// first.
+impl Choice for Transport {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
+        (
+            Transport::RmwZenoh,
+            "rmw-zenoh",
+            "The robot runs ROS 2 on rmw_zenoh (rmw_zenoh_cpp, router rmw_zenohd)",
+        ),
+        (
+            Transport::Bridge,
+            "bridge",
+            "The robot runs ROS 2 on DDS with zenoh-bridge-ros2dds",
+        ),
+    ];
+}
+
 impl std::str::FromStr for Transport {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "rmw-zenoh" => Ok(Transport::RmwZenoh),
-            "bridge" => Ok(Transport::Bridge),
-            _ => Err(format!(
-                "`{s}` is not a ROS 2 transport: try `rmw-zenoh` or `bridge`"
-            )),
-        }
+        Transport::from_choice_name(s)
+            .ok_or_else(|| format!("`{s}` is not a ROS 2 transport: try `rmw-zenoh` or `bridge`"))
     }
 }
 
 impl std::fmt::Display for Transport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Transport::RmwZenoh => "rmw-zenoh",
-            Transport::Bridge => "bridge",
-        })
+        f.write_str(self.choice_name())
     }
 }
 
@@ -452,5 +462,22 @@ mod tests {
         assert!(err.to_string().contains("tb3 1"), "{err}");
         assert_eq!("bridge".parse::<Transport>(), Ok(Transport::Bridge));
         assert!("dds".parse::<Transport>().is_err());
+    }
+
+    /// The flag, the settings file and the summaries spell a transport alike.
+    #[test]
+    fn transport_names_are_the_settings_files() {
+        use serde::de::value::{Error as DeError, StrDeserializer};
+        use serde::de::IntoDeserializer;
+        assert_eq!(Transport::CHOICES.len(), 2);
+        for &(transport, name, _) in Transport::CHOICES {
+            let d: StrDeserializer<'_, DeError> = name.into_deserializer();
+            assert_eq!(Transport::deserialize(d), Ok(transport), "{name}");
+            assert_eq!(name.parse::<Transport>(), Ok(transport));
+            assert_eq!(transport.to_string(), name);
+        }
+        assert_eq!(Transport::CHOICES[0].0, GraphSettings::default().transport);
+        let e = "dds".parse::<Transport>().expect_err("refused");
+        assert!(e.contains("`dds`") && e.contains("rmw-zenoh"), "{e}");
     }
 }

@@ -1,0 +1,159 @@
+//! `planner-server eval`: every model under every controller over the same worlds, as a
+//! table and JSON.
+
+use super::shared::{load_settings, positive_s, write};
+use anyhow::{Context, Result};
+use clap::Args;
+use fleet_glue::choice::choice;
+use planner_core::perception::ModelKind;
+use planner_core::safety::Controller;
+use planner_server::eval::{self, EvalConfig};
+use planner_server::runs;
+use planner_server::sim::SimConfig;
+use proto::clock::MonotonicClock;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The suites `eval` runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Suite {
+    /// Seeded random worlds: boxes and circles around a start-goal line.
+    Random,
+    /// The hand-made structured worlds (built in; fleet-sim's `worlds/structured/`): rooms, corridors, doorways, wall
+    /// ends, L and U furniture, poles, chairs, robot swaps and corridor passes.
+    Structured,
+}
+
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    /// Which worlds: `random` (seeded, `--scenes` of them) or `structured` (every world file
+    /// of `--worlds`).
+    #[arg(long, value_enum, default_value_t = Suite::Random)]
+    suite: Suite,
+    /// Number of random worlds.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u32).range(1..))]
+    scenes: u32,
+    /// The structured suite's folder of world files [default: the built-in structured worlds].
+    #[arg(long, value_name = "DIR")]
+    worlds: Option<PathBuf>,
+    /// Seed of the world series and of the LiDAR noise (the same seed, the same runs).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Models to compare, comma-separated.
+    #[arg(
+        long,
+        value_parser = choice::<ModelKind>(),
+        value_delimiter = ',',
+        default_value = "ellipse-mvee,circle-centroid,circle-min,ellipse-paper,ellipse-cover"
+    )]
+    models: Vec<ModelKind>,
+    /// Controllers to compare, comma-separated: `clearance` (the default) and `paper`.
+    #[arg(
+        long,
+        value_parser = choice::<Controller>(),
+        value_delimiter = ',',
+        default_value = "clearance,paper"
+    )]
+    controllers: Vec<Controller>,
+    /// Output directory for eval.md and eval.json (created if missing).
+    #[arg(long, value_name = "DIR", default_value = "eval-out")]
+    out: PathBuf,
+    /// Give up on a robot after this many simulated seconds [default: 40 for random worlds,
+    /// 90 for structured ones].
+    #[arg(long)]
+    max_time: Option<f64>,
+    /// Planner settings (TOML, the file `serve` reads): every configuration compared plans
+    /// with its [perception], [safety] and footprint, under each of --models and
+    /// --controllers; see below.
+    #[arg(long, value_name = "FILE.toml")]
+    settings: Option<PathBuf>,
+}
+
+fn worlds_shown(dir: Option<&Path>) -> String {
+    dir.map_or("the built-in structured worlds".into(), |d| {
+        d.display().to_string()
+    })
+}
+
+pub fn run(args: EvalArgs) -> Result<()> {
+    let (suite, worlds, default_max_time) = match args.suite {
+        Suite::Random => (
+            "random",
+            eval::random_suite(
+                args.scenes as usize,
+                args.seed,
+                &eval::WorldParams::default(),
+            ),
+            40.0,
+        ),
+        Suite::Structured => (
+            "structured",
+            eval::suite_worlds(args.worlds.as_deref()).with_context(|| {
+                format!(
+                    "reading the structured suite from {}",
+                    worlds_shown(args.worlds.as_deref())
+                )
+            })?,
+            90.0,
+        ),
+    };
+    anyhow::ensure!(
+        !worlds.is_empty(),
+        "no world files (*.toml) in {}",
+        worlds_shown(args.worlds.as_deref())
+    );
+    let max_time = args.max_time.unwrap_or(default_max_time);
+    positive_s("--max-time", max_time)?;
+    let settings = load_settings(args.settings.as_deref())?;
+    let planner = runs::run_config(&settings, None, None);
+    let base = SimConfig {
+        max_time_s: max_time,
+        seed: args.seed,
+        ..planner
+    };
+    let configs: Vec<EvalConfig> = args
+        .controllers
+        .iter()
+        .flat_map(|&c| {
+            args.models
+                .iter()
+                .map(move |&m| EvalConfig::on(planner.perception, planner.safety, m, c))
+        })
+        .collect();
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let total = worlds.len();
+    let started = Instant::now();
+    let mut progress = |done: usize| {
+        if done % 10 == 0 || done == total {
+            tracing::info!(
+                done,
+                of = total,
+                elapsed_s = started.elapsed().as_secs(),
+                "worlds run"
+            );
+        }
+    };
+    let report = eval::evaluate(
+        suite,
+        &worlds,
+        &configs,
+        &base,
+        &MonotonicClock::starting_now(),
+        &mut progress,
+    )?;
+    let table = eval::eval_table(&report);
+    write(&args.out.join("eval.md"), &table)?;
+    write(
+        &args.out.join("eval.json"),
+        &serde_json::to_string_pretty(&report)?,
+    )?;
+    println!("{table}");
+    println!(
+        "{} runs in {:.0} s; wrote {}",
+        report.models.iter().map(|m| m.worlds).sum::<usize>(),
+        started.elapsed().as_secs_f64(),
+        args.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,70 @@
+//! Ray-cast LiDAR against the true geometry of a world.
+
+use crate::geometry::Shape;
+use crate::world::LidarSettings;
+use proto::{LaserScan, Pose2};
+use rand::Rng;
+use rand_distr::{Distribution, Normal};
+
+/// Casts one revolution from `world_from_sensor` against `shapes` and `other_bodies` (the
+/// other robots' bodies in the world frame, as [`crate::geometry::Footprint::body_at`] gives
+/// them).
+///
+/// Returns are the true range plus Gaussian noise; where nothing lies within the true window
+/// `[range_min, range_max]` (nearer than `range_min` is the sensor's blind zone), or the noisy
+/// range falls outside it, the beam holds the model's "no return": 0.0 on the LDS-01, NaN on
+/// the LDS-02 and LDS-03, as their drivers publish it. The scan's `range_min` and `range_max`
+/// are the window the model's driver publishes ([`LidarSettings::published_window_m`]: an
+/// LDS-02's say 0.0 and 100.0). The noise comes from `rng`, so a seeded generator gives a
+/// reproducible scan.
+pub fn cast_scan(
+    settings: &LidarSettings,
+    world_from_sensor: &Pose2,
+    shapes: &[Shape],
+    other_bodies: &[Shape],
+    rng: &mut impl Rng,
+) -> LaserScan {
+    let angle_increment_rad = std::f64::consts::TAU / settings.beams as f64;
+    let noise = Normal::new(0.0, settings.noise_std).ok();
+    let origin = [world_from_sensor.x_m, world_from_sensor.y_m];
+    let no_return_m = settings.model.no_return_m();
+    let ranges_m = (0..settings.beams)
+        .map(|beam| {
+            let angle = world_from_sensor.theta_rad
+                + settings.angle_min
+                + beam as f64 * angle_increment_rad;
+            let dir = [angle.cos(), angle.sin()];
+            let hit = shapes
+                .iter()
+                .chain(other_bodies)
+                .filter_map(|s| s.ray_hit_m(origin, dir))
+                .fold(f64::INFINITY, f64::min);
+            // Draw noise for every beam, hit or not, so that one obstacle moving does not
+            // reshuffle the noise of all the others.
+            let n = match noise {
+                Some(d) if settings.noise_std > 0.0 => d.sample(rng),
+                _ => 0.0,
+            };
+            if hit < settings.range_min || hit > settings.range_max {
+                return no_return_m;
+            }
+            let r = hit + n;
+            if r < settings.range_min || r > settings.range_max {
+                no_return_m
+            } else {
+                r as f32
+            }
+        })
+        .collect();
+    let (published_min_m, published_max_m) = settings.published_window_m();
+    LaserScan {
+        angle_min_rad: settings.angle_min,
+        angle_increment_rad,
+        range_min_m: published_min_m as f32,
+        range_max_m: published_max_m as f32,
+        ranges_m,
+    }
+}
+
+#[cfg(test)]
+mod tests;
