@@ -3,7 +3,7 @@
 //! command clamps, the heartbeat watchdog, and the physics step that turns the held command
 //! into simulated motion and wheel ticks.
 //!
-//! The facts follow `/work/shared/reference/tb3-hardware.md` (firmware `turtlebot3.cpp`,
+//! The facts follow ROBOTIS's OpenCR firmware (`turtlebot3.cpp`,
 //! `turtlebot3_motor_driver.cpp`, Dynamixel2Arduino `utility/slave.cpp`).
 
 use crate::{EmulatorSettings, EmulatorState};

@@ -83,7 +83,8 @@ pub struct SafetySettings {
     /// included).
     pub footprint_radius_m: f64,
     /// Clearance the clearance controller keeps between the footprint and any obstacle
-    /// model, m. Default 0.03: LiDAR noise (1 cm) and the 0.2 s a command is held.
+    /// model, m. Default 0.03: LiDAR noise (1 cm) and the motion over a command's life (its scan's age,
+    /// up to 0.2 s, and the agent's hold, up to 0.3 s).
     pub clearance_margin_m: f64,
     /// `alpha` of the clearance barrier `h_dot >= -alpha h`, 1/s. Default 2: at full speed the
     /// robot starts braking 0.1 m before the margin.

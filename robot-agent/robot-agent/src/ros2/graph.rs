@@ -2,12 +2,9 @@
 //! zenoh-bridge-ros2dds, the RIHS01 type hashes rmw_zenoh puts in its keys, and the attachment
 //! rmw_zenoh requires on every sample. Strings and bytes only: nothing here touches Zenoh.
 //!
-//! Sources are in `/work/shared/reference/ros2-over-zenoh.md`, section 4 (rmw_zenoh
-//! `docs/design.md` and `attachment_helpers.cpp`; zenoh-plugin-ros2dds `ros2_utils.rs`).
-//!
-//! Not here: the liveliness tokens rmw_zenoh uses for `ros2 node list` / `ros2 topic info`.
-//! The reference gives only their outline (`@ros2_lv/<domain>/<zid>/...`), not how names,
-//! empty namespaces, enclaves or QoS are written, so they are left until that is sourced.
+//! Sources: rmw_zenoh's `docs/design.md` and `attachment_helpers.cpp`, zenoh-plugin-ros2dds's
+//! `ros2_utils.rs`. The liveliness tokens rmw_zenoh uses for `ros2 node list` and `ros2 topic
+//! info` are [`super::liveliness`]'s.
 
 use proto::choice::Choice;
 use std::fmt;
