@@ -9,7 +9,7 @@
 #
 #   tests/benches/ros2-chain.sh [rmw-zenoh|bridge] [jazzy|humble] [SECONDS]
 #
-# WORLD (default the built-in `paper`, robot tb3_0 starting at the origin), BIN
+# WORLD (default proto/fleet-sim/worlds/paper.toml, robot tb3_0 starting at the origin), BIN
 # (default target/release), ROBOT_PORT and FLEET_PORT (27447, 27448) change the setup.
 # Build first: cargo build --release -p planner-server -p robot-agent
 set -euo pipefail
@@ -20,7 +20,7 @@ seconds=${3:-60}
 bin=${BIN:-target/release}
 robot_port=${ROBOT_PORT:-27447}
 fleet_port=${FLEET_PORT:-27448}
-world=${WORLD:-paper}
+world=${WORLD:-proto/fleet-sim/worlds/paper.toml}
 out=$(mktemp -d)
 trap 'kill $(jobs -p) 2>/dev/null || true; rm -rf "$out"' EXIT
 

@@ -7,7 +7,7 @@
 #
 #   tests/benches/tb3-chain.sh [lds01|lds02|lds03] [SECONDS]
 #
-# WORLD (default the built-in `paper`, robot tb3_0 starting at the origin), BIN
+# WORLD (default proto/fleet-sim/worlds/paper.toml, robot tb3_0 starting at the origin), BIN
 # (default target/release) and FLEET_PORT (27458) change the setup.
 # Build first: cargo build --release -p planner-server -p robot-agent
 set -euo pipefail
@@ -16,7 +16,7 @@ model=${1:-lds01}
 seconds=${2:-60}
 bin=${BIN:-target/release}
 fleet_port=${FLEET_PORT:-27458}
-world=${WORLD:-paper}
+world=${WORLD:-proto/fleet-sim/worlds/paper.toml}
 out=$(mktemp -d)
 trap 'kill $(jobs -p) 2>/dev/null || true; rm -rf "$out"' EXIT
 

@@ -1,6 +1,7 @@
 //! The worlds and scans this crate carries (`worlds/`, `scans/` beside its sources), by name:
-//! `paper`, `room`, `three`, `structured/corridor`; scans `paper_360`, `room_2048`. Commands
-//! take a name wherever they take a world file, so they work from any directory.
+//! `paper`, `room`, `three`; with the `fixtures` feature also the structured suite
+//! (`structured/corridor`, ...) and the scans `paper_360`, `room_2048`. Commands take a name
+//! wherever they take a world file, so they work from any directory.
 
 include!(concat!(env!("OUT_DIR"), "/builtin.rs"));
 
@@ -61,13 +62,16 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_papers_world_and_the_structured_suite_are_carried() {
-        assert!(
-            world("paper").is_some_and(|t| t.contains("[[obstacles]]") || t.contains("obstacles"))
-        );
-        assert!(world("room").is_some());
-        assert!(worlds_in("structured").len() >= 50);
+    fn the_papers_world_is_carried() {
+        assert!(world("paper").is_some_and(|t| t.contains("[[obstacles]]")));
+        assert!(world("room").is_some() && world("three").is_some());
         assert!(world("nonexistent").is_none());
+    }
+
+    #[cfg(feature = "fixtures")]
+    #[test]
+    fn the_structured_suite_and_the_scans_are_carried_with_the_fixtures() {
+        assert!(worlds_in("structured").len() >= 50);
         assert!(scan("paper_360").is_some_and(|t| t.contains("ranges")));
     }
 }

@@ -288,7 +288,11 @@ impl World {
                             .filter(|n| !n.contains('/'))
                             .collect::<Vec<_>>()
                             .join(", ")
-                            + ", structured/<name>"
+                            + if crate::builtin::worlds_in("structured").is_empty() {
+                                ""
+                            } else {
+                                ", structured/<name>"
+                            }
                     ),
                 ),
             });
