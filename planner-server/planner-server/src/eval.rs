@@ -220,6 +220,8 @@ pub struct WorldOutcome {
 #[derive(Clone, Debug, Serialize)]
 pub struct EvalReport {
     pub suite: String,
+    /// The real effects every run had (`ideal`, `lds01`, ...).
+    pub profile: String,
     pub scenes: usize,
     pub seed: u64,
     /// Runs every configuration succeeded in.
@@ -332,6 +334,7 @@ pub fn evaluate(
         .collect();
     Ok(EvalReport {
         suite: suite.to_string(),
+        profile: base.profile.name.to_string(),
         scenes: worlds.len(),
         seed: base.seed,
         common_successes: common.len(),
@@ -345,10 +348,10 @@ pub fn evaluate(
 pub fn eval_table(r: &EvalReport) -> String {
     let runs = r.models.first().map_or(0, |m| m.worlds);
     let mut out = format!(
-        "Suite `{}`: {} worlds, {} robot runs, seed {}; {} runs solved by every configuration; mean path and time over each configuration's own successes.\n\n\
+        "Suite `{}`, profile `{}`: {} worlds, {} robot runs, seed {}; {} runs solved by every configuration; mean path and time over each configuration's own successes.\n\n\
          | model / controller | success | contacts | mean path (m) | mean time (s) | min clearance (m) | QP infeasible (% of steps) | fallbacks (% of steps) | sensor faults (% of steps) | plan median (us) | stuck | recoveries |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|\n",
-        r.suite, r.scenes, runs, r.seed, r.common_successes
+        r.suite, r.profile, r.scenes, runs, r.seed, r.common_successes
     );
     for m in &r.models {
         let _ = writeln!(

@@ -309,6 +309,8 @@ pub async fn run_over_zenoh(
     config: &SimConfig,
     opts: &NetSimOptions,
 ) -> Result<Vec<RobotRun>, NetSimError> {
+    // The world with the profile's LiDAR, for the planner and the simulator alike.
+    let world = &config.profile.world(world.clone());
     let mut server = opts.server.clone();
     server.perception = perception_for(world, config);
     server.safety = safety_for(world, config);
@@ -327,10 +329,11 @@ pub async fn run_over_zenoh(
         .map_err(|e| NetSimError::Setup(format!("prefix `{}`: {e}", server.prefix)))?;
     let (planner_session, robot_args) = open_topology(opts).await?;
     let shared_world = opts.realtime.then(|| {
-        Arc::new(Mutex::new(Simulator::new(
+        Arc::new(Mutex::new(Simulator::with_profile(
             world.clone(),
             config.seed,
             config.physics_dt_s,
+            config.profile,
         )))
     });
     let recorder = Arc::new(Recorder {
@@ -632,6 +635,7 @@ async fn realtime(
                 let v = (p.step.command.v_mps, p.step.command.omega_radps);
                 run.push_step(
                     p.stamp_ns as f64 * 1e-9,
+                    &p.pose,
                     &p.pose,
                     Some(&p.step),
                     v,

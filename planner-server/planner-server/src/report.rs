@@ -8,15 +8,16 @@ use planner_core::perception::{fit_model, Ellipse, ModelKind, ModelSettings};
 use serde::Serialize;
 use std::fmt::Write;
 
-/// `<robot>.csv`: the columns of DESIGN section 6, then the diagnostics.
+/// `<robot>.csv`: the columns of DESIGN section 6 (`x, y, theta` the true pose), then the
+/// diagnostics, then the pose the robot believed (its odometry, which the planner was given).
 pub fn trace_csv(trace: &[TraceRow]) -> String {
     let mut out = String::from(
-        "t,x,y,theta,v,omega,omega_ref,min_h,clf_v,status,fallback,clusters,clearance_m\n",
+        "t,x,y,theta,v,omega,omega_ref,min_h,clf_v,status,fallback,clusters,clearance_m,odom_x,odom_y,odom_theta\n",
     );
     for r in trace {
         let _ = writeln!(
             out,
-            "{:.3},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{:.6}",
+            "{:.3},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{:.6},{:.6},{:.6},{:.6}",
             r.t,
             r.x,
             r.y,
@@ -29,7 +30,10 @@ pub fn trace_csv(trace: &[TraceRow]) -> String {
             r.status,
             u8::from(r.fallback),
             r.clusters,
-            r.clearance_m
+            r.clearance_m,
+            r.odom_x,
+            r.odom_y,
+            r.odom_theta
         );
     }
     out
@@ -41,6 +45,8 @@ struct SummaryFile<'a> {
     model: &'a str,
     controller: &'a str,
     seed: u64,
+    /// The real robot's timing and sensors the run had (`ideal`, `lds01`, ...).
+    profile: &'static str,
     /// The disc the planner kept clear, and whether the world's robot or the settings gave it.
     footprint: FootprintSummary,
     robots: Vec<&'a crate::sim::RobotSummary>,
@@ -62,6 +68,7 @@ pub fn summary_json(world: &World, config: &SimConfig, runs: &[RobotRun]) -> Str
         model: config.perception.model.name(),
         controller: config.safety.controller.name(),
         seed: config.seed,
+        profile: proto::choice::Choice::choice_name(config.profile.name),
         footprint: FootprintSummary {
             offset_m: safety.footprint_offset_m,
             radius_m: safety.footprint_radius_m,

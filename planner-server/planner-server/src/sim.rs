@@ -5,6 +5,7 @@
 //! produces is a function of the world, the settings and the seed.
 
 use fleet_sim::geometry::Footprint;
+use fleet_sim::profile::Profile;
 use fleet_sim::sim::Simulator;
 use fleet_sim::world::World;
 use nalgebra::Point2;
@@ -13,6 +14,8 @@ use planner_core::perception::{ObstacleModel, PerceptionSettings};
 use planner_core::planner::{status_name, PlanError, PlanStep, RobotPlanner};
 use planner_core::safety::{Neighbour, SafetySettings, StepStatus};
 use proto::{LaserScan, Pose2};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 /// What a run needs besides the world.
@@ -29,6 +32,8 @@ pub struct SimConfig {
     pub physics_dt_s: f64,
     /// A robot that has not reached its goal by then has failed. Default 60 s.
     pub max_time_s: f64,
+    /// The real robot's timing and sensors the run has ([`Profile`]). Default: ideal.
+    pub profile: Profile,
 }
 
 impl Default for SimConfig {
@@ -40,6 +45,7 @@ impl Default for SimConfig {
             seed: 0,
             physics_dt_s: 0.01,
             max_time_s: 60.0,
+            profile: Profile::ideal(),
         }
     }
 }
@@ -122,6 +128,7 @@ use proto::clock::Clock;
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TraceRow {
     pub t: f64,
+    /// The true pose.
     pub x: f64,
     pub y: f64,
     pub theta: f64,
@@ -134,6 +141,10 @@ pub struct TraceRow {
     pub fallback: bool,
     pub clusters: usize,
     pub clearance_m: f64,
+    /// The pose the robot believed (its odometry), which the planner was given.
+    pub odom_x: f64,
+    pub odom_y: f64,
+    pub odom_theta: f64,
 }
 
 /// One robot's line of `summary.json`.
@@ -158,6 +169,9 @@ pub struct RobotSummary {
     pub stuck: bool,
     /// Recoveries (backing off and turning after no progress) the planner started.
     pub recoveries: usize,
+    /// How far the true final pose is from the goal, m: under a profile with odometry drift
+    /// a robot that believes it has arrived may not be there.
+    pub goal_error_m: f64,
 }
 
 /// One cluster of one scan, kept for figures and the area tables.
@@ -202,6 +216,7 @@ impl RobotRun {
                 sensor_faults: 0,
                 stuck: false,
                 recoveries: 0,
+                goal_error_m: f64::NAN,
             },
             plan_ns: Vec::new(),
             qp_ns: Vec::new(),
@@ -211,10 +226,13 @@ impl RobotRun {
 
     /// Records one planning instant: at time `t` (s) the robot was at `pose` and drove
     /// `velocity` from then on; `step` is the plan behind it, `None` if none arrived.
+    /// `pose` is the true pose, `odom` the one the planner was given.
+    #[allow(clippy::too_many_arguments)]
     pub fn push_step(
         &mut self,
         t: f64,
         pose: &Pose2,
+        odom: &Pose2,
         step: Option<&PlanStep>,
         velocity: (f64, f64),
         clearance_m: f64,
@@ -236,6 +254,9 @@ impl RobotRun {
             fallback: false,
             clusters: 0,
             clearance_m,
+            odom_x: odom.x_m,
+            odom_y: odom.y_m,
+            odom_theta: odom.theta_rad,
         };
         let Some(step) = step else {
             run.summary.deadline_misses += 1;
@@ -296,20 +317,34 @@ pub struct Lockstep {
     runs: Vec<RobotRun>,
     steps_per_scan: usize,
     ticks_left: usize,
+    /// Per robot: the answer on its way to the base, `(applies at s, v, omega)`.
+    pending: Vec<Option<(f64, f64, f64)>>,
+    /// Per robot: when the command the base holds took effect, s.
+    applied_at_s: Vec<f64>,
+    /// Draws the answers' delays and losses (the profile's), apart from the LiDAR's noise.
+    delay_rng: ChaCha8Rng,
 }
 
-/// A scan due for planning: robot index, its true pose, the scan.
+/// A scan due for planning: robot index, the pose the planner is given (the robot's
+/// odometry), the true pose, the scan.
 #[derive(Clone, Debug)]
 pub struct DueScan {
     pub robot: usize,
     pub pose: Pose2,
+    pub true_pose: Pose2,
     pub scan: LaserScan,
 }
 
 impl Lockstep {
     pub fn new(world: &World, config: &SimConfig) -> Self {
-        let sim = Simulator::new(world.clone(), config.seed, config.physics_dt_s);
-        let runs = world
+        let sim = Simulator::with_profile(
+            world.clone(),
+            config.seed,
+            config.physics_dt_s,
+            config.profile,
+        );
+        let world = &sim.world;
+        let runs: Vec<RobotRun> = world
             .robots
             .iter()
             .map(|r| RobotRun::new(r.id.to_string()))
@@ -318,11 +353,15 @@ impl Lockstep {
             .round()
             .max(1.0) as usize;
         let ticks_left = (config.max_time_s * world.lidar.rate_hz).ceil() as usize;
+        let robots = runs.len();
         Self {
             sim,
             runs,
             steps_per_scan,
             ticks_left,
+            pending: vec![None; robots],
+            applied_at_s: vec![0.0; robots],
+            delay_rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0xde1a_7ed0_c0de_0001),
         }
     }
 
@@ -340,11 +379,12 @@ impl Lockstep {
                 self.sim.set_command(i, 0.0, 0.0);
                 continue;
             }
-            let pose = self.sim.robots[i].pose;
+            let (pose, true_pose) = (self.sim.robots[i].odom, self.sim.robots[i].pose);
             let scan = self.sim.scan(i);
             due.push(DueScan {
                 robot: i,
                 pose,
+                true_pose,
                 scan,
             });
         }
@@ -354,16 +394,34 @@ impl Lockstep {
     /// Robot `i` moves with `(v_mps, omega_radps)` until its next scan; `step` is the plan
     /// that produced it, or `None` when no plan arrived (the command then is the agent's
     /// own: a held one or a stop).
+    ///
+    /// Under a profile with a delay, the command reaches the base after a delay drawn from
+    /// it, or never (lost); until then the base keeps what it has, for at most the hold.
     pub fn record(&mut self, due: &DueScan, step: Option<&PlanStep>, v_mps: f64, omega_radps: f64) {
         let i = due.robot;
-        self.sim.set_command(i, v_mps, omega_radps);
-        let clearance_m = self.sim.clearance_m(i);
         let t = self.sim.time_s;
-        self.runs[i].push_step(t, &due.pose, step, (v_mps, omega_radps), clearance_m);
+        match self.sim.profile().delay {
+            None => self.sim.set_command(i, v_mps, omega_radps),
+            Some(delay) => {
+                if self.delay_rng.random::<f64>() >= delay.lost_fraction {
+                    let delay_ms = self.delay_rng.random_range(delay.min_ms..=delay.max_ms);
+                    self.pending[i] = Some((t + delay_ms * 1e-3, v_mps, omega_radps));
+                }
+            }
+        }
+        let clearance_m = self.sim.clearance_m(i);
+        self.runs[i].push_step(
+            t,
+            &due.true_pose,
+            &due.pose,
+            step,
+            (v_mps, omega_radps),
+            clearance_m,
+        );
     }
 
-    /// The other robots of the world as robot `i`'s planner knows them: their poses now and
-    /// the commands they hold.
+    /// The other robots of the world as robot `i`'s planner knows them: the poses their
+    /// odometry reports now and their speeds.
     pub fn neighbours(&self, i: usize) -> Vec<Neighbour> {
         self.sim
             .robots
@@ -371,9 +429,9 @@ impl Lockstep {
             .enumerate()
             .filter(|(j, _)| *j != i)
             .map(|(_, r)| Neighbour {
-                pose: r.pose,
-                v_mps: r.command.0,
-                omega_radps: r.command.1,
+                pose: r.odom,
+                v_mps: r.velocity.0,
+                omega_radps: r.velocity.1,
                 age_s: 0.0,
             })
             .collect()
@@ -386,7 +444,25 @@ impl Lockstep {
             return false;
         }
         self.ticks_left -= 1;
+        let hold_s = self.sim.profile().hold_ms * 1e-3;
+        let delayed = self.sim.profile().delay.is_some();
         for _ in 0..self.steps_per_scan {
+            if delayed {
+                let now_s = self.sim.time_s;
+                for i in 0..self.pending.len() {
+                    if let Some((at_s, v, omega)) = self.pending[i] {
+                        if at_s <= now_s {
+                            self.sim.set_command(i, v, omega);
+                            self.applied_at_s[i] = now_s;
+                            self.pending[i] = None;
+                        }
+                    }
+                    // The agent's hold: no newer command in time, and the base is stopped.
+                    if now_s - self.applied_at_s[i] > hold_s {
+                        self.sim.set_command(i, 0.0, 0.0);
+                    }
+                }
+            }
             self.sim.step();
         }
         self.ticks_left > 0
@@ -394,11 +470,13 @@ impl Lockstep {
 
     /// The runs, with the physics' figures filled in.
     pub fn finish(mut self) -> Vec<RobotRun> {
+        let goals: Vec<[f64; 2]> = self.sim.world.robots.iter().map(|r| r.goal).collect();
         for (i, run) in self.runs.iter_mut().enumerate() {
             let r = &self.sim.robots[i];
             run.summary.collided = r.collided;
             run.summary.path_length_m = r.path_length_m;
             run.summary.min_clearance_m = r.min_clearance_m;
+            run.summary.goal_error_m = (r.pose.x_m - goals[i][0]).hypot(r.pose.y_m - goals[i][1]);
             if !run.summary.reached {
                 run.summary.time_s = self.sim.time_s;
             }
@@ -408,13 +486,15 @@ impl Lockstep {
 }
 
 /// Runs every robot of `world` until each has reached its goal, collided, or run out of
-/// time. Planning happens once per LiDAR period, on the scan of that instant, at the
-/// robot's true pose (the simulator's odometry is perfect).
+/// time. Planning happens once per LiDAR period, on the scan of that instant, at the pose
+/// the robot's odometry reports (the true pose under the ideal profile); the profile's
+/// delays, hold, acceleration and skew apply ([`Lockstep`]).
 pub fn run(
     world: &World,
     config: &SimConfig,
     clock: &dyn Clock,
 ) -> Result<Vec<RobotRun>, PlanError> {
+    let world = &config.profile.world(world.clone());
     let safety = safety_for(world, config);
     let perception = perception_for(world, config);
     let mut planners = world
@@ -470,6 +550,43 @@ goal = [2.0, 0.0]
 "#
         );
         World::from_toml(Path::new("wall.toml"), &text).expect("valid world")
+    }
+
+    /// A profile with only a fixed delay of `delay_ms` and answers lost with `lost_fraction`.
+    fn delay_only(delay_ms: f64, lost_fraction: f64) -> Profile {
+        Profile {
+            delay: Some(fleet_sim::profile::CommandDelay {
+                min_ms: delay_ms,
+                max_ms: delay_ms,
+                lost_fraction,
+            }),
+            ..Profile::ideal()
+        }
+    }
+
+    #[test]
+    fn an_answer_reaches_the_base_after_its_delay_and_a_lost_one_is_ridden_on_the_hold() {
+        let world = wall_world("");
+        let config = SimConfig {
+            profile: delay_only(100.0, 0.0),
+            ..SimConfig::default()
+        };
+        let mut lockstep = Lockstep::new(&world, &config);
+        let due = lockstep.due();
+        lockstep.record(&due[0], None, 0.2, 0.0);
+        assert!(lockstep.advance(true));
+        // 0.1 s at rest, then 0.1 s at 0.2 m/s.
+        let x_m = lockstep.sim.robots[0].pose.x_m;
+        assert!((x_m - 0.02).abs() < 0.003, "{x_m}");
+        // No answer to the next scans: the base keeps the last command for the agent's hold
+        // (0.3 s after it took effect at 0.1 s), then stops.
+        for _ in 0..3 {
+            assert_eq!(lockstep.due().len(), 1);
+            lockstep.advance(true);
+        }
+        let r = &lockstep.sim.robots[0];
+        assert!((r.pose.x_m - 0.06).abs() < 0.003, "{:?}", r.pose);
+        assert_eq!(r.command, (0.0, 0.0));
     }
 
     fn disc_of(s: &SafetySettings) -> (f64, f64) {

@@ -144,10 +144,12 @@ impl Driver for SimDriver {
     fn odometry(&self) -> OdomReading {
         let sim = lock_unpoisoned(&self.world);
         let r = &sim.robots[self.index];
+        // What wheel odometry reports: the true pose and speed unless the simulator's profile
+        // drifts it or limits the acceleration.
         OdomReading {
-            pose: r.pose,
-            v_mps: r.command.0,
-            omega_radps: r.command.1,
+            pose: r.odom,
+            v_mps: r.velocity.0,
+            omega_radps: r.velocity.1,
         }
     }
 

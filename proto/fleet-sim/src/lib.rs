@@ -8,6 +8,7 @@
 pub mod builtin;
 pub mod geometry;
 pub mod lidar;
+pub mod profile;
 pub mod sim;
 pub mod world;
 

@@ -1,19 +1,32 @@
 //! The simulated world in motion: unicycle robots at a fixed physics step, each holding its
 //! last command, with contact detection against the true geometry. Deterministic for a seed.
+//!
+//! A [`Profile`] adds the real robot's effects that belong to the robot itself: the base's
+//! acceleration limit, wheel odometry that drifts from the truth ([`SimRobot::odom`]), and
+//! scans whose beams are taken along the motion over the revolution.
 
 use crate::geometry::{shape_distance_capped_m, Shape};
-use crate::lidar::cast_scan;
+use crate::lidar::{cast_scan, cast_scan_along};
+use crate::profile::Profile;
 use crate::world::World;
 use proto::{burger, wrap_angle, LaserScan, Pose2};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::collections::VecDeque;
 
 /// One simulated robot.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimRobot {
+    /// The true pose.
     pub pose: Pose2,
     /// The command being held, `(v_mps, omega_radps)`.
     pub command: (f64, f64),
+    /// The base's speed, `(v_mps, omega_radps)`: the command's, or on its way to it under
+    /// the profile's acceleration limit.
+    pub velocity: (f64, f64),
+    /// Where the robot's wheel odometry says it is, in the world frame (odometry placed by
+    /// the start pose): the true pose under an ideal profile.
+    pub odom: Pose2,
     /// Set at the first contact; the robot is stopped from then on.
     pub collided: bool,
     pub path_length_m: f64,
@@ -30,18 +43,31 @@ pub struct Simulator {
     pub time_s: f64,
     physics_dt_s: f64,
     rng: ChaCha8Rng,
+    profile: Profile,
+    /// Every robot's true pose at each physics step of the last LiDAR revolution, oldest
+    /// first (skewed scans only).
+    history: VecDeque<Vec<Pose2>>,
 }
 
 impl Simulator {
     /// `physics_dt_s` is the integration step (for example 0.01 s); `seed` drives the LiDAR
     /// noise.
     pub fn new(world: World, seed: u64, physics_dt_s: f64) -> Self {
+        Self::with_profile(world, seed, physics_dt_s, Profile::ideal())
+    }
+
+    /// As [`Self::new`], with `profile`'s effects. The world's LiDAR is the profile's, if it
+    /// names one ([`Profile::world`]).
+    pub fn with_profile(world: World, seed: u64, physics_dt_s: f64, profile: Profile) -> Self {
+        let world = profile.world(world);
         let robots = world
             .robots
             .iter()
             .map(|r| SimRobot {
                 pose: r.start,
                 command: (0.0, 0.0),
+                velocity: (0.0, 0.0),
+                odom: r.start,
                 collided: false,
                 path_length_m: 0.0,
                 min_clearance_m: f64::INFINITY,
@@ -53,7 +79,10 @@ impl Simulator {
             time_s: 0.0,
             physics_dt_s,
             rng: ChaCha8Rng::seed_from_u64(seed),
+            profile,
+            history: VecDeque::new(),
         };
+        sim.remember_poses();
         for i in 0..sim.robots.len() {
             let c = sim.clearance_m(i);
             sim.robots[i].min_clearance_m = c;
@@ -63,6 +92,23 @@ impl Simulator {
 
     pub fn physics_dt_s(&self) -> f64 {
         self.physics_dt_s
+    }
+
+    pub fn profile(&self) -> &Profile {
+        &self.profile
+    }
+
+    /// Keeps the poses of this instant for the skewed scans, one revolution deep.
+    fn remember_poses(&mut self) {
+        if !self.profile.skew {
+            return;
+        }
+        let depth = (1.0 / (self.world.lidar.rate_hz * self.physics_dt_s)).round() as usize + 1;
+        self.history
+            .push_back(self.robots.iter().map(|r| r.pose).collect());
+        while self.history.len() > depth.max(1) {
+            self.history.pop_front();
+        }
     }
 
     /// Replaces robot `i`'s held command. A collided robot stays stopped.
@@ -108,24 +154,33 @@ impl Simulator {
         clearance_m
     }
 
-    /// Advances every robot by one physics step along the exact arc of its held command.
+    /// Advances every robot by one physics step along the exact arc of its speed (its held
+    /// command's, reached under the profile's acceleration limit), and its odometry along the
+    /// same arc as the wheels measure it.
     pub fn step(&mut self) {
         let dt = self.physics_dt_s;
+        let accel = self.profile.accel;
+        let odometry = self.profile.odometry;
         for r in self.robots.iter_mut() {
-            let (v, w) = r.command;
-            let th = r.pose.theta_rad;
-            let (dx, dy) = if w.abs() > 1e-9 {
-                (
-                    v / w * ((th + w * dt).sin() - th.sin()),
-                    -v / w * ((th + w * dt).cos() - th.cos()),
-                )
-            } else {
-                (v * dt * th.cos(), v * dt * th.sin())
+            r.velocity = match accel {
+                None => r.command,
+                Some(a) => (
+                    toward(r.velocity.0, r.command.0, a.linear_mps2 * dt),
+                    toward(r.velocity.1, r.command.1, a.angular_radps2 * dt),
+                ),
             };
-            r.pose = Pose2::new(r.pose.x_m + dx, r.pose.y_m + dy, wrap_angle(th + w * dt));
+            let (v, w) = r.velocity;
+            r.pose = along_arc(&r.pose, v, w, dt);
+            r.odom = along_arc(
+                &r.odom,
+                v * odometry.distance_scale,
+                w * odometry.yaw_scale,
+                dt,
+            );
             r.path_length_m += v.abs() * dt;
         }
         self.time_s += dt;
+        self.remember_poses();
         let bodies = self.bodies();
         for i in 0..self.robots.len() {
             let c = self.clearance_among_m(i, &bodies);
@@ -134,12 +189,37 @@ impl Simulator {
             if c <= 0.0 && !r.collided {
                 r.collided = true;
                 r.command = (0.0, 0.0);
+                r.velocity = (0.0, 0.0);
             }
         }
     }
 
-    /// The scan robot `i`'s LiDAR sees now; the other robots' bodies are in it.
+    /// The scan robot `i`'s LiDAR sees now; the other robots' bodies are in it. With a
+    /// skewed profile the revolution ends now: its beams were taken in order over the last
+    /// LiDAR period, each from the poses (the robot's and the others') of its instant.
     pub fn scan(&mut self, i: usize) -> LaserScan {
+        if self.profile.skew && self.history.len() > 1 {
+            let footprint = &self.world.footprint;
+            let snapshots: Vec<(Pose2, Vec<Shape>)> = self
+                .history
+                .iter()
+                .map(|poses| {
+                    let others = poses
+                        .iter()
+                        .enumerate()
+                        .filter(|(j, _)| *j != i)
+                        .map(|(_, p)| footprint.body_at(p))
+                        .collect();
+                    (poses[i].compose(&burger::ROBOT_FROM_SENSOR), others)
+                })
+                .collect();
+            return cast_scan_along(
+                &self.world.lidar,
+                &snapshots,
+                &self.world.shapes,
+                &mut self.rng,
+            );
+        }
         let others: Vec<Shape> = self
             .robots
             .iter()
@@ -156,6 +236,25 @@ impl Simulator {
             &mut self.rng,
         )
     }
+}
+
+/// `from` moved toward `to` by at most `step`.
+fn toward(from: f64, to: f64, step: f64) -> f64 {
+    from + (to - from).clamp(-step, step)
+}
+
+/// `pose` after `dt` along the exact arc of `(v, w)`.
+fn along_arc(pose: &Pose2, v: f64, w: f64, dt: f64) -> Pose2 {
+    let th = pose.theta_rad;
+    let (dx, dy) = if w.abs() > 1e-9 {
+        (
+            v / w * ((th + w * dt).sin() - th.sin()),
+            -v / w * ((th + w * dt).cos() - th.cos()),
+        )
+    } else {
+        (v * dt * th.cos(), v * dt * th.sin())
+    };
+    Pose2::new(pose.x_m + dx, pose.y_m + dy, wrap_angle(th + w * dt))
 }
 
 #[cfg(test)]
@@ -293,6 +392,107 @@ goal = [2.0, 0.2]
             "{}",
             scan.ranges_m[180]
         );
+    }
+
+    fn lds01_without(delay_and_drift: bool) -> Profile {
+        let mut p = Profile::named(crate::profile::ProfileName::Lds01);
+        if !delay_and_drift {
+            p.odometry = crate::profile::OdometryError::EXACT;
+        }
+        p
+    }
+
+    #[test]
+    fn the_base_reaches_a_new_speed_at_its_acceleration_limit() {
+        let free = ONE.replace("[1.0, 0.0]", "[5.0, 5.0]");
+        let mut sim = Simulator::with_profile(world(&free), 1, 0.01, lds01_without(false));
+        sim.set_command(0, 0.2, 1.0);
+        for _ in 0..5 {
+            sim.step();
+        }
+        // 2.5 m/s^2 and 3.2 rad/s^2 for 0.05 s.
+        let (v, w) = sim.robots[0].velocity;
+        assert!(
+            (v - 0.125).abs() < 1e-9 && (w - 0.16).abs() < 1e-9,
+            "{v} {w}"
+        );
+        for _ in 0..30 {
+            sim.step();
+        }
+        assert!((sim.robots[0].velocity.0 - 0.2).abs() < 1e-12);
+        // Braking is limited too: 0.2 m/s takes 0.08 s to stop.
+        sim.set_command(0, 0.0, 0.0);
+        sim.step();
+        assert!((sim.robots[0].velocity.0 - 0.175).abs() < 1e-9);
+    }
+
+    #[test]
+    fn odometry_drifts_by_the_profiles_scales_and_the_truth_does_not() {
+        let free = ONE.replace("[1.0, 0.0]", "[5.0, 5.0]");
+        let mut sim = Simulator::with_profile(world(&free), 1, 0.01, lds01_without(true));
+        sim.set_command(0, 0.2, 0.0);
+        for _ in 0..500 {
+            sim.step();
+        }
+        let r = &sim.robots[0];
+        // 0.2 m/s for 5 s, less 7 mm to the first 8 steps' acceleration (the speed is set
+        // before each step): the wheels say 2% more.
+        assert!((r.pose.x_m - 0.993).abs() < 1e-6, "{:?}", r.pose);
+        assert!(
+            (r.odom.x_m - 1.02 * r.pose.x_m).abs() < 1e-9,
+            "{:?}",
+            r.odom
+        );
+        sim.set_command(0, 0.0, 1.0);
+        for _ in 0..100 {
+            sim.step();
+        }
+        let r = &sim.robots[0];
+        assert!((r.odom.theta_rad - 0.97 * r.pose.theta_rad).abs() < 1e-9);
+        // Ideal: odometry is the truth.
+        let mut ideal = Simulator::new(world(&free), 1, 0.01);
+        ideal.set_command(0, 0.2, 0.3);
+        for _ in 0..100 {
+            ideal.step();
+        }
+        assert_eq!(ideal.robots[0].odom, ideal.robots[0].pose);
+    }
+
+    #[test]
+    fn a_skewed_scan_takes_each_beam_where_the_robot_was_when_the_sensor_pointed_there() {
+        // A wall across the way at x = 3, the robot driving at it at 0.2 m/s.
+        let text = r#"
+name = "wall"
+[lidar]
+noise_std = 0.0
+[[obstacles]]
+kind = "rect"
+center = [3.0, 0.0]
+size = [0.1, 6.0]
+[[robots]]
+id = "a"
+start = [0.0, 0.0, 0.0]
+goal = [2.0, 0.0]
+"#;
+        let mut profile = lds01_without(false);
+        // The world's noiseless LiDAR, and the speed at once.
+        profile.lidar = None;
+        profile.accel = None;
+        let mut skewed = Simulator::with_profile(world(text), 1, 0.01, profile);
+        let mut instant = Simulator::new(world(text), 1, 0.01);
+        for sim in [&mut skewed, &mut instant] {
+            sim.set_command(0, 0.2, 0.0);
+            for _ in 0..100 {
+                sim.step();
+            }
+        }
+        let (a, b) = (skewed.scan(0), instant.scan(0));
+        // Beam 0 (straight ahead) was taken first, 0.2 s ago: 4 cm farther from the wall.
+        let ahead = f64::from(a.ranges_m[0]) - f64::from(b.ranges_m[0]);
+        assert!((ahead - 0.04).abs() < 1e-3, "{ahead}");
+        // The last beams were taken now: as the instant scan.
+        let last = a.ranges_m.len() - 1;
+        assert!((a.ranges_m[last] - b.ranges_m[last]).abs() < 2e-3);
     }
 
     #[test]

@@ -5,6 +5,7 @@ use super::shared::{load_settings, positive_s, write};
 use anyhow::{Context, Result};
 use clap::Args;
 use fleet_glue::choice::choice;
+use fleet_sim::profile::{Profile, ProfileName};
 use planner_core::perception::ModelKind;
 use planner_core::safety::Controller;
 use planner_server::eval::{self, EvalConfig};
@@ -36,6 +37,12 @@ pub struct EvalArgs {
     /// The structured suite's folder of world files [default: the built-in structured worlds].
     #[arg(long, value_name = "DIR")]
     worlds: Option<PathBuf>,
+    /// The real robot's timing and sensors the runs have: `ideal` (instant scans at the true
+    /// pose, answers applied at once, perfect odometry) or a Burger with its LiDAR (`lds01`,
+    /// `lds02`, `lds03`: scan skew, a delay up to the deadline with some answers lost and the
+    /// agent's hold, acceleration limits, 2%/3% odometry drift; the judge sees the truth).
+    #[arg(long, value_parser = choice::<ProfileName>(), default_value = "ideal")]
+    profile: ProfileName,
     /// Seed of the world series and of the LiDAR noise (the same seed, the same runs).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -109,6 +116,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let base = SimConfig {
         max_time_s: max_time,
         seed: args.seed,
+        profile: Profile::named(args.profile),
         ..planner
     };
     let configs: Vec<EvalConfig> = args

@@ -5,6 +5,7 @@ use super::shared::{load_settings, positive_s, print_written, TransportArgs};
 use anyhow::Result;
 use clap::Args;
 use fleet_glue::choice::choice;
+use fleet_sim::profile::{Profile, ProfileName};
 use fleet_sim::world::World;
 use planner_core::perception::ModelKind;
 use planner_core::safety::Controller;
@@ -33,6 +34,12 @@ pub struct SimArgs {
     /// Output directory (created if missing).
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
+    /// The real robot's timing and sensors the runs have: `ideal` (instant scans at the true
+    /// pose, answers applied at once, perfect odometry) or a Burger with its LiDAR (`lds01`,
+    /// `lds02`, `lds03`: scan skew, a delay up to the deadline with some answers lost and the
+    /// agent's hold, acceleration limits, 2%/3% odometry drift; the judge sees the truth).
+    #[arg(long, value_parser = choice::<ProfileName>(), default_value = "ideal")]
+    profile: ProfileName,
     /// Seed of the LiDAR noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -49,6 +56,7 @@ pub fn run(args: SimArgs) -> Result<()> {
     let settings = load_settings(args.settings.as_deref())?;
     let config = SimConfig {
         seed: args.seed,
+        profile: Profile::named(args.profile),
         max_time_s: args.max_time,
         ..runs::run_config(&settings, args.model, args.controller)
     };

@@ -24,12 +24,46 @@ pub fn cast_scan(
     other_bodies: &[Shape],
     rng: &mut impl Rng,
 ) -> LaserScan {
+    cast(settings, |_| (world_from_sensor, other_bodies), shapes, rng)
+}
+
+/// As [`cast_scan`], for a LiDAR that turns while the robot moves: `snapshots` are the
+/// sensor's pose and the other robots' bodies at evenly spaced instants of the revolution,
+/// oldest first, and beam `b` of `n` is taken at snapshot `b * len / n` (beams go in index
+/// order, as the sensor turns). One snapshot is [`cast_scan`].
+pub fn cast_scan_along(
+    settings: &LidarSettings,
+    snapshots: &[(Pose2, Vec<Shape>)],
+    shapes: &[Shape],
+    rng: &mut impl Rng,
+) -> LaserScan {
+    assert!(!snapshots.is_empty(), "a revolution has an instant");
+    let beams = settings.beams;
+    cast(
+        settings,
+        |beam| {
+            let (pose, others) = &snapshots[beam * snapshots.len() / beams];
+            (pose, others.as_slice())
+        },
+        shapes,
+        rng,
+    )
+}
+
+/// The ray cast of both: `at(beam)` gives the sensor's pose and the other bodies for a beam.
+fn cast<'a>(
+    settings: &LidarSettings,
+    at: impl Fn(usize) -> (&'a Pose2, &'a [Shape]),
+    shapes: &[Shape],
+    rng: &mut impl Rng,
+) -> LaserScan {
     let angle_increment_rad = std::f64::consts::TAU / settings.beams as f64;
     let noise = Normal::new(0.0, settings.noise_std).ok();
-    let origin = [world_from_sensor.x_m, world_from_sensor.y_m];
     let no_return_m = settings.model.no_return_m();
     let ranges_m = (0..settings.beams)
         .map(|beam| {
+            let (world_from_sensor, other_bodies) = at(beam);
+            let origin = [world_from_sensor.x_m, world_from_sensor.y_m];
             let angle = world_from_sensor.theta_rad
                 + settings.angle_min
                 + beam as f64 * angle_increment_rad;
