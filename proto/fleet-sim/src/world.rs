@@ -256,8 +256,9 @@ fn default_robot_radius() -> f64 {
 #[derive(Clone, Debug, PartialEq)]
 pub struct World {
     pub name: String,
-    /// The robot radius the planner keeps clear of obstacles (its d_safe), metres (TurtleBot3
-    /// Burger: 0.105); also the radius of the `disc` footprint.
+    /// The robot's radius, metres (TurtleBot3 Burger: 0.105): the paper's controller keeps it
+    /// plus its margin (`d_safe`) clear; the default controller keeps the footprint's disc,
+    /// which is this radius only with the `disc` footprint.
     pub robot_radius_m: f64,
     /// Every robot's body: what the simulator checks contact with and other robots' LiDARs
     /// see.

@@ -17,7 +17,7 @@
 //!   `[0, v_max]` and `omega` together: braking is part of the optimum, and stopping
 //!   satisfies every row at every safe state (`h >= 0`), so a safe answer always exists.
 //! - **Other robots.** For each robot of the fleet within `fleet_range_m`, from its known
-//!   pose moved on by its last command over the pose's age: `h = |c - c_j| - (2 r + margin)`,
+//!   pose moved on by the speed its odometry reports over the pose's age: `h = |c - c_j| - (2 r + margin)`,
 //!   and the robot takes `fleet_share` of the decay (`h_dot_own >= -share alpha h`): when both
 //!   robots take half, the pair's barrier holds whatever each does within its half. The
 //!   LiDAR's view of the other robot stays in as well, as any obstacle.

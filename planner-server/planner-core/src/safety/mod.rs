@@ -156,7 +156,7 @@ impl proto::choice::Choice for QpSolver {
         (
             QpSolver::Exact,
             "exact",
-            "The closed form of this one-variable QP: exact, and tens of microseconds faster",
+            "Exact: the paper's one-variable QP in closed form, the default controller's as the closest point of a polygon; tens of microseconds faster",
         ),
         (
             QpSolver::Clarabel,
@@ -348,7 +348,8 @@ impl SafetySettings {
 pub enum StepStatus {
     /// Solved; every barrier row holds within `row_tolerance`.
     Solved,
-    /// No `omega` within the bounds satisfies every barrier row.
+    /// No command within the bounds (`omega` for the paper's controller, `v` and `omega` for
+    /// the default one) satisfies every barrier row.
     Infeasible,
     /// The solver failed or returned a command that breaks a row.
     SolverError(String),
@@ -406,8 +407,9 @@ pub struct SafetyCommand {
     pub fallback: bool,
     /// The reference command the QP filtered.
     pub omega_ref_radps: f64,
-    /// Smallest barrier value over the obstacles (each in its own form: m^2 for circles,
-    /// dimensionless for ellipses); +inf with no obstacles.
+    /// Smallest barrier value over the obstacles: a clearance in m under the default
+    /// controller; under the paper's, each in its own form (m^2 for circles, dimensionless
+    /// for ellipses). +inf with no obstacles.
     pub min_h: f64,
     /// `V` of eq. (10), m^2.
     pub clf_v: f64,
