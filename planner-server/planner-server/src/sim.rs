@@ -227,7 +227,6 @@ impl RobotRun {
     /// Records one planning instant: at time `t` (s) the robot was at `pose` and drove
     /// `velocity` from then on; `step` is the plan behind it, `None` if none arrived.
     /// `pose` is the true pose, `odom` the one the planner was given.
-    #[allow(clippy::too_many_arguments)]
     pub fn push_step(
         &mut self,
         t: f64,

@@ -6,7 +6,7 @@
 //! scans whose beams are taken along the motion over the revolution.
 
 use crate::geometry::{shape_distance_capped_m, Shape};
-use crate::lidar::{cast_scan, cast_scan_along};
+use crate::lidar::cast_scan_along;
 use crate::profile::Profile;
 use crate::world::World;
 use proto::{burger, wrap_angle, LaserScan, Pose2};
@@ -198,41 +198,31 @@ impl Simulator {
     /// skewed profile the revolution ends now: its beams were taken in order over the last
     /// LiDAR period, each from the poses (the robot's and the others') of its instant.
     pub fn scan(&mut self, i: usize) -> LaserScan {
-        if self.profile.skew && self.history.len() > 1 {
-            let footprint = &self.world.footprint;
-            let snapshots: Vec<(Pose2, Vec<Shape>)> = self
-                .history
-                .iter()
-                .map(|poses| {
-                    let others = poses
-                        .iter()
-                        .enumerate()
-                        .filter(|(j, _)| *j != i)
-                        .map(|(_, p)| footprint.body_at(p))
-                        .collect();
-                    (poses[i].compose(&burger::ROBOT_FROM_SENSOR), others)
-                })
-                .collect();
-            return cast_scan_along(
-                &self.world.lidar,
-                &snapshots,
-                &self.world.shapes,
-                &mut self.rng,
-            );
-        }
-        let others: Vec<Shape> = self
-            .robots
+        let now: Vec<Pose2>;
+        let instants: Vec<&[Pose2]> = if self.profile.skew && self.history.len() > 1 {
+            self.history.iter().map(Vec::as_slice).collect()
+        } else {
+            now = self.robots.iter().map(|r| r.pose).collect();
+            vec![now.as_slice()]
+        };
+        // At each instant: robot `i`'s sensor pose, and every other robot's body.
+        let footprint = &self.world.footprint;
+        let snapshots: Vec<(Pose2, Vec<Shape>)> = instants
             .iter()
-            .enumerate()
-            .filter(|(j, _)| *j != i)
-            .map(|(_, o)| self.world.footprint.body_at(&o.pose))
+            .map(|poses| {
+                let others = poses
+                    .iter()
+                    .enumerate()
+                    .filter(|(j, _)| *j != i)
+                    .map(|(_, p)| footprint.body_at(p))
+                    .collect();
+                (poses[i].compose(&burger::ROBOT_FROM_SENSOR), others)
+            })
             .collect();
-        let world_from_sensor = self.robots[i].pose.compose(&burger::ROBOT_FROM_SENSOR);
-        cast_scan(
+        cast_scan_along(
             &self.world.lidar,
-            &world_from_sensor,
+            &snapshots,
             &self.world.shapes,
-            &others,
             &mut self.rng,
         )
     }
