@@ -106,6 +106,18 @@ pub struct ClearanceWorkspace {
     pub previous_heading_rad: Option<f64>,
     life: Life,
     life_centres: Vec<Point2<f64>>,
+    pairs: Vec<Pair>,
+}
+
+/// Another robot of the fleet as the life check sees it, from the planned state.
+#[derive(Clone, Copy, Debug)]
+struct Pair {
+    /// Unit vector from the other robot's body centre to this one's.
+    normal: Vector2<f64>,
+    /// The pair's barrier, m, as its row has it.
+    h_m: f64,
+    /// This robot's share of it.
+    share: f64,
 }
 
 /// The body centre of a robot at `pose`.
@@ -153,6 +165,7 @@ pub fn clearance_command(
     let keep_out_m = s.keep_out_m();
 
     ws.robots.clear();
+    ws.pairs.clear();
     let problem = &mut ws.problem;
     problem.rows.clear();
     let mut min_h = f64::INFINITY;
@@ -203,6 +216,11 @@ pub fn clearance_command(
         let share = if age_s > 1.0 { 1.0 } else { s.fleet_share };
         min_h = lower(min_h, h);
         push(normal, h, share, &mut problem.rows);
+        ws.pairs.push(Pair {
+            normal,
+            h_m: h,
+            share,
+        });
         ws.robots.push(Disc {
             center: other,
             radius_m: s.footprint_radius_m,
@@ -320,6 +338,7 @@ fn held_over_life(
             candidate,
             state,
             scene,
+            &ws.pairs,
             s,
             &mut ws.life,
             &mut ws.life_centres,
@@ -333,11 +352,18 @@ fn held_over_life(
 /// Whether, with `u` taking effect at either of the motion's starts, every obstacle model and
 /// noise point the life could reach keeps `h >= min(sample_allowance_m, h at the start)` at
 /// every checked instant: a barrier that starts above the allowance stays above it, one that
-/// starts below it does not fall. The fleet's robots are left to the pair rows.
+/// starts below it does not fall.
+///
+/// For each of the fleet's robots, this robot's own approach along the line of centres, from
+/// the planned state, stays within its share of the pair's barrier less the allowance at every
+/// checked instant (nothing, when that is not positive). When the other robot keeps within
+/// its share the same way and the shares sum to at most 1, the pair's distance, at least its
+/// projection on the line, keeps the barrier at or above 0 ([`super::timing`]).
 fn life_holds(
     u: (f64, f64),
     state: &Pose2,
     scene: &Scene<'_>,
+    pairs: &[Pair],
     s: &SafetySettings,
     life: &mut Life,
     centres: &mut Vec<Point2<f64>>,
@@ -372,6 +398,23 @@ fn life_holds(
                 holds(&|c| circle_clearance(p, scene.point_radius_m, c).distance_m - keep_out_m)
             });
         if !points {
+            return false;
+        }
+        let c_state = body_center(state, s);
+        let reach_from_state_m = centres
+            .iter()
+            .map(|c| (c - c_state).norm())
+            .fold(0.0, f64::max);
+        // The approach is linear in the centre, so between two samples it rises at most the
+        // allowance above the larger of theirs: hence the budget's `- allowance_m`.
+        let robots = pairs.iter().all(|pair| {
+            let budget_m = (pair.share * pair.h_m - allowance_m).max(0.0) + 1e-9;
+            reach_from_state_m <= budget_m
+                || centres
+                    .iter()
+                    .all(|c| -(c - c_state).dot(&pair.normal) <= budget_m)
+        });
+        if !robots {
             return false;
         }
     }
@@ -433,6 +476,40 @@ mod tests {
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(crate::testing::proptest_cases(500)))]
 
+        /// Two robots planned at the same instant keep the pair's barrier through both
+        /// commands' lives, whatever their speeds and goals, wherever stopping would have kept
+        /// each within its half (otherwise the previous commands' checks answer for the
+        /// delay): at every checked instant at least the smaller of where it started and
+        /// twice the allowance.
+        #[test]
+        fn a_pair_planned_together_keeps_its_barrier_over_the_lives(
+            x in 0.25f64..0.9, y in -0.4f64..0.4,
+            theta in [-3.2f64..3.2, -3.2f64..3.2],
+            v in [0.0f64..0.22, 0.0f64..0.22], omega in [-2.0f64..2.0, -2.0f64..2.0],
+            goal_angle in [-3.2f64..3.2, -3.2f64..3.2],
+        ) {
+            let s = SafetySettings::default();
+            let allowance_m = s.timing.sample_allowance_m(&s);
+            let scans = [Pose2::new(0.0, 0.0, theta[0]), Pose2::new(x, y, theta[1])];
+            let velocities = [(v[0], omega[0]), (v[1], omega[1])];
+            let goals = [0, 1].map(|i| {
+                [scans[i].x_m + 2.0 * goal_angle[i].cos(), scans[i].y_m + 2.0 * goal_angle[i].sin()]
+            });
+            let plan = plan_pair(scans, velocities, goals, &s);
+            prop_assume!(plan.h0 > 0.0);
+            let budget_m = (s.fleet_share * plan.h0 - allowance_m).max(0.0);
+            let (_, stopping) = over_lives(&plan, [(0.0, 0.0); 2], &s);
+            prop_assume!(stopping.iter().all(|a| *a <= budget_m + 1e-9));
+            let (hs, approach_m) = over_lives(&plan, commanded(&plan), &s);
+            for a in approach_m {
+                prop_assert!(a <= budget_m + 1e-9, "approach {a} over {budget_m}");
+            }
+            let floor = (2.0 * allowance_m).min(plan.h0) - 1e-8;
+            for (k, h) in hs.iter().enumerate() {
+                prop_assert!(*h >= floor, "sample {k}: h {h} under {floor}, from {}", plan.h0);
+            }
+        }
+
         /// `h >= 0` keeps the whole Burger (its true outline, not the disc) off the model, for
         /// ellipses of axis ratios up to 1000 and circles: checked on the outline's points with
         /// the model's own level function, independently of the distance code.
@@ -472,6 +549,126 @@ mod tests {
             sees_all_round: true,
             motion: Motion::AT_REST,
         }
+    }
+
+    /// Two robots planned at the same instant, each with the other as its neighbour.
+    struct PairPlan {
+        /// Each one's planned state and motion.
+        planned: [(Pose2, Motion); 2],
+        velocities: [(f64, f64); 2],
+        commands: [SafetyCommand; 2],
+        /// The pair's barrier between the planned states, m.
+        h0: f64,
+    }
+
+    fn plan_pair(
+        scans: [Pose2; 2],
+        velocities: [(f64, f64); 2],
+        goals: [[f64; 2]; 2],
+        s: &SafetySettings,
+    ) -> PairPlan {
+        // Both robots' states are at the same instant, so the times are taken from the
+        // default timing even when `s` turns the check off.
+        let t = TimingSettings::default();
+        let planned = [0, 1].map(|i| Motion::ahead(&scans[i], velocities[i], &t));
+        let commands = [0, 1].map(|i| {
+            let other = Neighbour {
+                pose: scans[1 - i],
+                v_mps: velocities[1 - i].0,
+                omega_radps: velocities[1 - i].1,
+                age_s: 0.0,
+                id: 1 - i as u64,
+                uncertainty_m: 0.0,
+            };
+            let mut sc = scene(&[], std::slice::from_ref(&other));
+            sc.motion = planned[i].1;
+            let mut ws = ClearanceWorkspace::default();
+            clearance_command(&planned[i].0, goals[i], &sc, s, &mut ws)
+        });
+        let h0 = pair_h(&planned[0].0, &planned[1].0, s);
+        PairPlan {
+            planned,
+            velocities,
+            commands,
+            h0,
+        }
+    }
+
+    fn pair_h(a: &Pose2, b: &Pose2, s: &SafetySettings) -> f64 {
+        let keep_out_m = 2.0 * s.footprint_radius_m + s.clearance_margin_m;
+        (body_center(a, s) - body_center(b, s)).norm() - keep_out_m
+    }
+
+    /// Under commands `u`, with the default timing: the pair's barrier at each checked instant
+    /// of the two lives, both started at the same end of the delay window (each end in turn),
+    /// and each robot's largest approach along the line of centres from its planned state.
+    fn over_lives(plan: &PairPlan, u: [(f64, f64); 2], s: &SafetySettings) -> (Vec<f64>, [f64; 2]) {
+        let t = TimingSettings::default();
+        let centres = plan.planned.map(|(state, _)| body_center(&state, s));
+        let normal = (centres[0] - centres[1]).normalize();
+        let (mut hs, mut approach_m) = (Vec::new(), [f64::NEG_INFINITY; 2]);
+        for end in 0..2 {
+            let lives = [0, 1].map(|i| {
+                let mut life = Life::default();
+                let (state, motion) = &plan.planned[i];
+                life.trace(&motion.starts(state)[end], plan.velocities[i], u[i], &t, s);
+                life.samples
+            });
+            for (i, life) in lives.iter().enumerate() {
+                let towards = if i == 0 { -normal } else { normal };
+                for (_, p) in life {
+                    let a = (body_center(p, s) - centres[i]).dot(&towards);
+                    approach_m[i] = approach_m[i].max(a);
+                }
+            }
+            let n = lives[0].len().max(lives[1].len());
+            // A life that has ended is at rest where it ended.
+            let at = |life: &Vec<(f64, Pose2)>, k: usize| life[k.min(life.len() - 1)].1;
+            hs.extend((0..n).map(|k| pair_h(&at(&lives[0], k), &at(&lives[1], k), s)));
+        }
+        (hs, approach_m)
+    }
+
+    fn commanded(plan: &PairPlan) -> [(f64, f64); 2] {
+        plan.commands.each_ref().map(|c| (c.v_mps, c.omega_radps))
+    }
+
+    /// Found by the property below with the check turned off: two robots 5 cm of barrier
+    /// apart, both still moving and both told to turn on the spot. Their body centres sit
+    /// behind the wheel axes, so a turn swings each centre round, and the rows, true at the
+    /// planned instant, say nothing of where the swing has taken it 0.3 s later.
+    #[test]
+    fn two_robots_turning_close_by_keep_their_barrier_over_the_lives() {
+        let s = SafetySettings::default();
+        let scans = [
+            Pose2::new(0.0, 0.0, -0.828),
+            Pose2::new(0.2512, -0.0998, 2.950),
+        ];
+        let velocities = [(0.159, -1.776), (0.135, -1.456)];
+        let goals = [2.461, -2.837].map(|angle: f64| [2.0 * angle.cos(), 2.0 * angle.sin()]);
+        let goals = [goals[0], [0.2512 + goals[1][0], -0.0998 + goals[1][1]]];
+        let floor_m = 2.0 * s.timing.sample_allowance_m(&s) - 1e-8;
+        let lowest = |plan: &PairPlan| {
+            let (hs, _) = over_lives(plan, commanded(plan), &s);
+            hs.iter().copied().fold(f64::INFINITY, f64::min)
+        };
+        let unchecked = SafetySettings {
+            timing: TimingSettings {
+                check_interval_s: 0.0,
+                ..s.timing
+            },
+            ..s
+        };
+        let rows_only = plan_pair(scans, velocities, goals, &unchecked);
+        assert!(rows_only.h0 > 0.04, "{}", rows_only.h0);
+        assert!(lowest(&rows_only) < -0.02, "{}", lowest(&rows_only));
+        let checked = plan_pair(scans, velocities, goals, &s);
+        assert!(lowest(&checked) >= floor_m, "{}", lowest(&checked));
+        assert!(
+            checked.commands.iter().any(|c| c.slowed),
+            "{:?}",
+            checked.commands
+        );
     }
 
     /// A pole ahead of a robot at the origin facing +x whose barrier is `h_m` there.

@@ -30,16 +30,18 @@
 //!    exactly every `check_interval_s` along each. A command under which some barrier would go
 //!    below `sample_allowance_m` (below), or below its value at the start where that is lower
 //!    already, is scaled down, `v` and `omega` together, until none does: halves, then a stop.
-//!    A stop is the end of the ladder whether or not it passes. The rows between the fleet's
-//!    robots are not checked so: they hold at the planning instant (the pair's shares, the
-//!    neighbour's age and drift), not over the life.
+//!    A stop is the end of the ladder whether or not it passes. For each of the fleet's
+//!    robots, the check bounds this robot's own approach along the line of centres, from the
+//!    planned state, by its share of the pair's barrier less the allowance (nothing, when that
+//!    is not positive): two robots that both keep within their shares, summing to at most 1,
+//!    keep the pair's barrier, whatever each does within its own.
 //!
 //! # Why this holds `h >= 0` between planning steps
 //!
 //! Assumptions: (a) every obstacle model is convex, so that the distance `d` from a point
 //! outside it is a convex function of the point (so is the distance between two discs'
-//! centres); (b) obstacles stand still over a command's life, other robots move at their
-//! reported velocity; (c) the base follows the unicycle model with the velocity ramps above
+//! centres); (b) obstacles stand still over a command's life, other robots run the same
+//! check (below); (c) the base follows the unicycle model with the velocity ramps above
 //! and the delay is within its bounds; (d) the pose and the obstacles are where the planner
 //! believes: range noise, odometry drift and the models' fit are what `clearance_margin_m`
 //! covers (0.03 m by default), not this module.
@@ -69,7 +71,15 @@
 //!   `h >= 0`), and scaling the QP's answer towards it keeps every row (the rows are linear
 //!   and hold at both ends).
 //!
-//! Not covered here: the rows between robots over a command's life (above), obstacles that
+//! - *Between robots.* The pair's distance is at least its projection on the line of centres
+//!   at the planned instant, which falls by at most the sum of the two robots' approaches
+//!   along it. Each approach is linear in the body centre, so between samples it rises at most
+//!   `sample_allowance_m` above the larger sampled value, which the budget leaves out. This
+//!   needs the two robots planned at the same instant with the same timing (lockstep); on real
+//!   robots their scans are apart by up to a revolution, and each bounds its approach along
+//!   the line it saw then, which the pair's motion meanwhile turns.
+//!
+//! Not covered here: two robots planned at different instants (above), obstacles that
 //! move (other than the fleet's robots), a base that does not follow its command (slip, a wheel
 //! blocked), delays past the deadline (the agent refuses them), and the error of the pose
 //! itself (drift), which the margin must absorb.
