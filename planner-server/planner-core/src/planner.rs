@@ -466,6 +466,23 @@ impl RobotPlanner {
         }
     }
 
+    /// The last step's way to the goal, world frame ([`crate::safety::guidance`]): empty
+    /// before any, or under the paper's controller.
+    pub fn last_way(&self) -> &[Point2<f64>] {
+        self.workspace.clearance.guidance().last_way()
+    }
+
+    /// The last step's other robots, where its scan saw them ([`FleetView`]).
+    pub fn neighbours_seen(&self) -> &[Neighbour] {
+        &self.seen
+    }
+
+    /// The last step's points with barrier rows of their own (near noise and what the memory
+    /// adds near the robot), world frame.
+    pub fn point_obstacles(&self) -> &[Point2<f64>] {
+        &self.near_points
+    }
+
     /// Remembered points within `range_m` of `world_from_robot` that the last scan did not
     /// return, for telemetry.
     pub fn remembered_near(&self, world_from_robot: &Pose2, range_m: f64) -> Vec<[f64; 2]> {

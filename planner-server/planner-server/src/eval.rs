@@ -1,12 +1,14 @@
 //! `planner-server eval`: every model over the same seeded random worlds, in lockstep, and
 //! the figures a user picks a safety layer on. Pure but for the stopwatch handed to the runs.
 
+use crate::record::PlanRecorder;
 use crate::report::median_p99_us;
+use crate::sim::RecordedRunError;
 use crate::sim::{self, RobotRun, SimConfig};
+use fleet_record::RecordOptions;
 use fleet_sim::geometry::Footprint;
 use fleet_sim::world::{LidarSettings, ObstacleSpec, RobotSpec, World, WorldError, WorldParts};
 use planner_core::perception::{ModelKind, PerceptionSettings};
-use planner_core::planner::PlanError;
 use planner_core::safety::{Controller, SafetySettings};
 use proto::clock::Clock;
 use rand::{Rng, SeedableRng};
@@ -238,14 +240,18 @@ pub fn random_suite(scenes: usize, seed: u64, params: &WorldParams) -> Vec<World
 /// Runs every configuration on every world of `worlds` (named `suite` in the report).
 /// `base` gives the physics step, time limit and seed (world `w` runs with `seed + w`).
 /// `progress` is called after each world with the number done.
+///
+/// With `record`, every run is also recorded ([`crate::record`]) to
+/// `<folder>/<configuration>/<world>.mcap` (names with `/` and spaces as `_`).
 pub fn evaluate(
     suite: &str,
     worlds: &[World],
     configs: &[EvalConfig],
     base: &SimConfig,
     clock: &dyn Clock,
+    record: Option<(&Path, RecordOptions)>,
     progress: &mut dyn FnMut(usize),
-) -> Result<EvalReport, PlanError> {
+) -> Result<EvalReport, RecordedRunError> {
     // runs[c]: the runs of configuration c, world after world, robot after robot.
     let mut runs: Vec<Vec<RobotRun>> = configs.iter().map(|_| Vec::new()).collect();
     let mut per_world = Vec::with_capacity(worlds.len());
@@ -264,7 +270,20 @@ pub fn evaluate(
                 seed: base.seed.wrapping_add(w as u64),
                 ..*base
             };
-            let robot_runs = sim::run(world, &sim_config, clock)?;
+            let robot_runs = match record {
+                None => sim::run(world, &sim_config, clock)?,
+                Some((folder, options)) => {
+                    let file_name = |name: &str| name.replace(['/', ' '], "_");
+                    let mut recorder = PlanRecorder::create_in(
+                        &folder.join(file_name(&config.name)),
+                        &format!("{}.mcap", file_name(&world.name)),
+                        options,
+                    )?;
+                    let runs = sim::run_recorded(world, &sim_config, clock, Some(&mut recorder))?;
+                    recorder.finish()?;
+                    runs
+                }
+            };
             outcome
                 .successes
                 .push(robot_runs.iter().filter(|r| ok(r)).count());
@@ -462,6 +481,7 @@ mod tests {
                 ..SimConfig::default()
             },
             &NoClock,
+            None,
             &mut |n| seen = n,
         )
         .expect("valid settings");

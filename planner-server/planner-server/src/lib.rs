@@ -14,6 +14,7 @@ pub mod neighbours;
 pub mod netsim;
 pub mod operator_goal;
 pub mod ready;
+pub mod record;
 pub mod report;
 pub mod runs;
 pub mod served_model;

@@ -17,7 +17,7 @@
 //! - Real time: each robot runs the real agent loop ([`run_agent`]) on the wall clock over a
 //!   shared simulated world; deadlines, holds and the watchdog are live.
 
-use crate::server::{query_status, serve, PlanObserver, ServerError, ServerSettings};
+use crate::server::{query_status, serve, PlanInputs, PlanObserver, ServerError, ServerSettings};
 use crate::sim::{perception_for, safety_for, DueScan, Lockstep, RobotRun, SimConfig};
 use agent_core::agent::{
     publish, run_agent, AgentError, AgentSettings, AgentStats, RobotLink, SimDriver,
@@ -27,7 +27,7 @@ use fleet_glue::flags::{open_on_free_loopback_port, Mode, TransportError, ZenohA
 use fleet_glue::lock_unpoisoned;
 use fleet_sim::sim::Simulator;
 use fleet_sim::world::World;
-use planner_core::planner::PlanStep;
+use planner_core::planner::{PlanStep, RobotPlanner};
 use planner_core::safety::StepStatus;
 use proto::clock::MonotonicClock;
 use proto::keys::Keys;
@@ -58,6 +58,8 @@ pub struct NetSimOptions {
     pub reply_timeout: Duration,
     /// How long to wait for the planner to see every robot before giving up.
     pub connect_timeout: Duration,
+    /// Also shown every plan (`--record`: [`crate::record::RecordingObserver`]).
+    pub observer: Option<Arc<dyn PlanObserver>>,
 }
 
 impl Default for NetSimOptions {
@@ -70,6 +72,7 @@ impl Default for NetSimOptions {
             agent: AgentSettings::default(),
             reply_timeout: Duration::from_secs(5),
             connect_timeout: Duration::from_secs(20),
+            observer: None,
         }
     }
 }
@@ -100,14 +103,27 @@ struct Recorded {
 
 /// Keeps every plan the planner makes; in real time it also reads the clearance of that
 /// instant off the shared world.
+#[derive(Debug)]
 struct Recorder {
     world: Option<Arc<Mutex<Simulator>>>,
     index_of: Vec<RobotId>,
     plans: Mutex<Vec<Recorded>>,
+    also: Option<Arc<dyn PlanObserver>>,
 }
 
 impl PlanObserver for Recorder {
-    fn on_plan(&self, robot: &RobotId, scan: &Scan, pose: &Pose2, step: &PlanStep) {
+    fn on_plan(
+        &self,
+        robot: &RobotId,
+        scan: &Scan,
+        inputs: &PlanInputs<'_>,
+        step: &PlanStep,
+        planner: &RobotPlanner,
+    ) {
+        if let Some(also) = &self.also {
+            also.on_plan(robot, scan, inputs, step, planner);
+        }
+        let pose = &inputs.odometry.pose;
         let clearance_m = match (&self.world, self.index_of.iter().position(|r| r == robot)) {
             (Some(world), Some(i)) => lock_unpoisoned(world).clearance_m(i),
             _ => f64::NAN,
@@ -372,6 +388,7 @@ pub async fn run_over_zenoh(
         world: shared_world.clone(),
         index_of: world.robots.iter().map(|r| r.id.clone()).collect(),
         plans: Mutex::new(Vec::new()),
+        also: opts.observer.clone(),
     });
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
     let stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {

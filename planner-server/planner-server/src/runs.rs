@@ -5,9 +5,12 @@
 
 use crate::eval::EvalConfig;
 use crate::netsim::{self, NetSimError, NetSimOptions};
+use crate::record::{PlanRecorder, RecordingObserver};
 use crate::report;
+use crate::server::PlanObserver;
 use crate::server::ServerSettings;
 use crate::sim::{self, FootprintSource, RobotRun, SimConfig};
+use fleet_record::RecordOptions;
 use fleet_sim::profile::{Profile, ProfileName};
 use fleet_sim::world::World;
 use planner_core::perception::{ModelKind, PerceptionError, PerceptionSettings};
@@ -15,6 +18,7 @@ use planner_core::planner::PlanError;
 use planner_core::safety::{Controller, SafetyError, SafetySettings};
 use proto::clock::MonotonicClock;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// How a simulated run reaches its planner.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -58,6 +62,17 @@ pub enum RunError {
     },
     #[error("cannot start the async runtime: {0}")]
     Runtime(#[source] std::io::Error),
+    #[error(transparent)]
+    Record(#[from] fleet_record::RecordError),
+}
+
+impl From<sim::RecordedRunError> for RunError {
+    fn from(e: sim::RecordedRunError) -> Self {
+        match e {
+            sim::RecordedRunError::Plan(e) => Self::Plan(e),
+            sim::RecordedRunError::Record(e) => Self::Record(e),
+        }
+    }
 }
 
 /// What a run wrote, in the order it wrote it.
@@ -124,26 +139,56 @@ pub fn run_config(
 
 /// Runs `world` with `config` (its planner, seed and time limit) and writes a trace per robot
 /// (`<robot>.csv`) and `summary.json` into `dir`.
+///
+/// With `record`, every plan step also goes to `<dir>/run.mcap` ([`crate::record`]).
 pub fn simulate_into(
     world: &World,
     config: &SimConfig,
     dir: &Path,
     transport: &RunTransport,
+    record: Option<RecordOptions>,
     written: &mut Written,
 ) -> Result<Vec<RobotRun>, RunError> {
     config.perception.validate()?;
     sim::safety_for(world, config).validate()?;
     let runs = match transport {
-        RunTransport::InProcess => sim::run(world, config, &MonotonicClock::starting_now())?,
-        RunTransport::OverZenoh { realtime, router } => over_zenoh(
-            world,
-            config,
-            NetSimOptions {
-                realtime: *realtime,
-                router: router.clone(),
-                ..NetSimOptions::default()
-            },
-        )?,
+        RunTransport::InProcess => {
+            let clock = MonotonicClock::starting_now();
+            match record {
+                None => sim::run(world, config, &clock)?,
+                Some(options) => {
+                    let mut recorder = PlanRecorder::create_in(dir, "run.mcap", options)?;
+                    let runs = sim::run_recorded(world, config, &clock, Some(&mut recorder))?;
+                    for path in recorder.finish()? {
+                        written.0.push(path);
+                    }
+                    runs
+                }
+            }
+        }
+        RunTransport::OverZenoh { realtime, router } => {
+            let observer = match record {
+                None => None,
+                Some(options) => {
+                    let recorder = PlanRecorder::create_in(dir, "run.mcap", options)?;
+                    Some(Arc::new(RecordingObserver::new(recorder)))
+                }
+            };
+            let runs = over_zenoh(
+                world,
+                config,
+                NetSimOptions {
+                    realtime: *realtime,
+                    router: router.clone(),
+                    observer: observer.clone().map(|o| o as Arc<dyn PlanObserver>),
+                    ..NetSimOptions::default()
+                },
+            )?;
+            if let Some(observer) = observer {
+                written.0.extend(observer.finish()?);
+            }
+            runs
+        }
     };
     for run in &runs {
         written.file(
@@ -207,6 +252,7 @@ pub fn demo(
     seed: u64,
     out: &Path,
     transport: &RunTransport,
+    record: Option<RecordOptions>,
 ) -> Result<DemoReport, RunError> {
     let base = SimConfig {
         seed,
@@ -227,11 +273,19 @@ pub fn demo(
             &config,
             &out.join(kind.name()),
             transport,
+            record,
             &mut written,
         )?;
         results.push((kind, runs));
     }
-    let default_runs = simulate_into(world, &base, &out.join("default"), transport, &mut written)?;
+    let default_runs = simulate_into(
+        world,
+        &base,
+        &out.join("default"),
+        transport,
+        record,
+        &mut written,
+    )?;
     // The same configuration on a Burger with its LDS-01's timing and sensors (skew, delay and
     // hold, acceleration, drift): what the ideal lockstep above leaves out.
     let real = SimConfig {
@@ -243,6 +297,7 @@ pub fn demo(
         &real,
         &out.join("default-lds01"),
         transport,
+        record,
         &mut written,
     )?;
 

@@ -4,6 +4,7 @@
 //! Pure but for the clock it is handed, which only measures the plan step: every file it
 //! produces is a function of the world, the settings and the seed.
 
+use crate::record::{PlanRecorder, StepRecord};
 use fleet_sim::geometry::Footprint;
 use fleet_sim::profile::{Profile, ProfileName};
 use fleet_sim::sim::Simulator;
@@ -521,6 +522,28 @@ pub fn run(
     config: &SimConfig,
     clock: &dyn Clock,
 ) -> Result<Vec<RobotRun>, PlanError> {
+    run_recorded(world, config, clock, None).map_err(|e| match e {
+        RecordedRunError::Plan(e) => e,
+        RecordedRunError::Record(_) => unreachable!("nothing is recorded"),
+    })
+}
+
+/// Why a recorded run stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordedRunError {
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    #[error(transparent)]
+    Record(#[from] fleet_record::RecordError),
+}
+
+/// [`run`], writing every plan step to `recorder` ([`crate::record`]) when one is given.
+pub fn run_recorded(
+    world: &World,
+    config: &SimConfig,
+    clock: &dyn Clock,
+    mut recorder: Option<&mut PlanRecorder>,
+) -> Result<Vec<RobotRun>, RecordedRunError> {
     let world = &config.profile.world(world.clone());
     let safety = safety_for(world, config);
     let perception = perception_for(world, config);
@@ -540,6 +563,19 @@ pub fn run(
             let stamp_ns = (lockstep.sim.time_s * 1e9).round() as u64;
             let odom = d.odometry(stamp_ns);
             let step = planners[d.robot].plan(&d.scan, &odom, goal, neighbours, stamp_ns, clock);
+            if let Some(recorder) = recorder.as_deref_mut() {
+                let record = StepRecord {
+                    robot: world.robots[d.robot].id.as_str(),
+                    stamp_ns,
+                    scan: &d.scan,
+                    odometry: &odom,
+                    goal,
+                    neighbours,
+                    step: &step,
+                    sent: true,
+                };
+                recorder.record(&record, &planners[d.robot])?;
+            }
             let (v, omega) = (step.command.v_mps, step.command.omega_radps);
             lockstep.record(d, Some(&step), v, omega);
         }

@@ -109,6 +109,13 @@ pub struct ClearanceWorkspace {
     pairs: Vec<Pair>,
 }
 
+impl ClearanceWorkspace {
+    /// The guidance's buffers, its last way among them.
+    pub fn guidance(&self) -> &GuidanceWorkspace {
+        &self.guidance
+    }
+}
+
 /// Another robot of the fleet as the life check sees it, from the planned state.
 #[derive(Clone, Copy, Debug)]
 struct Pair {

@@ -115,6 +115,12 @@ pub struct GuidanceWorkspace {
 }
 
 impl GuidanceWorkspace {
+    /// The last way found to the goal, cell centres from the robot on, world frame: this
+    /// step's, or an earlier one's when this step found none.
+    pub fn last_way(&self) -> &[Point2<f64>] {
+        &self.previous_way
+    }
+
     fn prepare(&mut self, n: usize, look_m: f64) {
         if self.directions.len() != n {
             self.directions = (0..n)

@@ -1,6 +1,6 @@
 //! `planner-server demo`: the paper's experiment, its tables and figures.
 
-use super::shared::{load_settings, print_written, TransportArgs};
+use super::shared::{load_settings, print_written, RecordArgs, TransportArgs};
 use anyhow::Result;
 use clap::Args;
 use fleet_sim::world::World;
@@ -26,6 +26,8 @@ pub struct DemoArgs {
     settings: Option<PathBuf>,
     #[command(flatten)]
     transport: TransportArgs,
+    #[command(flatten)]
+    record: RecordArgs,
 }
 
 pub fn run(args: DemoArgs) -> Result<()> {
@@ -38,6 +40,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
         args.seed,
         &args.out,
         &args.transport.transport(),
+        args.record.options()?,
     )?;
     print!("{}", demo.markdown);
     print_written(&demo.written);

@@ -1,7 +1,7 @@
 //! `planner-server eval`: every model under every controller over the same worlds, as a
 //! table and JSON.
 
-use super::shared::{load_settings, positive_s, write};
+use super::shared::{load_settings, positive_s, write, RecordArgs};
 use anyhow::{Context, Result};
 use clap::Args;
 use fleet_glue::choice::choice;
@@ -74,6 +74,8 @@ pub struct EvalArgs {
     /// --controllers; see below.
     #[arg(long, value_name = "FILE.toml")]
     settings: Option<PathBuf>,
+    #[command(flatten)]
+    record: RecordArgs,
 }
 
 fn worlds_shown(dir: Option<&Path>) -> String {
@@ -130,6 +132,11 @@ pub fn run(args: EvalArgs) -> Result<()> {
         .collect();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
+    // A file per run: <out>/record/<model / controller>/<world>.mcap.
+    let record = args
+        .record
+        .options()?
+        .map(|options| (args.out.join("record"), options));
     let total = worlds.len();
     let started = Instant::now();
     let mut progress = |done: usize| {
@@ -148,6 +155,9 @@ pub fn run(args: EvalArgs) -> Result<()> {
         &configs,
         &base,
         &MonotonicClock::starting_now(),
+        record
+            .as_ref()
+            .map(|(dir, options)| (dir.as_path(), *options)),
         &mut progress,
     )?;
     let table = eval::eval_table(&report);

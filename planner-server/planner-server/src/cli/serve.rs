@@ -1,14 +1,18 @@
 //! `planner-server serve`: plan for a fleet over Zenoh until Ctrl-C or SIGTERM.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 use fleet_glue::choice::choice;
 use fleet_glue::{shutdown_signal, ZenohArgs};
+use fleet_record::RecordOptions;
 use planner_core::perception::ModelKind;
+use planner_server::record::{PlanRecorder, RecordingObserver};
 use planner_server::runs;
 use planner_server::served_model;
+use planner_server::server::PlanObserver;
 use planner_server::server::{self, ServerSettings};
 use std::path::PathBuf;
+use std::sync::Arc;
 
 #[derive(Args, Debug)]
 pub struct ServeArgs {
@@ -31,6 +35,14 @@ pub struct ServeArgs {
     /// the ends of a wall stick out of it, so its barrier does not keep robots off them.
     #[arg(long)]
     allow_uncovering_model: bool,
+    /// Record every plan step to `DIR/planner-<id>-<unix seconds>.mcap` (MCAP, ROS 2 types:
+    /// scans, odometry, commands, obstacle markers, the way, /tf, each step's decision), for
+    /// Foxglove, `ros2 bag` or `replay`; finished cleanly on Ctrl-C or SIGTERM.
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
+    /// With --record: start a new file once one reaches this many MiB [default: 512].
+    #[arg(long, value_name = "MIB", requires = "record", default_value_t = 512.0)]
+    record_max_mib: f64,
     #[command(flatten)]
     zenoh: ZenohArgs,
 }
@@ -51,6 +63,27 @@ pub fn run(args: ServeArgs) -> Result<()> {
     }
     settings.validate()?;
     served_model::check(settings.perception.model, args.allow_uncovering_model)?;
+    let recording = match &args.record {
+        None => None,
+        Some(dir) => {
+            let mib = args.record_max_mib;
+            anyhow::ensure!(
+                mib.is_finite() && mib > 0.0,
+                "--record-max-mib must be a positive number of MiB, got {mib}"
+            );
+            let unix_s = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs());
+            let name = format!("planner-{}-{unix_s}.mcap", settings.planner_id);
+            let options = RecordOptions {
+                max_file_bytes: Some((mib * 1024.0 * 1024.0) as u64),
+            };
+            let recorder = PlanRecorder::create_in(dir, &name, options)
+                .with_context(|| format!("--record {}", dir.display()))?;
+            Some(Arc::new(RecordingObserver::new(recorder)))
+        }
+    };
+    let observer = recording.clone().map(|r| r as Arc<dyn PlanObserver>);
     runs::runtime()?.block_on(async {
         // Without --config, the planner starts from the settings for links that carry a
         // fleet (`deploy/zenoh/router.json5` sets the same).
@@ -58,8 +91,14 @@ pub fn run(args: ServeArgs) -> Result<()> {
             .zenoh
             .open_with(fleet_glue::flags::BUSY_LINK_DEFAULTS)
             .await?;
-        server::serve(session.clone(), settings, None, shutdown_signal()).await?;
+        server::serve(session.clone(), settings, observer, shutdown_signal()).await?;
         let _ = session.close().await;
-        Ok(())
-    })
+        Ok::<_, anyhow::Error>(())
+    })?;
+    if let Some(recording) = recording {
+        for path in recording.finish()? {
+            println!("wrote {}", path.display());
+        }
+    }
+    Ok(())
 }

@@ -42,6 +42,35 @@ impl TransportArgs {
     }
 }
 
+/// `--record`: what the planner saw and decided, as MCAP ([`planner_server::record`]).
+#[derive(Args, Debug, Clone)]
+pub struct RecordArgs {
+    /// Record every plan step of each run to `run.mcap` in its output folder: scans,
+    /// odometry, commands, obstacle markers, the way, /tf and each step's decision (JSON), in
+    /// ROS 2 types that Foxglove and `ros2 bag` open.
+    #[arg(long)]
+    record: bool,
+    /// Start a new file (`run-0001.mcap`, ...) once one reaches this many MiB.
+    #[arg(long, value_name = "MIB", requires = "record")]
+    record_max_mib: Option<f64>,
+}
+
+impl RecordArgs {
+    pub fn options(&self) -> Result<Option<fleet_record::RecordOptions>> {
+        if !self.record {
+            return Ok(None);
+        }
+        let max_file_bytes = match self.record_max_mib {
+            None => None,
+            Some(mib) if mib.is_finite() && mib > 0.0 => Some((mib * 1024.0 * 1024.0) as u64),
+            Some(mib) => {
+                anyhow::bail!("--record-max-mib must be a positive number of MiB, got {mib}")
+            }
+        };
+        Ok(Some(fleet_record::RecordOptions { max_file_bytes }))
+    }
+}
+
 /// One line per file a run wrote.
 pub fn print_written(written: &runs::Written) {
     for path in &written.0 {

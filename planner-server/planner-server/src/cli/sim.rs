@@ -1,7 +1,7 @@
 //! `planner-server sim`: run one world in closed loop and write each robot's CSV and
 //! summary.json.
 
-use super::shared::{load_settings, positive_s, print_written, TransportArgs};
+use super::shared::{load_settings, positive_s, print_written, RecordArgs, TransportArgs};
 use anyhow::Result;
 use clap::Args;
 use fleet_glue::choice::choice;
@@ -49,6 +49,8 @@ pub struct SimArgs {
     max_time: f64,
     #[command(flatten)]
     transport: TransportArgs,
+    #[command(flatten)]
+    record: RecordArgs,
 }
 
 pub fn run(args: SimArgs) -> Result<()> {
@@ -67,6 +69,7 @@ pub fn run(args: SimArgs) -> Result<()> {
         &config,
         &args.out,
         &args.transport.transport(),
+        args.record.options()?,
         &mut written,
     )?;
     println!("{}", report::summary_json(&world, &config, &results));

@@ -26,7 +26,7 @@ mod status;
 mod tests;
 
 pub use fleet_glue::status::query_status;
-pub use planning::PlanObserver;
+pub use planning::{PlanInputs, PlanObserver};
 pub use settings::{ServerError, ServerSettings, MAX_SOLVE_WINDOW};
 pub use status::{query_status_until_answered, send_goal};
 

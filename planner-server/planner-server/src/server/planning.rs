@@ -8,19 +8,37 @@ use super::state::{PlannerState, RobotSlot};
 use fleet_glue::flags::{declare_error, declared_key, TransportError};
 use fleet_glue::lock_unpoisoned;
 use planner_core::planner::{wire_status, PlanStep, RobotPlanner};
-use planner_core::safety::{Odometry, StepStatus};
+use planner_core::safety::{Neighbour, Odometry, StepStatus};
 use proto::clock::MonotonicClock;
 use proto::msg::{self, Command, Message, Odom, Scan, Telemetry};
-use proto::{Pose2, RobotId};
+use proto::RobotId;
 use std::collections::VecDeque;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use zenoh::pubsub::Publisher;
 
-/// Sees every plan before its command goes out: the simulator records runs through it.
-pub trait PlanObserver: Send + Sync {
-    fn on_plan(&self, robot: &RobotId, scan: &Scan, pose: &Pose2, step: &PlanStep);
+/// What a plan step was given, beside its scan.
+#[derive(Clone, Copy, Debug)]
+pub struct PlanInputs<'a> {
+    pub odometry: &'a Odometry,
+    pub goal: [f64; 2],
+    pub neighbours: &'a [Neighbour],
+    /// Whether its command goes out (false: past its deadline already).
+    pub sent: bool,
+}
+
+/// Sees every plan as its command goes out: the simulator keeps runs through it, and
+/// `--record` writes them ([`crate::record`]).
+pub trait PlanObserver: Send + Sync + std::fmt::Debug {
+    fn on_plan(
+        &self,
+        robot: &RobotId,
+        scan: &Scan,
+        inputs: &PlanInputs<'_>,
+        step: &PlanStep,
+        planner: &RobotPlanner,
+    );
 }
 
 /// Keeps [`PlannerState::telemetry_wanted`] up to date, for as long as the publisher it
@@ -250,28 +268,35 @@ fn plan_scan(
     }
     let neighbours = state.neighbours(&slot.id, &odom.pose, &scan, arrived);
     let planner = &mut work.planner;
+    let odometry = Odometry {
+        pose: odom.pose,
+        v_mps: odom.v_mps,
+        omega_radps: odom.omega_radps,
+        stamp_ns: odom.stamp_ns,
+    };
     // A revolution its own driver does not trust is not planned on: a stop, as for a scan
     // the planner itself cannot trust.
     let step = match &scan.lidar_fault {
         Some(reason) => planner.refuse(format!("the robot's driver: {reason}"), clock),
         None => planner.plan(
             &scan.scan,
-            &Odometry {
-                pose: odom.pose,
-                v_mps: odom.v_mps,
-                omega_radps: odom.omega_radps,
-                stamp_ns: odom.stamp_ns,
-            },
+            &odometry,
             goal,
             &neighbours,
             scan.stamp_ns,
             clock,
         ),
     };
-    if let Some(observer) = &state.observer {
-        observer.on_plan(&slot.id, &scan, &odom.pose, &step);
-    }
     let waited_ns = u64::try_from((held + arrived.elapsed()).as_nanos()).unwrap_or(u64::MAX);
+    if let Some(observer) = &state.observer {
+        let inputs = PlanInputs {
+            odometry: &odometry,
+            goal,
+            neighbours: &neighbours,
+            sent: waited_ns <= deadline_ns,
+        };
+        observer.on_plan(&slot.id, &scan, &inputs, &step, planner);
+    }
     let cmd = Command {
         robot: slot.id.clone(),
         planner: state.planner_id.clone(),

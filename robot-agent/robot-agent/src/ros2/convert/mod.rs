@@ -3,7 +3,7 @@
 //! velocity commands clamped to the robot's limits and scheduled so that a stop is heard.
 //! Pure: no Zenoh, no clock reads.
 
-use super::msgs::{self, Header, Time, Twist, TwistStamped, Vector3};
+use super::msgs::{self, Header, Time, Twist, TwistStamped};
 use crate::agent::OdomReading;
 use crate::base::LidarMount;
 use proto::lidar::LidarModel;
@@ -206,7 +206,6 @@ pub fn odom_to_ros(
     omega_radps: f64,
     stamp: Time,
 ) -> msgs::Odometry {
-    let half = 0.5 * odom_from_robot.theta_rad;
     let mut m = msgs::Odometry {
         header: Header {
             stamp,
@@ -215,31 +214,18 @@ pub fn odom_to_ros(
         child_frame_id: "base_footprint".into(),
         ..Default::default()
     };
-    m.pose.pose.position.x = odom_from_robot.x_m;
-    m.pose.pose.position.y = odom_from_robot.y_m;
-    m.pose.pose.orientation = msgs::Quaternion {
-        x: 0.0,
-        y: 0.0,
-        z: half.sin(),
-        w: half.cos(),
-    };
-    m.twist.twist.linear.x = v_mps;
-    m.twist.twist.angular.z = omega_radps;
+    m.pose.pose = msgs::Pose::planar(
+        odom_from_robot.x_m,
+        odom_from_robot.y_m,
+        odom_from_robot.theta_rad,
+    );
+    m.twist.twist = Twist::planar(v_mps, omega_radps);
     m
 }
 
 /// `cmd_vel` on a differential-drive base: only `linear.x` and `angular.z` are read.
 pub fn twist(v_mps: f64, omega_radps: f64) -> Twist {
-    Twist {
-        linear: Vector3 {
-            x: v_mps,
-            ..Default::default()
-        },
-        angular: Vector3 {
-            z: omega_radps,
-            ..Default::default()
-        },
-    }
+    Twist::planar(v_mps, omega_radps)
 }
 
 /// [`twist`] with a header (Jazzy's `cmd_vel`): stamped `stamp`, in `base_footprint`.
@@ -255,16 +241,12 @@ pub fn twist_stamped(v_mps: f64, omega_radps: f64, stamp: Time) -> TwistStamped 
 
 /// A ROS `Time` in nanoseconds (since the epoch of the clock that stamped it).
 pub fn stamp_ns(t: Time) -> i64 {
-    i64::from(t.sec) * 1_000_000_000 + i64::from(t.nanosec)
+    t.as_ns()
 }
 
 /// A ROS `Time` from nanoseconds since the Unix epoch (saturating at `i32::MAX` seconds).
 pub fn ros_time(unix_ns: i64) -> Time {
-    let unix_ns = unix_ns.max(0);
-    Time {
-        sec: i32::try_from(unix_ns / 1_000_000_000).unwrap_or(i32::MAX),
-        nanosec: (unix_ns % 1_000_000_000) as u32,
-    }
+    Time::from_ns(unix_ns)
 }
 
 #[cfg(test)]

@@ -157,7 +157,8 @@ impl CdrWriter {
     /// A sequence or string length. Lengths beyond `u32::MAX` cannot be expressed in CDR; the
     /// messages here are far below that (a LaserScan is 4 bytes a beam), so it saturates rather
     /// than failing.
-    fn write_len(&mut self, len: usize) {
+    /// A sequence's element count (or a string's length), as a `u32`.
+    pub fn write_len(&mut self, len: usize) {
         self.write_u32(u32::try_from(len).unwrap_or(u32::MAX));
     }
 
@@ -174,6 +175,17 @@ impl CdrWriter {
         for &v in values {
             self.write_f32(v);
         }
+    }
+
+    /// A `uint8[]`: count, then the bytes.
+    pub fn write_u8_sequence(&mut self, values: &[u8]) {
+        self.write_len(values.len());
+        self.buf.extend_from_slice(values);
+    }
+
+    /// A `bool`: one byte, 0 or 1.
+    pub fn write_bool(&mut self, v: bool) {
+        self.write_u8(u8::from(v));
     }
 
     /// A `float64[N]`: the values alone, no count.
@@ -274,7 +286,11 @@ impl<'a> CdrReader<'a> {
 
     /// A sequence or string count, refused when `count` elements of at least `element_size`
     /// bytes cannot fit in what is left, so a corrupt count never drives a large allocation.
-    fn read_len(&mut self, field: &'static str, element_size: usize) -> Result<usize, CdrError> {
+    pub fn read_len(
+        &mut self,
+        field: &'static str,
+        element_size: usize,
+    ) -> Result<usize, CdrError> {
         let count = self.read_u32(field)?;
         let available = self.remaining();
         usize::try_from(count)
@@ -321,6 +337,21 @@ impl<'a> CdrReader<'a> {
             values.push(self.read_f32(field)?);
         }
         Ok(values)
+    }
+
+    /// A `uint8[]`: count, then the bytes.
+    pub fn read_u8_sequence(&mut self, field: &'static str) -> Result<Vec<u8>, CdrError> {
+        let n = self.read_len(field, 1)?;
+        let mut values = Vec::with_capacity(n);
+        for _ in 0..n {
+            values.push(self.read_u8(field)?);
+        }
+        Ok(values)
+    }
+
+    /// A `bool`: any byte but 0 is true, as the ROS 2 deserializers read it.
+    pub fn read_bool(&mut self, field: &'static str) -> Result<bool, CdrError> {
+        Ok(self.read_u8(field)? != 0)
     }
 
     /// A `float64[N]`: the values alone, no count.

@@ -6,14 +6,7 @@
 //! [`CdrMessage::decode`] are the one way in and out of bytes. Decode errors name the ROS field
 //! path, e.g. `pose.pose.orientation.w`.
 
-use super::cdr::{CdrError, CdrMessage, CdrReader, CdrWriter};
-
-/// The field paths of a nested struct, e.g. `fields!("twist.linear": x, y, z)`.
-macro_rules! fields {
-    ($prefix:literal: $($f:ident),+) => {
-        [$(concat!($prefix, ".", stringify!($f))),+]
-    };
-}
+use crate::cdr::{CdrError, CdrMessage, CdrReader, CdrWriter};
 
 /// `builtin_interfaces/msg/Time`: a ROS clock reading, `sec` + `nanosec` × 1e-9 seconds.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -21,6 +14,23 @@ pub struct Time {
     pub sec: i32,
     /// Below 1e9 when the sender follows ROS; not checked, as nothing here relies on it.
     pub nanosec: u32,
+}
+
+impl Time {
+    /// A `Time` from nanoseconds since the clock's epoch (negative ones as 0, saturating at
+    /// `i32::MAX` seconds).
+    pub fn from_ns(ns: i64) -> Self {
+        let ns = ns.max(0);
+        Self {
+            sec: i32::try_from(ns / 1_000_000_000).unwrap_or(i32::MAX),
+            nanosec: (ns % 1_000_000_000) as u32,
+        }
+    }
+
+    /// Nanoseconds since the clock's epoch.
+    pub fn as_ns(self) -> i64 {
+        i64::from(self.sec) * 1_000_000_000 + i64::from(self.nanosec)
+    }
 }
 
 /// `std_msgs/msg/Header`.
@@ -32,13 +42,13 @@ pub struct Header {
 
 impl Header {
     /// Every message here has its header at the top, named `header`.
-    fn write(&self, w: &mut CdrWriter) {
+    pub(crate) fn write(&self, w: &mut CdrWriter) {
         w.write_i32(self.stamp.sec);
         w.write_u32(self.stamp.nanosec);
         w.write_string(&self.frame_id);
     }
 
-    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+    pub(crate) fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
         Ok(Self {
             stamp: Time {
                 sec: r.read_i32("header.stamp.sec")?,
@@ -142,6 +152,19 @@ impl Default for Quaternion {
     }
 }
 
+impl Quaternion {
+    /// A rotation by `yaw_rad` about z.
+    pub fn from_yaw(yaw_rad: f64) -> Self {
+        let (sin, cos) = (0.5 * yaw_rad).sin_cos();
+        Self {
+            x: 0.0,
+            y: 0.0,
+            z: sin,
+            w: cos,
+        }
+    }
+}
+
 /// `geometry_msgs/msg/Pose`.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Pose {
@@ -172,6 +195,36 @@ impl Default for PoseWithCovariance {
 pub struct Twist {
     pub linear: Vector3,
     pub angular: Vector3,
+}
+
+impl Pose {
+    /// A pose on the ground: at `(x_m, y_m)`, turned by `yaw_rad`.
+    pub fn planar(x_m: f64, y_m: f64, yaw_rad: f64) -> Self {
+        Self {
+            position: Point {
+                x: x_m,
+                y: y_m,
+                z: 0.0,
+            },
+            orientation: Quaternion::from_yaw(yaw_rad),
+        }
+    }
+}
+
+impl Twist {
+    /// A differential-drive base's command or velocity: `linear.x` and `angular.z`.
+    pub fn planar(v_mps: f64, omega_radps: f64) -> Self {
+        Self {
+            linear: Vector3 {
+                x: v_mps,
+                ..Default::default()
+            },
+            angular: Vector3 {
+                z: omega_radps,
+                ..Default::default()
+            },
+        }
+    }
 }
 
 /// `geometry_msgs/msg/TwistWithCovariance`: row-major 6×6 covariance, as for the pose.
@@ -215,13 +268,16 @@ pub struct TwistStamped {
     pub twist: Twist,
 }
 
-fn write_vector3(w: &mut CdrWriter, v: &Vector3) {
+pub(crate) fn write_vector3(w: &mut CdrWriter, v: &Vector3) {
     w.write_f64(v.x);
     w.write_f64(v.y);
     w.write_f64(v.z);
 }
 
-fn read_vector3(r: &mut CdrReader<'_>, names: [&'static str; 3]) -> Result<Vector3, CdrError> {
+pub(crate) fn read_vector3(
+    r: &mut CdrReader<'_>,
+    names: [&'static str; 3],
+) -> Result<Vector3, CdrError> {
     let [x, y, z] = names;
     Ok(Vector3 {
         x: r.read_f64(x)?,
@@ -278,11 +334,8 @@ impl CdrMessage for TwistStamped {
     }
 }
 
-/// A `geometry_msgs/msg/PoseWithCovariance` named `pose` at the top of its message, as in
-/// `Odometry` and `PoseWithCovarianceStamped`: both have the field paths `pose.pose.*` and
-/// `pose.covariance`, so one codec serves both.
-fn write_pose_with_covariance(w: &mut CdrWriter, pose: &PoseWithCovariance) {
-    let p = &pose.pose;
+/// A `geometry_msgs/msg/Pose`: position, then orientation.
+pub(crate) fn write_pose(w: &mut CdrWriter, p: &Pose) {
     w.write_f64(p.position.x);
     w.write_f64(p.position.y);
     w.write_f64(p.position.z);
@@ -290,28 +343,40 @@ fn write_pose_with_covariance(w: &mut CdrWriter, pose: &PoseWithCovariance) {
     w.write_f64(p.orientation.y);
     w.write_f64(p.orientation.z);
     w.write_f64(p.orientation.w);
+}
+
+/// A `geometry_msgs/msg/Pose`, its seven fields named (`x, y, z` of the position, then `x, y,
+/// z, w` of the orientation).
+pub(crate) fn read_pose(r: &mut CdrReader<'_>, names: [&'static str; 7]) -> Result<Pose, CdrError> {
+    let [px, py, pz, qx, qy, qz, qw] = names;
+    Ok(Pose {
+        position: Point {
+            x: r.read_f64(px)?,
+            y: r.read_f64(py)?,
+            z: r.read_f64(pz)?,
+        },
+        orientation: Quaternion {
+            x: r.read_f64(qx)?,
+            y: r.read_f64(qy)?,
+            z: r.read_f64(qz)?,
+            w: r.read_f64(qw)?,
+        },
+    })
+}
+
+/// A `geometry_msgs/msg/PoseWithCovariance` named `pose` at the top of its message, as in
+/// `Odometry` and `PoseWithCovarianceStamped`: both have the field paths `pose.pose.*` and
+/// `pose.covariance`, so one codec serves both.
+fn write_pose_with_covariance(w: &mut CdrWriter, pose: &PoseWithCovariance) {
+    write_pose(w, &pose.pose);
     w.write_f64_array(&pose.covariance);
 }
 
 fn read_pose_with_covariance(r: &mut CdrReader<'_>) -> Result<PoseWithCovariance, CdrError> {
     let [px, py, pz] = fields!("pose.pose.position": x, y, z);
-    let position = Point {
-        x: r.read_f64(px)?,
-        y: r.read_f64(py)?,
-        z: r.read_f64(pz)?,
-    };
     let [qx, qy, qz, qw] = fields!("pose.pose.orientation": x, y, z, w);
-    let orientation = Quaternion {
-        x: r.read_f64(qx)?,
-        y: r.read_f64(qy)?,
-        z: r.read_f64(qz)?,
-        w: r.read_f64(qw)?,
-    };
     Ok(PoseWithCovariance {
-        pose: Pose {
-            position,
-            orientation,
-        },
+        pose: read_pose(r, [px, py, pz, qx, qy, qz, qw])?,
         covariance: r.read_f64_array("pose.covariance")?,
     })
 }

@@ -1,0 +1,428 @@
+//! What the planner saw and decided, step by step, as an MCAP recording ([`fleet_record`]).
+//!
+//! Per robot `<robot>`, per plan step:
+//! - `/<robot>/scan` (`sensor_msgs/msg/LaserScan`): the scan as planned on, in
+//!   `<robot>/base_scan`;
+//! - `/<robot>/odom` (`nav_msgs/msg/Odometry`): the odometry it was planned with, world frame;
+//! - `/tf` (`tf2_msgs/msg/TFMessage`): `world -> <robot>/base_footprint` at the scan's stamp and
+//!   the LiDAR's mount;
+//! - `/<robot>/cmd_vel` (`geometry_msgs/msg/Twist`): the command sent (the agent's own hold or
+//!   stop is not in it);
+//! - `/<robot>/obstacles` (`visualization_msgs/msg/MarkerArray`): every obstacle model and
+//!   piece as its outline (namespace `models`, its barrier value as the text of `model_h`), the
+//!   points with rows of their own (`points`), what the memory holds near the robot that the
+//!   scan did not return (`memory`), the other robots where the planner placed them
+//!   (`robots`), all in `world`, each step's array replacing the last (`DELETEALL` first);
+//! - `/<robot>/plan` (`nav_msgs/msg/Path`): the guidance's way to the goal;
+//! - `/<robot>/decision` (JSON, schema [`DECISION_SCHEMA`]): the QP's status and command, the
+//!   reference, fallbacks and sensor faults, timings, and the plan step's inputs (goal,
+//!   odometry, the other robots as given), from which `replay` re-plans.
+
+use crate::server::{PlanInputs, PlanObserver};
+use fleet_glue::lock_unpoisoned;
+use fleet_record::ros::{self as to_ros, WORLD_FRAME};
+use fleet_record::{RecordError, RecordOptions, Recording};
+use planner_core::perception::ObstacleModel;
+use planner_core::planner::{status_name, PlanStep, RobotPlanner};
+use planner_core::safety::clearance::body_center;
+use planner_core::safety::{Neighbour, Odometry, StepStatus};
+use proto::msg::Scan;
+use proto::RobotId;
+use proto::{LaserScan, Pose2};
+use ros_msgs::msgs::{Point, Pose, Vector3};
+use ros_msgs::viz::{
+    marker_action, marker_type, ColorRgba, Marker, MarkerArray, Path, PoseStamped,
+};
+use serde_json::json;
+use std::path::{Path as FsPath, PathBuf};
+use std::sync::Mutex;
+
+/// The JSON schema of `/<robot>/decision`.
+pub const DECISION_SCHEMA: &str = r#"{
+  "title": "fleet-safety plan step",
+  "type": "object",
+  "properties": {
+    "robot": {"type": "string"},
+    "stamp_ns": {"type": "integer", "description": "the scan's stamp, robot clock"},
+    "status": {"type": "string", "description": "solved, infeasible, solver_error, at_goal, sensor_fault or stuck"},
+    "reason": {"type": ["string", "null"], "description": "why, for a sensor fault or a solver error"},
+    "fallback": {"type": "boolean"},
+    "slowed": {"type": "boolean", "description": "scaled down so that every barrier holds over the command's life"},
+    "v_mps": {"type": "number"},
+    "omega_radps": {"type": "number"},
+    "omega_ref_radps": {"type": "number"},
+    "min_h": {"type": ["number", "null"], "description": "the lowest barrier value; null when there was none"},
+    "clf_v": {"type": "number"},
+    "plan_ns": {"type": "integer"},
+    "qp_ns": {"type": "integer"},
+    "sent": {"type": "boolean", "description": "the command went out (false: past its deadline, or not sent)"},
+    "goal": {"type": "array", "items": {"type": "number"}},
+    "odometry": {"type": "object"},
+    "models": {"type": "array", "description": "each model: centre, semi-axes, angle, barrier value h"},
+    "neighbours": {"type": "array", "description": "the other robots as the plan step was given them"}
+  }
+}"#;
+
+/// One plan step as the recorder needs it.
+#[derive(Clone, Copy, Debug)]
+pub struct StepRecord<'a> {
+    pub robot: &'a str,
+    /// The scan's stamp, robot clock, ns.
+    pub stamp_ns: u64,
+    pub scan: &'a LaserScan,
+    pub odometry: &'a Odometry,
+    pub goal: [f64; 2],
+    /// The other robots as the plan step was given them.
+    pub neighbours: &'a [Neighbour],
+    pub step: &'a PlanStep,
+    /// Whether the command went out.
+    pub sent: bool,
+}
+
+/// Writes plan steps to a recording.
+#[derive(Debug)]
+pub struct PlanRecorder {
+    recording: Recording,
+}
+
+/// A [`PlanRecorder`] that the server shows every plan ([`PlanObserver`]): for `serve
+/// --record` and runs over Zenoh. The first error stops the recording and is kept for
+/// [`RecordingObserver::finish`].
+pub struct RecordingObserver {
+    state: Mutex<(Option<PlanRecorder>, Option<RecordError>)>,
+}
+
+impl std::fmt::Debug for RecordingObserver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RecordingObserver").finish_non_exhaustive()
+    }
+}
+
+impl RecordingObserver {
+    pub fn new(recorder: PlanRecorder) -> Self {
+        Self {
+            state: Mutex::new((Some(recorder), None)),
+        }
+    }
+
+    /// Ends the recording: its files, or the first error met.
+    pub fn finish(&self) -> Result<Vec<PathBuf>, RecordError> {
+        let (recorder, error) = &mut *lock_unpoisoned(&self.state);
+        if let Some(e) = error.take() {
+            return Err(e);
+        }
+        match recorder.take() {
+            Some(r) => r.finish(),
+            None => Ok(Vec::new()),
+        }
+    }
+}
+
+impl PlanObserver for RecordingObserver {
+    fn on_plan(
+        &self,
+        robot: &RobotId,
+        scan: &Scan,
+        inputs: &PlanInputs<'_>,
+        step: &PlanStep,
+        planner: &RobotPlanner,
+    ) {
+        let (recorder, error) = &mut *lock_unpoisoned(&self.state);
+        let Some(r) = recorder else {
+            return;
+        };
+        let record = StepRecord {
+            robot: robot.as_str(),
+            stamp_ns: scan.stamp_ns,
+            scan: &scan.scan,
+            odometry: inputs.odometry,
+            goal: inputs.goal,
+            neighbours: inputs.neighbours,
+            step,
+            sent: inputs.sent,
+        };
+        if let Err(e) = r.record(&record, planner) {
+            tracing::warn!(error = %e, "recording stopped");
+            *error = Some(e);
+            *recorder = None;
+        }
+    }
+}
+
+/// Points along a model's outline.
+const OUTLINE_POINTS: usize = 48;
+
+fn outline(model: &ObstacleModel) -> Vec<Point> {
+    let e = &model.ellipse;
+    let (sin, cos) = e.phi_rad.sin_cos();
+    (0..=OUTLINE_POINTS)
+        .map(|k| {
+            let t = std::f64::consts::TAU * k as f64 / OUTLINE_POINTS as f64;
+            let (u, v) = (e.a_m * t.cos(), e.b_m * t.sin());
+            Point {
+                x: e.center.x + cos * u - sin * v,
+                y: e.center.y + sin * u + cos * v,
+                z: 0.0,
+            }
+        })
+        .collect()
+}
+
+fn flat(x: f64, y: f64) -> Point {
+    Point { x, y, z: 0.0 }
+}
+
+/// The JSON value of a float: `null` for one JSON cannot hold (NaN, the infinities).
+fn number(v: f64) -> serde_json::Value {
+    serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, serde_json::Value::Number)
+}
+
+impl PlanRecorder {
+    pub fn new(recording: Recording) -> Self {
+        Self { recording }
+    }
+
+    /// A recorder writing `dir/file_name` (and its rotated files), the folder created if
+    /// missing.
+    pub fn create_in(
+        dir: &FsPath,
+        file_name: &str,
+        options: RecordOptions,
+    ) -> Result<Self, RecordError> {
+        std::fs::create_dir_all(dir).map_err(|source| RecordError::Create {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+        Ok(Self::new(Recording::create(&dir.join(file_name), options)?))
+    }
+
+    /// Records one plan step of `planner` (the planner that made it, for what it keeps).
+    pub fn record(
+        &mut self,
+        r: &StepRecord<'_>,
+        planner: &RobotPlanner,
+    ) -> Result<(), RecordError> {
+        let robot = r.robot;
+        let t = r.stamp_ns;
+        let pose = r.odometry.pose_at(t);
+        let safety = planner.safety();
+        let revolution_s = planner
+            .perception()
+            .lidar
+            .map_or(0.0, |m| 1.0 / m.rate_hz());
+        let rec = &mut self.recording;
+        rec.write_ros(
+            &format!("/{robot}/scan"),
+            t,
+            &to_ros::scan(robot, t, r.scan, revolution_s),
+        )?;
+        let odom = r.odometry;
+        rec.write_ros(
+            &format!("/{robot}/odom"),
+            odom.stamp_ns,
+            &to_ros::odometry(
+                robot,
+                odom.stamp_ns,
+                &odom.pose,
+                odom.v_mps,
+                odom.omega_radps,
+            ),
+        )?;
+        rec.write_ros(
+            "/tf",
+            t,
+            &to_ros::transforms(robot, t, &pose, &planner.mount.robot_from_sensor),
+        )?;
+        let c = &r.step.command;
+        rec.write_ros(
+            &format!("/{robot}/cmd_vel"),
+            t,
+            &ros_msgs::msgs::Twist::planar(c.v_mps, c.omega_radps),
+        )?;
+        rec.write_ros(
+            &format!("/{robot}/obstacles"),
+            t,
+            &self::markers(r, planner, &pose),
+        )?;
+        let header = to_ros::header(t, WORLD_FRAME);
+        let way = Path {
+            header: header.clone(),
+            poses: planner
+                .last_way()
+                .iter()
+                .map(|p| PoseStamped {
+                    header: header.clone(),
+                    pose: Pose::planar(p.x, p.y, 0.0),
+                })
+                .collect(),
+        };
+        rec.write_ros(&format!("/{robot}/plan"), t, &way)?;
+        let models: Vec<_> = r
+            .step
+            .model_telemetry(&pose, safety)
+            .iter()
+            .map(|m| {
+                json!({
+                    "center": [m.center[0], m.center[1]],
+                    "a_m": m.a_m, "b_m": m.b_m, "phi_rad": m.phi_rad, "h": number(m.h),
+                })
+            })
+            .collect();
+        let neighbours: Vec<_> = r
+            .neighbours
+            .iter()
+            .map(|n| {
+                json!({
+                    "id": n.id, "x_m": n.pose.x_m, "y_m": n.pose.y_m, "theta_rad": n.pose.theta_rad,
+                    "v_mps": n.v_mps, "omega_radps": n.omega_radps, "age_s": n.age_s,
+                    "uncertainty_m": n.uncertainty_m,
+                })
+            })
+            .collect();
+        let reason = match &c.status {
+            StepStatus::SensorFault(why) | StepStatus::SolverError(why) => Some(why.clone()),
+            _ => None,
+        };
+        let decision = json!({
+            "robot": robot,
+            "stamp_ns": t,
+            "status": status_name(&c.status),
+            "reason": reason,
+            "fallback": c.fallback,
+            "slowed": c.slowed,
+            "v_mps": c.v_mps,
+            "omega_radps": c.omega_radps,
+            "omega_ref_radps": c.omega_ref_radps,
+            "min_h": number(c.min_h),
+            "clf_v": number(c.clf_v),
+            "plan_ns": r.step.plan_ns,
+            "qp_ns": r.step.qp_ns,
+            "sent": r.sent,
+            "goal": r.goal,
+            "odometry": {
+                "x_m": odom.pose.x_m, "y_m": odom.pose.y_m, "theta_rad": odom.pose.theta_rad,
+                "v_mps": odom.v_mps, "omega_radps": odom.omega_radps, "stamp_ns": odom.stamp_ns,
+            },
+            "models": models,
+            "neighbours": neighbours,
+        });
+        rec.write_json(
+            &format!("/{robot}/decision"),
+            "fleet_safety/PlanStep",
+            DECISION_SCHEMA,
+            t,
+            &decision,
+        )
+    }
+
+    /// Messages written so far.
+    pub fn messages(&self) -> u64 {
+        self.recording.messages()
+    }
+
+    /// Ends the recording: its files, in order.
+    pub fn finish(self) -> Result<Vec<PathBuf>, RecordError> {
+        self.recording.finish()
+    }
+}
+
+/// The step's markers: a `DELETEALL`, then the models, the point obstacles, the remembered
+/// points and the other robots.
+fn markers(r: &StepRecord<'_>, planner: &RobotPlanner, pose: &Pose2) -> MarkerArray {
+    let header = to_ros::header(r.stamp_ns, WORLD_FRAME);
+    let marker = |ns: &str, id: usize, kind: i32, color: ColorRgba| Marker {
+        header: header.clone(),
+        ns: ns.into(),
+        id: i32::try_from(id).unwrap_or(i32::MAX),
+        kind,
+        action: marker_action::ADD,
+        color,
+        ..Marker::default()
+    };
+    let mut markers = vec![Marker {
+        header: header.clone(),
+        action: marker_action::DELETEALL,
+        ..Marker::default()
+    }];
+    let safety = planner.safety();
+    let telemetry = r.step.model_telemetry(pose, safety);
+    if let Some(percept) = &r.step.percept {
+        for (i, (m, t)) in percept.obstacle_models().zip(&telemetry).enumerate() {
+            let mut line = marker(
+                "models",
+                i,
+                marker_type::LINE_STRIP,
+                ColorRgba::new(0.1, 0.4, 0.9, 1.0),
+            );
+            line.scale = Vector3 {
+                x: 0.01,
+                y: 0.0,
+                z: 0.0,
+            };
+            line.points = outline(m);
+            line.pose = Pose::default();
+            markers.push(line);
+            let mut text = marker(
+                "model_h",
+                i,
+                marker_type::TEXT_VIEW_FACING,
+                ColorRgba::new(1.0, 1.0, 1.0, 1.0),
+            );
+            text.pose = Pose::planar(m.ellipse.center.x, m.ellipse.center.y, 0.0);
+            text.scale = Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: 0.06,
+            };
+            text.text = format!("h {:.3} m", t.h);
+            markers.push(text);
+        }
+    }
+    let dots = |ns: &str, points: Vec<Point>, color: ColorRgba| {
+        let mut m = marker(ns, 0, marker_type::POINTS, color);
+        m.scale = Vector3 {
+            x: 0.02,
+            y: 0.02,
+            z: 0.0,
+        };
+        m.pose = Pose::default();
+        m.points = points;
+        m
+    };
+    markers.push(dots(
+        "points",
+        planner
+            .point_obstacles()
+            .iter()
+            .map(|p| flat(p.x, p.y))
+            .collect(),
+        ColorRgba::new(1.0, 0.5, 0.0, 1.0),
+    ));
+    markers.push(dots(
+        "memory",
+        planner
+            .remembered_near(pose, safety.noise_horizon_m)
+            .iter()
+            .map(|p| flat(p[0], p[1]))
+            .collect(),
+        ColorRgba::new(0.6, 0.6, 0.6, 1.0),
+    ));
+    for (i, n) in planner.neighbours_seen().iter().enumerate() {
+        let c = body_center(&n.predicted_pose(), safety);
+        let mut disc = marker(
+            "robots",
+            i,
+            marker_type::CYLINDER,
+            ColorRgba::new(0.9, 0.2, 0.2, 0.5),
+        );
+        let d = 2.0 * (safety.footprint_radius_m + n.uncertainty_m.max(0.0));
+        disc.scale = Vector3 {
+            x: d,
+            y: d,
+            z: 0.05,
+        };
+        disc.pose = Pose::planar(c.x, c.y, 0.0);
+        markers.push(disc);
+    }
+    MarkerArray { markers }
+}
