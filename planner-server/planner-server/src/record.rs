@@ -9,7 +9,7 @@
 //! - `/<robot>/cmd_vel` (`geometry_msgs/msg/Twist`): the command sent (the agent's own hold or
 //!   stop is not in it);
 //! - `/<robot>/obstacles` (`visualization_msgs/msg/MarkerArray`): every obstacle model and
-//!   piece as its outline (namespace `models`, its barrier value as the text of `model_h`), the
+//!   piece as a flat cylinder of its axes (namespace `models`, its barrier value as the text of `model_h`), the
 //!   points with rows of their own (`points`), what the memory holds near the robot that the
 //!   scan did not return (`memory`), the other robots where the planner placed them
 //!   (`robots`), all in `world`, each step's array replacing the last (`DELETEALL` first);
@@ -22,7 +22,6 @@ use crate::server::{PlanInputs, PlanObserver};
 use fleet_glue::lock_unpoisoned;
 use fleet_record::ros::{self as to_ros, WORLD_FRAME};
 use fleet_record::{RecordError, RecordOptions, Recording};
-use planner_core::perception::ObstacleModel;
 use planner_core::planner::{status_name, PlanStep, RobotPlanner};
 use planner_core::safety::clearance::body_center;
 use planner_core::safety::{Neighbour, Odometry, StepStatus};
@@ -33,7 +32,7 @@ use ros_msgs::msgs::{Point, Pose, Vector3};
 use ros_msgs::viz::{
     marker_action, marker_type, ColorRgba, Marker, MarkerArray, Path, PoseStamped,
 };
-use serde_json::json;
+use serde::Serialize;
 use std::path::{Path as FsPath, PathBuf};
 use std::sync::Mutex;
 
@@ -62,6 +61,61 @@ pub const DECISION_SCHEMA: &str = r#"{
     "neighbours": {"type": "array", "description": "the other robots as the plan step was given them"}
   }
 }"#;
+
+/// `/<robot>/decision`, as [`DECISION_SCHEMA`] describes it. Values JSON cannot hold (NaN,
+/// the infinities) are `null`.
+#[derive(Debug, Serialize)]
+struct Decision<'a> {
+    robot: &'a str,
+    stamp_ns: u64,
+    status: &'static str,
+    reason: Option<&'a str>,
+    fallback: bool,
+    slowed: bool,
+    v_mps: f64,
+    omega_radps: f64,
+    omega_ref_radps: f64,
+    min_h: Option<f64>,
+    clf_v: Option<f64>,
+    plan_ns: u64,
+    qp_ns: u64,
+    sent: bool,
+    goal: [f64; 2],
+    odometry: OdometryRow,
+    models: Vec<ModelRow>,
+    neighbours: Vec<NeighbourRow>,
+}
+
+#[derive(Debug, Serialize)]
+struct OdometryRow {
+    x_m: f64,
+    y_m: f64,
+    theta_rad: f64,
+    v_mps: f64,
+    omega_radps: f64,
+    stamp_ns: u64,
+}
+
+#[derive(Debug, Serialize)]
+struct ModelRow {
+    center: [f64; 2],
+    a_m: f64,
+    b_m: f64,
+    phi_rad: f64,
+    h: Option<f64>,
+}
+
+#[derive(Debug, Serialize)]
+struct NeighbourRow {
+    id: u64,
+    x_m: f64,
+    y_m: f64,
+    theta_rad: f64,
+    v_mps: f64,
+    omega_radps: f64,
+    age_s: f64,
+    uncertainty_m: f64,
+}
 
 /// One plan step as the recorder needs it.
 #[derive(Clone, Copy, Debug)]
@@ -149,32 +203,8 @@ impl PlanObserver for RecordingObserver {
     }
 }
 
-/// Points along a model's outline.
-const OUTLINE_POINTS: usize = 48;
-
-fn outline(model: &ObstacleModel) -> Vec<Point> {
-    let e = &model.ellipse;
-    let (sin, cos) = e.phi_rad.sin_cos();
-    (0..=OUTLINE_POINTS)
-        .map(|k| {
-            let t = std::f64::consts::TAU * k as f64 / OUTLINE_POINTS as f64;
-            let (u, v) = (e.a_m * t.cos(), e.b_m * t.sin());
-            Point {
-                x: e.center.x + cos * u - sin * v,
-                y: e.center.y + sin * u + cos * v,
-                z: 0.0,
-            }
-        })
-        .collect()
-}
-
 fn flat(x: f64, y: f64) -> Point {
     Point { x, y, z: 0.0 }
-}
-
-/// The JSON value of a float: `null` for one JSON cannot hold (NaN, the infinities).
-fn number(v: f64) -> serde_json::Value {
-    serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, serde_json::Value::Number)
 }
 
 impl PlanRecorder {
@@ -257,55 +287,61 @@ impl PlanRecorder {
                 .collect(),
         };
         rec.write_ros(&format!("/{robot}/plan"), t, &way)?;
-        let models: Vec<_> = r
-            .step
-            .model_telemetry(&pose, safety)
-            .iter()
-            .map(|m| {
-                json!({
-                    "center": [m.center[0], m.center[1]],
-                    "a_m": m.a_m, "b_m": m.b_m, "phi_rad": m.phi_rad, "h": number(m.h),
-                })
-            })
-            .collect();
-        let neighbours: Vec<_> = r
-            .neighbours
-            .iter()
-            .map(|n| {
-                json!({
-                    "id": n.id, "x_m": n.pose.x_m, "y_m": n.pose.y_m, "theta_rad": n.pose.theta_rad,
-                    "v_mps": n.v_mps, "omega_radps": n.omega_radps, "age_s": n.age_s,
-                    "uncertainty_m": n.uncertainty_m,
-                })
-            })
-            .collect();
-        let reason = match &c.status {
-            StepStatus::SensorFault(why) | StepStatus::SolverError(why) => Some(why.clone()),
-            _ => None,
-        };
-        let decision = json!({
-            "robot": robot,
-            "stamp_ns": t,
-            "status": status_name(&c.status),
-            "reason": reason,
-            "fallback": c.fallback,
-            "slowed": c.slowed,
-            "v_mps": c.v_mps,
-            "omega_radps": c.omega_radps,
-            "omega_ref_radps": c.omega_ref_radps,
-            "min_h": number(c.min_h),
-            "clf_v": number(c.clf_v),
-            "plan_ns": r.step.plan_ns,
-            "qp_ns": r.step.qp_ns,
-            "sent": r.sent,
-            "goal": r.goal,
-            "odometry": {
-                "x_m": odom.pose.x_m, "y_m": odom.pose.y_m, "theta_rad": odom.pose.theta_rad,
-                "v_mps": odom.v_mps, "omega_radps": odom.omega_radps, "stamp_ns": odom.stamp_ns,
+        let finite = |v: f64| v.is_finite().then_some(v);
+        let decision = Decision {
+            robot,
+            stamp_ns: t,
+            status: status_name(&c.status),
+            reason: match &c.status {
+                StepStatus::SensorFault(why) | StepStatus::SolverError(why) => Some(why),
+                _ => None,
             },
-            "models": models,
-            "neighbours": neighbours,
-        });
+            fallback: c.fallback,
+            slowed: c.slowed,
+            v_mps: c.v_mps,
+            omega_radps: c.omega_radps,
+            omega_ref_radps: c.omega_ref_radps,
+            min_h: finite(c.min_h),
+            clf_v: finite(c.clf_v),
+            plan_ns: r.step.plan_ns,
+            qp_ns: r.step.qp_ns,
+            sent: r.sent,
+            goal: r.goal,
+            odometry: OdometryRow {
+                x_m: odom.pose.x_m,
+                y_m: odom.pose.y_m,
+                theta_rad: odom.pose.theta_rad,
+                v_mps: odom.v_mps,
+                omega_radps: odom.omega_radps,
+                stamp_ns: odom.stamp_ns,
+            },
+            models: r
+                .step
+                .model_telemetry(&pose, safety)
+                .iter()
+                .map(|m| ModelRow {
+                    center: m.center,
+                    a_m: m.a_m,
+                    b_m: m.b_m,
+                    phi_rad: m.phi_rad,
+                    h: finite(m.h),
+                })
+                .collect(),
+            neighbours: r
+                .neighbours
+                .iter()
+                .map(|n| NeighbourRow {
+                    id: n.id,
+                    x_m: n.pose.x_m,
+                    y_m: n.pose.y_m,
+                    theta_rad: n.pose.theta_rad,
+                    v_mps: n.v_mps,
+                    omega_radps: n.omega_radps,
+                    age_s: n.age_s,
+                    uncertainty_m: n.uncertainty_m,
+                })
+                .collect(),
+        };
         rec.write_json(
             &format!("/{robot}/decision"),
             "fleet_safety/PlanStep",
@@ -348,20 +384,22 @@ fn markers(r: &StepRecord<'_>, planner: &RobotPlanner, pose: &Pose2) -> MarkerAr
     let telemetry = r.step.model_telemetry(pose, safety);
     if let Some(percept) = &r.step.percept {
         for (i, (m, t)) in percept.obstacle_models().zip(&telemetry).enumerate() {
-            let mut line = marker(
+            // An ellipse is a flat cylinder of its axes, turned by its angle: exact, and one
+            // marker of a few hundred bytes where an outline would take a kilobyte or more.
+            let e = &m.ellipse;
+            let mut disc = marker(
                 "models",
                 i,
-                marker_type::LINE_STRIP,
-                ColorRgba::new(0.1, 0.4, 0.9, 1.0),
+                marker_type::CYLINDER,
+                ColorRgba::new(0.1, 0.4, 0.9, 0.6),
             );
-            line.scale = Vector3 {
-                x: 0.01,
-                y: 0.0,
-                z: 0.0,
+            disc.pose = Pose::planar(e.center.x, e.center.y, e.phi_rad);
+            disc.scale = Vector3 {
+                x: 2.0 * e.a_m,
+                y: 2.0 * e.b_m,
+                z: 0.02,
             };
-            line.points = outline(m);
-            line.pose = Pose::default();
-            markers.push(line);
+            markers.push(disc);
             let mut text = marker(
                 "model_h",
                 i,

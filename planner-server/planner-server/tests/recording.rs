@@ -207,7 +207,7 @@ fn a_recording_rotated_by_size_loses_nothing() {
     let (_, whole) = recorded(whole_dir.path(), RecordOptions::default());
     let whole = messages(&whole[0]);
     let dir = tempfile::tempdir().expect("tempdir");
-    let max = 200 * 1024;
+    let max = 40 * 1024;
     let (_, files) = recorded(
         dir.path(),
         RecordOptions {

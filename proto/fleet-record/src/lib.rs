@@ -34,6 +34,8 @@ pub enum RecordError {
         path: PathBuf,
         source: mcap::McapError,
     },
+    #[error("cannot write a message of {topic} as JSON: {reason}")]
+    Json { topic: String, reason: String },
     #[error("no ros2msg schema for {type_name}: ros_msgs::schema does not define it")]
     NoSchema { type_name: &'static str },
 }
@@ -101,6 +103,7 @@ impl OpenFile {
             .profile("ros2")
             .library(concat!("fleet-record/", env!("CARGO_PKG_VERSION")))
             .compression(Some(Compression::Zstd))
+            .compression_level(1)
             .chunk_size(Some(CHUNK_BYTES))
             .create(counted)
             .map_err(|source| RecordError::Write {
@@ -268,15 +271,18 @@ impl Recording {
 
     /// Writes `value` as JSON on `topic` at `time_ns`, its channel described by the JSON
     /// schema `json_schema` named `schema_name`.
-    pub fn write_json(
+    pub fn write_json<T: serde::Serialize>(
         &mut self,
         topic: &str,
         schema_name: &'static str,
         json_schema: &'static str,
         time_ns: u64,
-        value: &serde_json::Value,
+        value: &T,
     ) -> Result<(), RecordError> {
-        let bytes = serde_json::to_vec(value).expect("a JSON value always serialises");
+        let bytes = serde_json::to_vec(value).map_err(|e| RecordError::Json {
+            topic: topic.to_owned(),
+            reason: e.to_string(),
+        })?;
         let file = self.file()?;
         let id = file.channel(
             topic,
