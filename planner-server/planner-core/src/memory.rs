@@ -46,7 +46,7 @@ use std::f64::consts::TAU;
 use std::hash::{BuildHasherDefault, Hasher};
 
 /// Settings of the local world model.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MemorySettings {
     /// Keep a memory at all. Default true; false plans on each scan alone, as before.

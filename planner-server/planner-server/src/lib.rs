@@ -15,6 +15,7 @@ pub mod netsim;
 pub mod operator_goal;
 pub mod ready;
 pub mod record;
+pub mod replay;
 pub mod report;
 pub mod runs;
 pub mod served_model;

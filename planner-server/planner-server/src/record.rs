@@ -14,6 +14,8 @@
 //!   scan did not return (`memory`), the other robots where the planner placed them
 //!   (`robots`), all in `world`, each step's array replacing the last (`DELETEALL` first);
 //! - `/<robot>/plan` (`nav_msgs/msg/Path`): the guidance's way to the goal;
+//! - `/<robot>/planner` (JSON, schema [`PLANNER_SCHEMA`]), once, before the robot's first
+//!   step: the settings its planner plans with and its LiDAR's mount;
 //! - `/<robot>/decision` (JSON, schema [`DECISION_SCHEMA`]): the QP's status and command, the
 //!   reference, fallbacks and sensor faults, timings, and the plan step's inputs (goal,
 //!   odometry, the other robots as given), from which `replay` re-plans.
@@ -56,6 +58,8 @@ pub const DECISION_SCHEMA: &str = r#"{
     "qp_ns": {"type": "integer"},
     "sent": {"type": "boolean", "description": "the command went out (false: past its deadline, or not sent)"},
     "goal": {"type": "array", "items": {"type": "number"}},
+    "scan_angle_min_rad": {"type": "number"},
+    "scan_angle_increment_rad": {"type": "number"},
     "odometry": {"type": "object"},
     "models": {"type": "array", "description": "each model: centre, semi-axes, angle, barrier value h"},
     "neighbours": {"type": "array", "description": "the other robots as the plan step was given them"}
@@ -81,19 +85,24 @@ struct Decision<'a> {
     qp_ns: u64,
     sent: bool,
     goal: [f64; 2],
+    /// The scan's first beam and spacing as planned on, rad (the ROS message has them as
+    /// `f32`).
+    scan_angle_min_rad: f64,
+    scan_angle_increment_rad: f64,
     odometry: OdometryRow,
     models: Vec<ModelRow>,
     neighbours: Vec<NeighbourRow>,
 }
 
-#[derive(Debug, Serialize)]
-struct OdometryRow {
-    x_m: f64,
-    y_m: f64,
-    theta_rad: f64,
-    v_mps: f64,
-    omega_radps: f64,
-    stamp_ns: u64,
+/// The odometry of a decision, as written and as `replay` reads it back.
+#[derive(Debug, Serialize, serde::Deserialize)]
+pub(crate) struct OdometryRow {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub theta_rad: f64,
+    pub v_mps: f64,
+    pub omega_radps: f64,
+    pub stamp_ns: u64,
 }
 
 #[derive(Debug, Serialize)]
@@ -105,16 +114,37 @@ struct ModelRow {
     h: Option<f64>,
 }
 
-#[derive(Debug, Serialize)]
-struct NeighbourRow {
-    id: u64,
-    x_m: f64,
-    y_m: f64,
-    theta_rad: f64,
-    v_mps: f64,
-    omega_radps: f64,
-    age_s: f64,
-    uncertainty_m: f64,
+/// Another robot as a decision's plan step was given it, as written and as read back.
+#[derive(Debug, Serialize, serde::Deserialize)]
+pub(crate) struct NeighbourRow {
+    pub id: u64,
+    pub x_m: f64,
+    pub y_m: f64,
+    pub theta_rad: f64,
+    pub v_mps: f64,
+    pub omega_radps: f64,
+    pub age_s: f64,
+    pub uncertainty_m: f64,
+}
+
+/// The JSON schema of `/<robot>/planner`.
+pub const PLANNER_SCHEMA: &str = r#"{
+  "title": "fleet-safety planner settings",
+  "type": "object",
+  "properties": {
+    "perception": {"type": "object", "description": "[perception] as planner.toml writes it"},
+    "safety": {"type": "object", "description": "[safety] as planner.toml writes it, resolved"},
+    "robot_from_sensor": {"type": "array", "description": "the LiDAR's mount: x_m, y_m, theta_rad"}
+  }
+}"#;
+
+/// `/<robot>/planner`: the settings a robot's planner plans with, written before its first
+/// step, so that `replay` plans as it did.
+#[derive(Debug, Serialize, serde::Deserialize)]
+pub struct PlannerRecord {
+    pub perception: planner_core::perception::PerceptionSettings,
+    pub safety: planner_core::safety::SafetySettings,
+    pub robot_from_sensor: [f64; 3],
 }
 
 /// One plan step as the recorder needs it.
@@ -137,6 +167,8 @@ pub struct StepRecord<'a> {
 #[derive(Debug)]
 pub struct PlanRecorder {
     recording: Recording,
+    /// Robots whose planner settings are written.
+    described: std::collections::HashSet<String>,
 }
 
 /// A [`PlanRecorder`] that the server shows every plan ([`PlanObserver`]): for `serve
@@ -209,7 +241,10 @@ fn flat(x: f64, y: f64) -> Point {
 
 impl PlanRecorder {
     pub fn new(recording: Recording) -> Self {
-        Self { recording }
+        Self {
+            recording,
+            described: std::collections::HashSet::new(),
+        }
     }
 
     /// A recorder writing `dir/file_name` (and its rotated files), the folder created if
@@ -241,6 +276,22 @@ impl PlanRecorder {
             .lidar
             .map_or(0.0, |m| 1.0 / m.rate_hz());
         let rec = &mut self.recording;
+        if !self.described.contains(robot) {
+            let m = &planner.mount.robot_from_sensor;
+            let settings = PlannerRecord {
+                perception: *planner.perception(),
+                safety: *safety,
+                robot_from_sensor: [m.x_m, m.y_m, m.theta_rad],
+            };
+            rec.write_json(
+                &format!("/{robot}/planner"),
+                "fleet_safety/PlannerSettings",
+                PLANNER_SCHEMA,
+                t,
+                &settings,
+            )?;
+            self.described.insert(robot.to_owned());
+        }
         rec.write_ros(
             &format!("/{robot}/scan"),
             t,
@@ -307,6 +358,8 @@ impl PlanRecorder {
             qp_ns: r.step.qp_ns,
             sent: r.sent,
             goal: r.goal,
+            scan_angle_min_rad: r.scan.angle_min_rad,
+            scan_angle_increment_rad: r.scan.angle_increment_rad,
             odometry: OdometryRow {
                 x_m: odom.pose.x_m,
                 y_m: odom.pose.y_m,

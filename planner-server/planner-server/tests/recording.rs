@@ -4,6 +4,7 @@
 
 use fleet_record::RecordOptions;
 use fleet_sim::world::World;
+use planner_server::replay::{self, ReplayOverrides};
 use planner_server::runs::{self, RunTransport, Written};
 use planner_server::sim::{RobotRun, SimConfig};
 use ros_msgs::cdr::CdrMessage;
@@ -69,7 +70,13 @@ fn messages(path: &FsPath) -> Vec<(String, String, String, String, Vec<u8>)> {
 fn expected_schema(name: &str, encoding: &str) -> String {
     match encoding {
         "ros2msg" => ros_msgs::schema::ros2msg(name).expect("a schema of ours"),
-        "jsonschema" => planner_server::record::DECISION_SCHEMA.to_owned(),
+        "jsonschema" if name == "fleet_safety/PlanStep" => {
+            planner_server::record::DECISION_SCHEMA.to_owned()
+        }
+        "jsonschema" => {
+            assert_eq!(name, "fleet_safety/PlannerSettings");
+            planner_server::record::PLANNER_SCHEMA.to_owned()
+        }
         other => panic!("unexpected schema encoding {other}"),
     }
 }
@@ -98,6 +105,8 @@ fn a_recorded_run_holds_every_step_as_ros_messages() {
         for name in ["scan", "odom", "cmd_vel", "obstacles", "plan", "decision"] {
             assert_eq!(by_topic(&all, &topic(name)).len(), steps, "{robot} {name}");
         }
+        // The planner's settings, once.
+        assert_eq!(by_topic(&all, &topic("planner")).len(), 1, "{robot}");
         let scans = by_topic(&all, &topic("scan"));
         for bytes in &scans {
             let scan = LaserScan::decode(bytes).expect("a scan");
@@ -241,5 +250,48 @@ fn a_recording_rotated_by_size_loses_nothing() {
     };
     for (a, b) in rotated.iter().zip(&whole) {
         assert_eq!(timeless(a), timeless(b), "{}", a.0);
+    }
+}
+
+#[test]
+fn a_replay_with_the_recorded_settings_gives_every_command_exactly() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (runs, files) = recorded(dir.path(), RecordOptions::default());
+    let out = dir.path().join("again/replay.mcap");
+    let report =
+        replay::replay(&files[0], &ReplayOverrides::default(), Some(&out)).expect("the replay");
+    assert_eq!(report.len(), runs.len());
+    for (r, run) in report.iter().zip(&runs) {
+        assert_eq!(r.robot, run.summary.id);
+        assert_eq!(r.steps, run.trace.len());
+        assert_eq!(r.differing, 0, "{r:?}");
+        assert_eq!(r.first_parting_s, None);
+    }
+    // The replay's own recording holds every step again, and replays to itself.
+    let again = messages(&out);
+    for run in &runs {
+        let decisions = by_topic(&again, &format!("/{}/decision", run.summary.id));
+        assert_eq!(decisions.len(), run.trace.len());
+    }
+    let twice = replay::replay(&out, &ReplayOverrides::default(), None).expect("again");
+    assert!(twice.iter().all(|r| r.differing == 0), "{twice:?}");
+}
+
+#[test]
+fn a_replay_with_another_controller_parts_from_the_recording() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (_, files) = recorded(dir.path(), RecordOptions::default());
+    // (In `three` no barrier binds the default controller, so another model alone changes
+    // no command: the guidance steers by the points, not the models.)
+    let overrides = ReplayOverrides {
+        controller: Some(planner_core::safety::Controller::Paper),
+        ..ReplayOverrides::default()
+    };
+    let report = replay::replay(&files[0], &overrides, None).expect("the replay");
+    let parted: Vec<_> = report.iter().filter(|r| r.differing > 0).collect();
+    assert!(!parted.is_empty(), "{report:?}");
+    for r in parted {
+        assert!(r.first_parting_s.is_some() && r.max_dv_mps + r.max_domega_radps > 0.0);
+        assert!(r.differing <= r.steps);
     }
 }

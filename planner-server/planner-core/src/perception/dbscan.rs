@@ -43,7 +43,7 @@ use nalgebra::Point2;
 pub const NOISE: i32 = -1;
 
 /// DBSCAN parameters.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DbscanSettings {
     /// Neighbourhood radius in metres. Default 0.1 m: at 1 degree of LDS-01 resolution, beams

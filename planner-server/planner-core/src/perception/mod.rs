@@ -34,7 +34,7 @@ pub enum PerceptionError {
 }
 
 /// All settings of the perception stage.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PerceptionSettings {
     pub dbscan: DbscanSettings,

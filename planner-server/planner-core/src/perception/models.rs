@@ -78,7 +78,7 @@ impl std::str::FromStr for ModelKind {
 }
 
 /// Settings of the model fits.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ModelSettings {
     /// Smallest semi-axis any model reports, in metres. Default 0.01 m, the LDS-01's range

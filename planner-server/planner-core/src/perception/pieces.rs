@@ -54,7 +54,7 @@ use nalgebra::Point2;
 use std::ops::Range;
 
 /// Settings of the split of clusters into pieces.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PieceSettings {
     /// Whether clusters are split at all. Default true; off, each cluster has its one model, as

@@ -16,7 +16,7 @@ use nalgebra::{Point2, Vector2};
 use std::f64::consts::TAU;
 
 /// Settings of the reference heading.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GuidanceSettings {
     /// Evenly spaced candidate headings. Default 72 (5 degrees apart).

@@ -45,7 +45,7 @@ pub enum SafetyError {
 }
 
 /// Settings of the safety filter. Defaults are for a TurtleBot3 Burger.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SafetySettings {
     /// Cruise forward speed, m/s. Default 0.2 (the Burger's limit is about 0.22).
@@ -138,7 +138,7 @@ pub struct SafetySettings {
 }
 
 /// Which safety filter plans the command.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Controller {
     /// The default: the footprint's exact clearance from every model, `v` and `omega` decided
@@ -191,7 +191,7 @@ impl std::fmt::Display for QpSolver {
 }
 
 /// The solver of eq. (11).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum QpSolver {
     /// The closed form of this one-variable QP ([`solve_exact`]): exact, and tens of

@@ -15,7 +15,7 @@
 //! rows, which hold backwards as forwards (the LiDAR sees all round).
 
 /// Settings of the progress watch.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ProgressSettings {
     /// The way to the goal must shrink by this much to count as progress, m. Default 0.15.

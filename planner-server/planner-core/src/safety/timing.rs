@@ -89,7 +89,7 @@ use proto::{step_toward, LaserScan, Pose2};
 
 /// How commands reach the base and how scans are taken. Defaults: a TurtleBot3 Burger behind
 /// this project's agent.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TimingSettings {
     /// Expected time from a scan's stamp to its command taking effect at the base, s: the

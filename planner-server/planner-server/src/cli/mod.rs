@@ -8,6 +8,7 @@ mod eval;
 mod fleet_credentials;
 mod goal;
 mod inspect;
+mod replay;
 mod serve;
 mod shared;
 mod sim;
@@ -67,6 +68,10 @@ pub enum Command {
     /// certificates for mutual TLS (on quic/ links unless told tls/). Every file is written
     /// mode 0600.
     FleetCredentials(fleet_credentials::CredentialsArgs),
+    /// Re-plan every step of a recording (--record) from what it recorded, with its own
+    /// planner settings or others, and print per robot how many commands differ from the
+    /// recorded ones and by how much.
+    Replay(replay::ReplayArgs),
 }
 
 /// Runs `command`.
@@ -81,5 +86,6 @@ pub fn run(command: Command) -> Result<()> {
         Command::Bench(args) => bench::run(args),
         Command::Eval(args) => eval::run(args),
         Command::FleetCredentials(args) => fleet_credentials::run(args),
+        Command::Replay(args) => replay::run(args),
     }
 }

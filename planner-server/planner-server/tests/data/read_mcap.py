@@ -48,7 +48,8 @@ def main(path):
             robot = channel.topic.strip("/").split("/")[0]
             if channel.message_encoding == "json":
                 value = json.loads(message.data)
-                decision_models[robot].append(len(value["models"]))
+                if channel.topic.endswith("/decision"):
+                    decision_models[robot].append(len(value["models"]))
                 continue
             if schema.id not in decoders:
                 decoders[schema.id] = factory.decoder_for(channel.message_encoding, schema)
