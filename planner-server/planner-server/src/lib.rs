@@ -10,6 +10,7 @@ pub mod bench;
 pub mod credentials;
 pub mod eval;
 pub mod inspect;
+pub mod live;
 pub mod neighbours;
 pub mod netsim;
 pub mod operator_goal;

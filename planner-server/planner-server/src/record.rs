@@ -23,7 +23,9 @@
 use crate::server::{PlanInputs, PlanObserver};
 use fleet_glue::lock_unpoisoned;
 use fleet_record::ros::{self as to_ros, WORLD_FRAME};
-use fleet_record::{RecordError, RecordOptions, Recording};
+use fleet_record::{
+    JsonChannel, RecordError, RecordOptions, Recording, Sink, Sinks, WriteMessages,
+};
 use planner_core::planner::{status_name, PlanStep, RobotPlanner};
 use planner_core::safety::clearance::body_center;
 use planner_core::safety::{Neighbour, Odometry, StepStatus};
@@ -163,10 +165,25 @@ pub struct StepRecord<'a> {
     pub sent: bool,
 }
 
-/// Writes plan steps to a recording.
+/// `/<robot>/planner`: latched, so that each rotated file and each live viewer that comes
+/// late has it.
+const PLANNER_CHANNEL: JsonChannel = JsonChannel {
+    schema_name: "fleet_safety/PlannerSettings",
+    json_schema: PLANNER_SCHEMA,
+    latched: true,
+};
+
+/// `/<robot>/decision`.
+const DECISION_CHANNEL: JsonChannel = JsonChannel {
+    schema_name: "fleet_safety/PlanStep",
+    json_schema: DECISION_SCHEMA,
+    latched: false,
+};
+
+/// Writes plan steps to a recording, a live viewer ([`crate::live`]), or both.
 #[derive(Debug)]
 pub struct PlanRecorder {
-    recording: Recording,
+    sinks: Sinks,
     /// Robots whose planner settings are written.
     described: std::collections::HashSet<String>,
 }
@@ -240,11 +257,17 @@ fn flat(x: f64, y: f64) -> Point {
 }
 
 impl PlanRecorder {
-    pub fn new(recording: Recording) -> Self {
+    /// A recorder writing every step to each of `sinks`.
+    pub fn new(sinks: Sinks) -> Self {
         Self {
-            recording,
+            sinks,
             described: std::collections::HashSet::new(),
         }
+    }
+
+    /// Also writes every step to `sink` from now on.
+    pub fn add_sink(&mut self, sink: Box<dyn Sink>) {
+        self.sinks.push(sink);
     }
 
     /// A recorder writing `dir/file_name` (and its rotated files), the folder created if
@@ -258,7 +281,8 @@ impl PlanRecorder {
             path: dir.to_path_buf(),
             source,
         })?;
-        Ok(Self::new(Recording::create(&dir.join(file_name), options)?))
+        let recording = Recording::create(&dir.join(file_name), options)?;
+        Ok(Self::new(Sinks::new(vec![Box::new(recording)])))
     }
 
     /// Records one plan step of `planner` (the planner that made it, for what it keeps).
@@ -275,7 +299,9 @@ impl PlanRecorder {
             .perception()
             .lidar
             .map_or(0.0, |m| 1.0 / m.rate_hz());
-        let rec = &mut self.recording;
+        let rec = &mut self.sinks;
+        // A file of a rotated recording holds whole steps, so that it replays alone.
+        rec.boundary()?;
         if !self.described.contains(robot) {
             let m = &planner.mount.robot_from_sensor;
             let settings = PlannerRecord {
@@ -283,62 +309,56 @@ impl PlanRecorder {
                 safety: *safety,
                 robot_from_sensor: [m.x_m, m.y_m, m.theta_rad],
             };
-            rec.write_json(
-                &format!("/{robot}/planner"),
-                "fleet_safety/PlannerSettings",
-                PLANNER_SCHEMA,
-                t,
-                &settings,
-            )?;
+            rec.write_json(&format!("/{robot}/planner"), PLANNER_CHANNEL, t, &settings)?;
             self.described.insert(robot.to_owned());
         }
-        rec.write_ros(
-            &format!("/{robot}/scan"),
-            t,
-            &to_ros::scan(robot, t, r.scan, revolution_s),
-        )?;
+        // Each message is made only when a sink wants it: a live view nobody watches
+        // costs a lookup per channel.
+        let topic = format!("/{robot}/scan");
+        if rec.wants(&topic) {
+            rec.write_ros(&topic, t, &to_ros::scan(robot, t, r.scan, revolution_s))?;
+        }
         let odom = r.odometry;
-        rec.write_ros(
-            &format!("/{robot}/odom"),
-            odom.stamp_ns,
-            &to_ros::odometry(
+        let topic = format!("/{robot}/odom");
+        if rec.wants(&topic) {
+            let msg = to_ros::odometry(
                 robot,
                 odom.stamp_ns,
                 &odom.pose,
                 odom.v_mps,
                 odom.omega_radps,
-            ),
-        )?;
-        rec.write_ros(
-            "/tf",
-            t,
-            &to_ros::transforms(robot, t, &pose, &planner.mount.robot_from_sensor),
-        )?;
+            );
+            rec.write_ros(&topic, odom.stamp_ns, &msg)?;
+        }
+        if rec.wants("/tf") {
+            let msg = to_ros::transforms(robot, t, &pose, &planner.mount.robot_from_sensor);
+            rec.write_ros("/tf", t, &msg)?;
+        }
         let c = &r.step.command;
-        rec.write_ros(
-            &format!("/{robot}/cmd_vel"),
-            t,
-            &ros_msgs::msgs::Twist::planar(c.v_mps, c.omega_radps),
-        )?;
-        rec.write_ros(
-            &format!("/{robot}/obstacles"),
-            t,
-            &self::markers(r, planner, &pose),
-        )?;
-        let header = to_ros::header(t, WORLD_FRAME);
-        let way = Path {
-            header: header.clone(),
-            poses: planner
-                .last_way()
-                .iter()
-                .map(|p| PoseStamped {
-                    header: header.clone(),
-                    pose: Pose::planar(p.x, p.y, 0.0),
-                })
-                .collect(),
-        };
-        rec.write_ros(&format!("/{robot}/plan"), t, &way)?;
+        let topic = format!("/{robot}/cmd_vel");
+        if rec.wants(&topic) {
+            rec.write_ros(
+                &topic,
+                t,
+                &ros_msgs::msgs::Twist::planar(c.v_mps, c.omega_radps),
+            )?;
+        }
+        let obstacles = format!("/{robot}/obstacles");
+        let decision = format!("/{robot}/decision");
+        if !(rec.wants(&obstacles) || rec.wants(&decision)) {
+            return self.plan_path(r, planner);
+        }
+        let telemetry = r.step.model_telemetry(&pose, safety);
+        if rec.wants(&obstacles) {
+            rec.write_ros(&obstacles, t, &self::markers(r, planner, &pose, &telemetry))?;
+        }
+        self.plan_path(r, planner)?;
+        let rec = &mut self.sinks;
+        if !rec.wants(&decision) {
+            return Ok(());
+        }
         let finite = |v: f64| v.is_finite().then_some(v);
+        let decision_topic = decision;
         let decision = Decision {
             robot,
             stamp_ns: t,
@@ -368,9 +388,7 @@ impl PlanRecorder {
                 omega_radps: odom.omega_radps,
                 stamp_ns: odom.stamp_ns,
             },
-            models: r
-                .step
-                .model_telemetry(&pose, safety)
+            models: telemetry
                 .iter()
                 .map(|m| ModelRow {
                     center: m.center,
@@ -395,29 +413,49 @@ impl PlanRecorder {
                 })
                 .collect(),
         };
-        rec.write_json(
-            &format!("/{robot}/decision"),
-            "fleet_safety/PlanStep",
-            DECISION_SCHEMA,
-            t,
-            &decision,
-        )
+        rec.write_json(&decision_topic, DECISION_CHANNEL, t, &decision)
+    }
+
+    /// `/<robot>/plan`: the guidance's way to the goal.
+    fn plan_path(&mut self, r: &StepRecord<'_>, planner: &RobotPlanner) -> Result<(), RecordError> {
+        let topic = format!("/{}/plan", r.robot);
+        if !self.sinks.wants(&topic) {
+            return Ok(());
+        }
+        let header = to_ros::header(r.stamp_ns, WORLD_FRAME);
+        let way = Path {
+            header: header.clone(),
+            poses: planner
+                .last_way()
+                .iter()
+                .map(|p| PoseStamped {
+                    header: header.clone(),
+                    pose: Pose::planar(p.x, p.y, 0.0),
+                })
+                .collect(),
+        };
+        self.sinks.write_ros(&topic, r.stamp_ns, &way)
     }
 
     /// Messages written so far.
     pub fn messages(&self) -> u64 {
-        self.recording.messages()
+        self.sinks.messages()
     }
 
     /// Ends the recording: its files, in order.
     pub fn finish(self) -> Result<Vec<PathBuf>, RecordError> {
-        self.recording.finish()
+        self.sinks.finish()
     }
 }
 
 /// The step's markers: a `DELETEALL`, then the models, the point obstacles, the remembered
 /// points and the other robots.
-fn markers(r: &StepRecord<'_>, planner: &RobotPlanner, pose: &Pose2) -> MarkerArray {
+fn markers(
+    r: &StepRecord<'_>,
+    planner: &RobotPlanner,
+    pose: &Pose2,
+    telemetry: &[proto::msg::ModelTelemetry],
+) -> MarkerArray {
     let header = to_ros::header(r.stamp_ns, WORLD_FRAME);
     let marker = |ns: &str, id: usize, kind: i32, color: ColorRgba| Marker {
         header: header.clone(),
@@ -434,9 +472,8 @@ fn markers(r: &StepRecord<'_>, planner: &RobotPlanner, pose: &Pose2) -> MarkerAr
         ..Marker::default()
     }];
     let safety = planner.safety();
-    let telemetry = r.step.model_telemetry(pose, safety);
     if let Some(percept) = &r.step.percept {
-        for (i, (m, t)) in percept.obstacle_models().zip(&telemetry).enumerate() {
+        for (i, (m, t)) in percept.obstacle_models().zip(telemetry).enumerate() {
             // An ellipse is a flat cylinder of its axes, turned by its angle: exact, and one
             // marker of a few hundred bytes where an outline would take a kilobyte or more.
             let e = &m.ellipse;

@@ -4,13 +4,14 @@
 //! the figures. The binary parses its flags, calls these and prints what they return.
 
 use crate::eval::EvalConfig;
+use crate::live::LiveSink;
 use crate::netsim::{self, NetSimError, NetSimOptions};
 use crate::record::{PlanRecorder, RecordingObserver};
 use crate::report;
 use crate::server::PlanObserver;
 use crate::server::ServerSettings;
 use crate::sim::{self, FootprintSource, RobotRun, SimConfig};
-use fleet_record::RecordOptions;
+use fleet_record::{RecordOptions, Sinks};
 use fleet_sim::profile::{Profile, ProfileName};
 use fleet_sim::world::World;
 use planner_core::perception::{ModelKind, PerceptionError, PerceptionSettings};
@@ -137,16 +138,47 @@ pub fn run_config(
     }
 }
 
+/// Where a run's plan steps go besides its files: a recording, a live view, both or neither.
+#[derive(Clone, Debug, Default)]
+pub struct Observe {
+    /// Record every plan step to `<dir>/run.mcap` ([`crate::record`]).
+    pub record: Option<RecordOptions>,
+    /// Serve every plan step to Foxglove ([`crate::live`]).
+    pub live: Option<LiveSink>,
+}
+
+impl Observe {
+    /// Only a recording, with `options`, or nothing.
+    pub fn recording(options: Option<RecordOptions>) -> Self {
+        Self {
+            record: options,
+            live: None,
+        }
+    }
+
+    /// The recorder of what is asked for: `None` when nothing is.
+    fn recorder(&self, dir: &Path) -> Result<Option<PlanRecorder>, RunError> {
+        let mut recorder = match self.record {
+            Some(options) => PlanRecorder::create_in(dir, "run.mcap", options)?,
+            None if self.live.is_some() => PlanRecorder::new(Sinks::default()),
+            None => return Ok(None),
+        };
+        if let Some(live) = &self.live {
+            recorder.add_sink(Box::new(live.clone()));
+        }
+        Ok(Some(recorder))
+    }
+}
+
 /// Runs `world` with `config` (its planner, seed and time limit) and writes a trace per robot
-/// (`<robot>.csv`) and `summary.json` into `dir`.
-///
-/// With `record`, every plan step also goes to `<dir>/run.mcap` ([`crate::record`]).
+/// (`<robot>.csv`) and `summary.json` into `dir`; every plan step also goes where `observe`
+/// says.
 pub fn simulate_into(
     world: &World,
     config: &SimConfig,
     dir: &Path,
     transport: &RunTransport,
-    record: Option<RecordOptions>,
+    observe: &Observe,
     written: &mut Written,
 ) -> Result<Vec<RobotRun>, RunError> {
     config.perception.validate()?;
@@ -154,10 +186,9 @@ pub fn simulate_into(
     let runs = match transport {
         RunTransport::InProcess => {
             let clock = MonotonicClock::starting_now();
-            match record {
+            match observe.recorder(dir)? {
                 None => sim::run(world, config, &clock)?,
-                Some(options) => {
-                    let mut recorder = PlanRecorder::create_in(dir, "run.mcap", options)?;
+                Some(mut recorder) => {
                     let runs = sim::run_recorded(world, config, &clock, Some(&mut recorder))?;
                     for path in recorder.finish()? {
                         written.0.push(path);
@@ -167,13 +198,9 @@ pub fn simulate_into(
             }
         }
         RunTransport::OverZenoh { realtime, router } => {
-            let observer = match record {
-                None => None,
-                Some(options) => {
-                    let recorder = PlanRecorder::create_in(dir, "run.mcap", options)?;
-                    Some(Arc::new(RecordingObserver::new(recorder)))
-                }
-            };
+            let observer = observe
+                .recorder(dir)?
+                .map(|r| Arc::new(RecordingObserver::new(r)));
             let runs = over_zenoh(
                 world,
                 config,
@@ -259,6 +286,7 @@ pub fn demo(
         max_time_s: DEMO_MAX_TIME_S,
         ..*base
     };
+    let observe = Observe::recording(record);
     let mut written = Written::default();
     let mut results: Vec<(ModelKind, Vec<RobotRun>)> = Vec::new();
     for kind in PAPER_MODELS {
@@ -273,7 +301,7 @@ pub fn demo(
             &config,
             &out.join(kind.name()),
             transport,
-            record,
+            &observe,
             &mut written,
         )?;
         results.push((kind, runs));
@@ -283,7 +311,7 @@ pub fn demo(
         &base,
         &out.join("default"),
         transport,
-        record,
+        &observe,
         &mut written,
     )?;
     // The same configuration on a Burger with its LDS-01's timing and sensors (skew, delay and
@@ -297,7 +325,7 @@ pub fn demo(
         &real,
         &out.join("default-lds01"),
         transport,
-        record,
+        &observe,
         &mut written,
     )?;
 

@@ -26,7 +26,7 @@ fn recorded(dir: &FsPath, options: RecordOptions) -> (Vec<RobotRun>, Vec<PathBuf
         &config,
         dir,
         &RunTransport::InProcess,
-        Some(options),
+        &runs::Observe::recording(Some(options)),
         &mut written,
     )
     .expect("the run");
@@ -210,6 +210,16 @@ fn read_back_in_python(
     }
 }
 
+/// How many channels' topics end with `suffix`.
+fn by_topic_suffix(all: &[(String, String, String, String, Vec<u8>)], suffix: &str) -> usize {
+    let topics: std::collections::BTreeSet<&str> = all
+        .iter()
+        .filter(|m| m.0.ends_with(suffix))
+        .map(|m| m.0.as_str())
+        .collect();
+    topics.len()
+}
+
 #[test]
 fn a_recording_rotated_by_size_loses_nothing() {
     let whole_dir = tempfile::tempdir().expect("tempdir");
@@ -225,15 +235,30 @@ fn a_recording_rotated_by_size_loses_nothing() {
     );
     assert!(files.len() >= 3, "{files:?}");
     assert_eq!(files[1], dir.path().join("run-0001.mcap"));
+    let robots = by_topic_suffix(&whole, "/planner");
     let mut rotated = Vec::new();
     for (i, f) in files.iter().enumerate() {
         let size = std::fs::metadata(f).expect("a file").len();
         if i + 1 < files.len() {
             assert!(size >= max, "{} is {size} bytes", f.display());
         }
-        // Each file stands alone: its own schemas and channels.
-        rotated.extend(messages(f));
+        // Each file stands alone: its own schemas and channels, and, latched, the planner
+        // settings of every robot seen before it, first, so that it replays alone.
+        let mut m = messages(f);
+        if i > 0 {
+            let repeated = m.iter().take_while(|m| m.0.ends_with("/planner")).count();
+            assert_eq!(repeated, robots, "{}", f.display());
+            m.drain(..repeated);
+        }
+        rotated.extend(m);
     }
+    let last = replay::replay(
+        files.last().expect("files"),
+        &ReplayOverrides::default(),
+        None,
+    )
+    .expect("a rotated file replays without --settings");
+    assert_eq!(last.len(), robots);
     assert_eq!(rotated.len(), whole.len());
     // The same messages in the same order; a decision's timings are the only thing that
     // differs from run to run.

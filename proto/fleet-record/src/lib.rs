@@ -8,6 +8,10 @@
 //! the stamp of what the message describes (the robot's clock or the simulation's), ns.
 //!
 //! [`ros`] turns the project's own types into the ROS messages the channels carry.
+//!
+//! What writes the messages is a [`Sink`]: a [`Recording`] (MCAP files) or anything else that
+//! takes channels of the same kind, such as `planner-server`'s live Foxglove server.
+//! [`Sinks`] encodes each message once and gives it to every sink it holds.
 
 pub mod ros;
 
@@ -46,6 +50,213 @@ pub struct RecordOptions {
     /// Start a new file once the current one holds this many bytes; `None`: one file.
     pub max_file_bytes: Option<u64>,
 }
+
+/// A channel as a sink declares it on first use: its topic, how its messages and its schema
+/// are encoded, and whether a late reader should get its last message (ROS's "transient
+/// local": a recording repeats it at the start of each rotated file, a live server sends it to
+/// each new subscriber).
+#[derive(Clone, Copy)]
+pub struct ChannelSpec<'a> {
+    pub topic: &'a str,
+    /// `cdr` or `json`.
+    pub message_encoding: &'static str,
+    pub schema_name: &'static str,
+    /// `ros2msg` or `jsonschema`.
+    pub schema_encoding: &'static str,
+    /// The schema's text, asked for only when the channel is new.
+    pub schema: &'a dyn Fn() -> Option<String>,
+    pub latched: bool,
+}
+
+impl std::fmt::Debug for ChannelSpec<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ChannelSpec")
+            .field("topic", &self.topic)
+            .field("schema_name", &self.schema_name)
+            .field("latched", &self.latched)
+            .finish_non_exhaustive()
+    }
+}
+
+impl ChannelSpec<'_> {
+    /// The schema's text, or why there is none.
+    pub fn schema_text(&self) -> Result<String, RecordError> {
+        (self.schema)().ok_or(RecordError::NoSchema {
+            type_name: self.schema_name,
+        })
+    }
+}
+
+/// Where messages go, already encoded: a [`Recording`], a live server.
+pub trait Sink: Send {
+    /// Writes one message of `channel` stamped `time_ns`.
+    fn write(
+        &mut self,
+        channel: &ChannelSpec<'_>,
+        time_ns: u64,
+        bytes: &[u8],
+    ) -> Result<(), RecordError>;
+
+    /// Ends what this sink writes: the files it wrote, in order (none for a live server).
+    fn finish(self: Box<Self>) -> Result<Vec<PathBuf>, RecordError>;
+
+    /// Whether a message on `topic` would be kept. A sink that drops what nobody asked for
+    /// says so, and a message no sink wants need not be made.
+    fn wants(&self, _topic: &str) -> bool {
+        true
+    }
+
+    /// Says that the messages written so far make whole groups (a plan step's), so that a
+    /// recording rotates here rather than inside a group.
+    fn boundary(&mut self) -> Result<(), RecordError> {
+        Ok(())
+    }
+}
+
+/// Encodes ROS and JSON messages once and writes them to every sink it holds.
+#[derive(Default)]
+pub struct Sinks {
+    sinks: Vec<Box<dyn Sink>>,
+    messages: u64,
+}
+
+impl std::fmt::Debug for Sinks {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sinks")
+            .field("sinks", &self.sinks.len())
+            .field("messages", &self.messages)
+            .finish()
+    }
+}
+
+/// The channel of ROS message type `M` on `topic`.
+fn ros_channel<'a, M: CdrMessage>(
+    topic: &'a str,
+    schema: &'a dyn Fn() -> Option<String>,
+) -> ChannelSpec<'a> {
+    ChannelSpec {
+        topic,
+        message_encoding: "cdr",
+        schema_name: M::TYPE_NAME,
+        schema_encoding: "ros2msg",
+        schema,
+        latched: false,
+    }
+}
+
+fn ros_schema<M: CdrMessage>() -> Option<String> {
+    ros_msgs::schema::ros2msg(M::TYPE_NAME)
+}
+
+/// `value` as JSON, or an error naming `topic`.
+fn json_bytes<T: serde::Serialize>(topic: &str, value: &T) -> Result<Vec<u8>, RecordError> {
+    serde_json::to_vec(value).map_err(|e| RecordError::Json {
+        topic: topic.to_owned(),
+        reason: e.to_string(),
+    })
+}
+
+/// A JSON channel: its messages described by the JSON schema `json_schema` named
+/// `schema_name`.
+#[derive(Clone, Copy, Debug)]
+pub struct JsonChannel {
+    pub schema_name: &'static str,
+    pub json_schema: &'static str,
+    pub latched: bool,
+}
+
+impl Sinks {
+    pub fn new(sinks: Vec<Box<dyn Sink>>) -> Self {
+        Self { sinks, messages: 0 }
+    }
+
+    pub fn push(&mut self, sink: Box<dyn Sink>) {
+        self.sinks.push(sink);
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.sinks.is_empty()
+    }
+
+    /// How many messages have been written (each once, whatever the number of sinks).
+    pub fn messages(&self) -> u64 {
+        self.messages
+    }
+
+    /// Ends every sink: the files they wrote, in order.
+    pub fn finish(self) -> Result<Vec<PathBuf>, RecordError> {
+        Sink::finish(Box::new(self))
+    }
+}
+
+impl Sink for Sinks {
+    fn write(
+        &mut self,
+        channel: &ChannelSpec<'_>,
+        time_ns: u64,
+        bytes: &[u8],
+    ) -> Result<(), RecordError> {
+        for sink in &mut self.sinks {
+            sink.write(channel, time_ns, bytes)?;
+        }
+        self.messages += 1;
+        Ok(())
+    }
+
+    /// Ends every sink: the files they wrote, in order.
+    fn finish(self: Box<Self>) -> Result<Vec<PathBuf>, RecordError> {
+        let mut files = Vec::new();
+        for sink in self.sinks {
+            files.extend(sink.finish()?);
+        }
+        Ok(files)
+    }
+
+    fn wants(&self, topic: &str) -> bool {
+        self.sinks.iter().any(|s| s.wants(topic))
+    }
+
+    fn boundary(&mut self) -> Result<(), RecordError> {
+        self.sinks.iter_mut().try_for_each(|s| s.boundary())
+    }
+}
+
+/// Typed messages into any [`Sink`]: ROS messages as CDR, values as JSON, each encoded once.
+pub trait WriteMessages: Sink {
+    /// Writes `msg` on `topic` at `time_ns`.
+    fn write_ros<M: CdrMessage>(
+        &mut self,
+        topic: &str,
+        time_ns: u64,
+        msg: &M,
+    ) -> Result<(), RecordError> {
+        let schema = ros_schema::<M>;
+        self.write(&ros_channel::<M>(topic, &schema), time_ns, &msg.encode())
+    }
+
+    /// Writes `value` as JSON on `topic` at `time_ns`.
+    fn write_json<T: serde::Serialize>(
+        &mut self,
+        topic: &str,
+        channel: JsonChannel,
+        time_ns: u64,
+        value: &T,
+    ) -> Result<(), RecordError> {
+        let bytes = json_bytes(topic, value)?;
+        let schema = || Some(channel.json_schema.to_owned());
+        let spec = ChannelSpec {
+            topic,
+            message_encoding: "json",
+            schema_name: channel.schema_name,
+            schema_encoding: "jsonschema",
+            schema: &schema,
+            latched: channel.latched,
+        };
+        self.write(&spec, time_ns, &bytes)
+    }
+}
+
+impl<S: Sink + ?Sized> WriteMessages for S {}
 
 /// The chunk size: small enough that rotation by size lands within a chunk of the limit.
 const CHUNK_BYTES: u64 = 256 * 1024;
@@ -120,29 +331,23 @@ impl OpenFile {
         })
     }
 
-    /// The channel of `topic`, added with its schema on first use.
-    fn channel(
-        &mut self,
-        topic: &str,
-        schema: (&'static str, &'static str, &dyn Fn() -> Option<String>),
-        message_encoding: &str,
-    ) -> Result<u16, RecordError> {
-        if let Some(&id) = self.channels.get(topic) {
+    /// The channel of `spec`, added with its schema on first use.
+    fn channel(&mut self, spec: &ChannelSpec<'_>) -> Result<u16, RecordError> {
+        if let Some(&id) = self.channels.get(spec.topic) {
             return Ok(id);
         }
-        let (name, encoding, text) = schema;
-        let schema_id = match self.schemas.get(name) {
+        let schema_id = match self.schemas.get(spec.schema_name) {
             Some(&id) => id,
             None => {
-                let data = text().ok_or(RecordError::NoSchema { type_name: name })?;
+                let data = spec.schema_text()?;
                 let id = self
                     .writer
-                    .add_schema(name, encoding, data.as_bytes())
+                    .add_schema(spec.schema_name, spec.schema_encoding, data.as_bytes())
                     .map_err(|source| RecordError::Write {
                         path: self.path.clone(),
                         source,
                     })?;
-                self.schemas.insert(name, id);
+                self.schemas.insert(spec.schema_name, id);
                 id
             }
         };
@@ -150,12 +355,12 @@ impl OpenFile {
         let metadata = BTreeMap::from([("offered_qos_profiles".to_owned(), String::new())]);
         let id = self
             .writer
-            .add_channel(schema_id, topic, message_encoding, &metadata)
+            .add_channel(schema_id, spec.topic, spec.message_encoding, &metadata)
             .map_err(|source| RecordError::Write {
                 path: self.path.clone(),
                 source,
             })?;
-        self.channels.insert(topic.to_owned(), id);
+        self.channels.insert(spec.topic.to_owned(), id);
         Ok(id)
     }
 
@@ -197,6 +402,22 @@ pub struct Recording {
     current: Option<OpenFile>,
     files: Vec<PathBuf>,
     messages: u64,
+    /// The last message of each latched channel, written again at the start of each rotated
+    /// file so that every file stands alone.
+    latched: BTreeMap<String, Latched>,
+    /// Whether the writer marks groups ([`Sink::boundary`]): the recording then rotates only
+    /// at a boundary, so that no group is cut between two files.
+    grouped: bool,
+}
+
+/// A latched channel's last message, with what its channel needs to be declared again.
+struct Latched {
+    message_encoding: &'static str,
+    schema_name: &'static str,
+    schema_encoding: &'static str,
+    schema: String,
+    time_ns: u64,
+    bytes: Vec<u8>,
 }
 
 impl std::fmt::Debug for Recording {
@@ -219,6 +440,8 @@ impl Recording {
             current,
             files: Vec::new(),
             messages: 0,
+            latched: BTreeMap::new(),
+            grouped: false,
         })
     }
 
@@ -236,9 +459,11 @@ impl Recording {
             .with_file_name(format!("{stem}-{index:04}.mcap"))
     }
 
-    fn file(&mut self) -> Result<&mut OpenFile, RecordError> {
+    /// Ends the current file if it is full.
+    fn rotate_if_full(&mut self) -> Result<(), RecordError> {
         let full = match (&self.current, self.options.max_file_bytes) {
-            (Some(f), Some(max)) => f.position.load(Ordering::Relaxed) >= max,
+            // A file holds at least one message, whatever the limit.
+            (Some(f), Some(max)) => f.sequence > 0 && f.position.load(Ordering::Relaxed) >= max,
             _ => false,
         };
         if full {
@@ -246,52 +471,31 @@ impl Recording {
                 self.files.push(done.finish()?);
             }
         }
+        Ok(())
+    }
+
+    fn file(&mut self) -> Result<&mut OpenFile, RecordError> {
+        if !self.grouped {
+            self.rotate_if_full()?;
+        }
         if self.current.is_none() {
             let path = self.nth_path(self.files.len());
-            self.current = Some(OpenFile::create(path)?);
+            let mut file = OpenFile::create(path)?;
+            for (topic, l) in &self.latched {
+                let schema = || Some(l.schema.clone());
+                let id = file.channel(&ChannelSpec {
+                    topic,
+                    message_encoding: l.message_encoding,
+                    schema_name: l.schema_name,
+                    schema_encoding: l.schema_encoding,
+                    schema: &schema,
+                    latched: true,
+                })?;
+                file.write(id, l.time_ns, &l.bytes)?;
+            }
+            self.current = Some(file);
         }
         Ok(self.current.as_mut().expect("opened above"))
-    }
-
-    /// Writes `msg` on `topic` at `time_ns`.
-    pub fn write_ros<M: CdrMessage>(
-        &mut self,
-        topic: &str,
-        time_ns: u64,
-        msg: &M,
-    ) -> Result<(), RecordError> {
-        let bytes = msg.encode();
-        let file = self.file()?;
-        let schema = || ros_msgs::schema::ros2msg(M::TYPE_NAME);
-        let id = file.channel(topic, (M::TYPE_NAME, "ros2msg", &schema), "cdr")?;
-        file.write(id, time_ns, &bytes)?;
-        self.messages += 1;
-        Ok(())
-    }
-
-    /// Writes `value` as JSON on `topic` at `time_ns`, its channel described by the JSON
-    /// schema `json_schema` named `schema_name`.
-    pub fn write_json<T: serde::Serialize>(
-        &mut self,
-        topic: &str,
-        schema_name: &'static str,
-        json_schema: &'static str,
-        time_ns: u64,
-        value: &T,
-    ) -> Result<(), RecordError> {
-        let bytes = serde_json::to_vec(value).map_err(|e| RecordError::Json {
-            topic: topic.to_owned(),
-            reason: e.to_string(),
-        })?;
-        let file = self.file()?;
-        let id = file.channel(
-            topic,
-            (schema_name, "jsonschema", &|| Some(json_schema.to_owned())),
-            "json",
-        )?;
-        file.write(id, time_ns, &bytes)?;
-        self.messages += 1;
-        Ok(())
     }
 
     /// How many messages have been written.
@@ -305,5 +509,110 @@ impl Recording {
             self.files.push(f.finish()?);
         }
         Ok(std::mem::take(&mut self.files))
+    }
+}
+
+impl Sink for Recording {
+    fn write(
+        &mut self,
+        channel: &ChannelSpec<'_>,
+        time_ns: u64,
+        bytes: &[u8],
+    ) -> Result<(), RecordError> {
+        let file = self.file()?;
+        let id = file.channel(channel)?;
+        file.write(id, time_ns, bytes)?;
+        self.messages += 1;
+        if channel.latched {
+            let schema = match self.latched.remove(channel.topic) {
+                Some(l) => l.schema,
+                None => channel.schema_text()?,
+            };
+            self.latched.insert(
+                channel.topic.to_owned(),
+                Latched {
+                    message_encoding: channel.message_encoding,
+                    schema_name: channel.schema_name,
+                    schema_encoding: channel.schema_encoding,
+                    schema,
+                    time_ns,
+                    bytes: bytes.to_vec(),
+                },
+            );
+        }
+        Ok(())
+    }
+
+    fn finish(self: Box<Self>) -> Result<Vec<PathBuf>, RecordError> {
+        Recording::finish(*self)
+    }
+
+    fn boundary(&mut self) -> Result<(), RecordError> {
+        self.grouped = true;
+        self.rotate_if_full()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SETTINGS: JsonChannel = JsonChannel {
+        schema_name: "test/Settings",
+        json_schema: r#"{"type":"object"}"#,
+        latched: true,
+    };
+    const STEP: JsonChannel = JsonChannel {
+        schema_name: "test/Step",
+        json_schema: r#"{"type":"integer"}"#,
+        latched: false,
+    };
+
+    /// (topic, log time) of every message of `path`, in order.
+    fn read(path: &Path) -> Vec<(String, u64)> {
+        let bytes = std::fs::read(path).expect("a file");
+        mcap::MessageStream::new(&bytes)
+            .expect("an MCAP file")
+            .map(|m| {
+                let m = m.expect("a message");
+                (m.channel.topic.clone(), m.log_time)
+            })
+            .collect()
+    }
+
+    /// Steps of two messages each into files rotated after every byte: with boundaries, each
+    /// file holds whole steps and starts with the latched settings; without, the series still
+    /// holds every message once.
+    #[test]
+    fn rotated_files_hold_whole_groups_and_start_with_the_latched_messages() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let options = RecordOptions {
+            max_file_bytes: Some(1),
+        };
+        let mut rec = Recording::create(&dir.path().join("run.mcap"), options).expect("created");
+        rec.write_json("/settings", SETTINGS, 0, &serde_json::json!({"v": 1}))
+            .expect("written");
+        for step in 1..=3u64 {
+            rec.boundary().expect("a boundary");
+            rec.write_json("/a", STEP, step, &step).expect("written");
+            rec.write_json("/b", STEP, step, &step).expect("written");
+        }
+        let files = rec.finish().expect("finished");
+        let all: Vec<_> = files.iter().map(|f| read(f)).collect();
+        assert_eq!(files.len(), 4, "{all:?}");
+        assert_eq!(read(&files[0]), [("/settings".to_owned(), 0)]);
+        for (i, f) in files[1..].iter().enumerate() {
+            let step = i as u64 + 1;
+            assert_eq!(
+                read(f),
+                [
+                    ("/settings".to_owned(), 0),
+                    ("/a".to_owned(), step),
+                    ("/b".to_owned(), step)
+                ],
+                "{}",
+                f.display()
+            );
+        }
     }
 }

@@ -4,7 +4,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use fleet_glue::choice::choice;
 use fleet_glue::{shutdown_signal, ZenohArgs};
-use fleet_record::RecordOptions;
+use fleet_record::{RecordOptions, Sinks};
 use planner_core::perception::ModelKind;
 use planner_server::record::{PlanRecorder, RecordingObserver};
 use planner_server::runs;
@@ -44,6 +44,8 @@ pub struct ServeArgs {
     #[arg(long, value_name = "MIB", requires = "record", default_value_t = 512.0)]
     record_max_mib: f64,
     #[command(flatten)]
+    live: super::shared::LiveArgs,
+    #[command(flatten)]
     zenoh: ZenohArgs,
 }
 
@@ -63,7 +65,10 @@ pub fn run(args: ServeArgs) -> Result<()> {
     }
     settings.validate()?;
     served_model::check(settings.perception.model, args.allow_uncovering_model)?;
-    let recording = match &args.record {
+    let live = args
+        .live
+        .start(&format!("planner-server {}", settings.planner_id))?;
+    let recorder = match &args.record {
         None => None,
         Some(dir) => {
             let mib = args.record_max_mib;
@@ -78,11 +83,21 @@ pub fn run(args: ServeArgs) -> Result<()> {
             let options = RecordOptions {
                 max_file_bytes: Some((mib * 1024.0 * 1024.0) as u64),
             };
-            let recorder = PlanRecorder::create_in(dir, &name, options)
-                .with_context(|| format!("--record {}", dir.display()))?;
-            Some(Arc::new(RecordingObserver::new(recorder)))
+            Some(
+                PlanRecorder::create_in(dir, &name, options)
+                    .with_context(|| format!("--record {}", dir.display()))?,
+            )
         }
     };
+    let recorder = match (recorder, &live) {
+        (Some(mut r), Some(l)) => {
+            r.add_sink(Box::new(l.sink()));
+            Some(r)
+        }
+        (None, Some(l)) => Some(PlanRecorder::new(Sinks::new(vec![Box::new(l.sink())]))),
+        (r, None) => r,
+    };
+    let recording = recorder.map(|r| Arc::new(RecordingObserver::new(r)));
     let observer = recording.clone().map(|r| r as Arc<dyn PlanObserver>);
     runs::runtime()?.block_on(async {
         // Without --config, the planner starts from the settings for links that carry a
@@ -100,5 +115,6 @@ pub fn run(args: ServeArgs) -> Result<()> {
             println!("wrote {}", path.display());
         }
     }
+    super::shared::print_live(live.as_ref());
     Ok(())
 }

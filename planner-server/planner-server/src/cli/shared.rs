@@ -21,7 +21,7 @@ pub struct TransportArgs {
     in_process: bool,
     /// Wall clock with live deadlines, holds and watchdogs, instead of lockstep.
     #[arg(long)]
-    realtime: bool,
+    pub realtime: bool,
     /// Connect the planner and every robot as clients of this Zenoh router, e.g.
     /// tcp/127.0.0.1:7447. Without it the planner listens on a free loopback port and the
     /// robots connect to it as peers.
@@ -68,6 +68,52 @@ impl RecordArgs {
             }
         };
         Ok(Some(fleet_record::RecordOptions { max_file_bytes }))
+    }
+}
+
+/// `--foxglove`: the live view ([`planner_server::live`]).
+#[derive(Args, Debug, Clone)]
+pub struct LiveArgs {
+    /// Serve the recording's channels live over the Foxglove WebSocket protocol for the
+    /// Foxglove app or Lichtblick ("Open connection", ws://ADDR): every robot's scan,
+    /// odometry, command, obstacle markers, way and decision, and /tf. Without ADDR,
+    /// 127.0.0.1:8765 (loopback: only this machine can watch). Another address, such as
+    /// 0.0.0.0:8765, is your choice to make: the view has no authentication and anyone who
+    /// reaches the port sees the fleet. Port 0 picks a free one; the address is printed. `sim`
+    /// serves only with --realtime.
+    #[arg(
+        long,
+        value_name = "ADDR",
+        num_args = 0..=1,
+        default_missing_value = planner_server::live::DEFAULT_ADDRESS
+    )]
+    pub foxglove: Option<std::net::SocketAddr>,
+}
+
+impl LiveArgs {
+    /// Starts the live view when asked for, and says where it listens (stdout).
+    pub fn start(&self, name: &str) -> Result<Option<planner_server::live::LiveServer>> {
+        let Some(address) = self.foxglove else {
+            return Ok(None);
+        };
+        if !address.ip().is_loopback() {
+            tracing::warn!(%address, "the live view listens beyond this machine, without authentication: anyone who reaches it sees the fleet");
+        }
+        let server = planner_server::live::LiveServer::start(address, name)
+            .with_context(|| format!("--foxglove {address}"))?;
+        println!("foxglove: ws://{}", server.local_addr());
+        Ok(Some(server))
+    }
+}
+
+/// What the live view sent, when there was one (stdout).
+pub fn print_live(server: Option<&planner_server::live::LiveServer>) {
+    if let Some(s) = server {
+        let stats = s.stats();
+        println!(
+            "foxglove: {} channels, {} messages sent, {} dropped (a client too slow)",
+            stats.channels, stats.sent, stats.dropped
+        );
     }
 }
 

@@ -1,7 +1,9 @@
 //! `planner-server sim`: run one world in closed loop and write each robot's CSV and
 //! summary.json.
 
-use super::shared::{load_settings, positive_s, print_written, RecordArgs, TransportArgs};
+use super::shared::{
+    load_settings, positive_s, print_live, print_written, LiveArgs, RecordArgs, TransportArgs,
+};
 use anyhow::Result;
 use clap::Args;
 use fleet_glue::choice::choice;
@@ -51,6 +53,8 @@ pub struct SimArgs {
     transport: TransportArgs,
     #[command(flatten)]
     record: RecordArgs,
+    #[command(flatten)]
+    live: LiveArgs,
 }
 
 pub fn run(args: SimArgs) -> Result<()> {
@@ -63,16 +67,26 @@ pub fn run(args: SimArgs) -> Result<()> {
         max_time_s: args.max_time,
         ..runs::run_config(&settings, args.model, args.controller)
     };
+    anyhow::ensure!(
+        args.live.foxglove.is_none() || args.transport.realtime,
+        "--foxglove needs --realtime: a lockstep run goes by faster than anyone can watch"
+    );
+    let live = args.live.start("planner-server sim")?;
+    let observe = runs::Observe {
+        record: args.record.options()?,
+        live: live.as_ref().map(|l| l.sink()),
+    };
     let mut written = runs::Written::default();
     let results = runs::simulate_into(
         &world,
         &config,
         &args.out,
         &args.transport.transport(),
-        args.record.options()?,
+        &observe,
         &mut written,
     )?;
     println!("{}", report::summary_json(&world, &config, &results));
     print_written(&written);
+    print_live(live.as_ref());
     Ok(())
 }
