@@ -1,6 +1,7 @@
 //! `planner-server eval`: every model over the same seeded random worlds, in lockstep, and
 //! the figures a user picks a safety layer on. Pure but for the stopwatch handed to the runs.
 
+use crate::figures::RobotPath;
 use crate::record::PlanRecorder;
 use crate::report::median_p99_us;
 use crate::sim::RecordedRunError;
@@ -230,6 +231,20 @@ pub struct EvalReport {
     pub common_successes: usize,
     pub models: Vec<ModelEval>,
     pub per_world: Vec<WorldOutcome>,
+    /// Every run that did not reach its goal without contact, for the thumbnails `eval`
+    /// draws ([`crate::figures::failure_svg`]); not in eval.json.
+    #[serde(skip)]
+    pub failures: Vec<FailedRun>,
+}
+
+/// A run that failed: which world, configuration and robot, and the path it drove.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FailedRun {
+    /// Index of the world in the suite the report was made of.
+    pub world_index: usize,
+    /// The configuration's name (`model / controller`).
+    pub config: String,
+    pub path: RobotPath,
 }
 
 /// The random suite: worlds `0..scenes` of series `seed`.
@@ -239,7 +254,7 @@ pub fn random_suite(scenes: usize, seed: u64, params: &WorldParams) -> Vec<World
 
 /// Runs every configuration on every world of `worlds` (named `suite` in the report).
 /// `base` gives the physics step, time limit and seed (world `w` runs with `seed + w`).
-/// `progress` is called after each world with the number done.
+/// `progress` is called after each world with the number done and that world's outcome.
 ///
 /// With `record`, every run is also recorded ([`crate::record`]) to
 /// `<folder>/<configuration>/<world>.mcap` (names with `/` and spaces as `_`).
@@ -250,11 +265,12 @@ pub fn evaluate(
     base: &SimConfig,
     clock: &dyn Clock,
     record: Option<(&Path, RecordOptions)>,
-    progress: &mut dyn FnMut(usize),
+    progress: &mut dyn FnMut(usize, &WorldOutcome),
 ) -> Result<EvalReport, RecordedRunError> {
     // runs[c]: the runs of configuration c, world after world, robot after robot.
     let mut runs: Vec<Vec<RobotRun>> = configs.iter().map(|_| Vec::new()).collect();
     let mut per_world = Vec::with_capacity(worlds.len());
+    let mut failures = Vec::new();
     let ok = |r: &RobotRun| r.summary.reached && !r.summary.collided;
     for (w, world) in worlds.iter().enumerate() {
         let mut outcome = WorldOutcome {
@@ -290,10 +306,17 @@ pub fn evaluate(
             outcome
                 .contacts
                 .push(robot_runs.iter().filter(|r| r.summary.collided).count());
+            for (i, run) in robot_runs.iter().enumerate().filter(|(_, r)| !ok(r)) {
+                failures.push(FailedRun {
+                    world_index: w,
+                    config: config.name.clone(),
+                    path: RobotPath::of_run(world, i, run, run.summary.id.clone()),
+                });
+            }
             runs[c].extend(robot_runs);
         }
+        progress(w + 1, &outcome);
         per_world.push(outcome);
-        progress(w + 1);
     }
     let total = runs.first().map_or(0, Vec::len);
     let common: Vec<usize> = (0..total)
@@ -359,6 +382,7 @@ pub fn evaluate(
         common_successes: common.len(),
         models,
         per_world,
+        failures,
     })
 }
 
@@ -482,7 +506,7 @@ mod tests {
             },
             &NoClock,
             None,
-            &mut |n| seen = n,
+            &mut |n, _| seen = n,
         )
         .expect("valid settings");
         assert_eq!(seen, 3);
@@ -492,6 +516,20 @@ mod tests {
             assert!(m.successes <= 3 && m.contacts <= 3);
         }
         assert!(eval_table(&r).contains("| ellipse-mvee / clearance |"));
+        // A failure kept for its thumbnail per run that did not succeed, none for the others.
+        let failed: usize = r.models.iter().map(|m| m.worlds - m.successes).sum();
+        assert_eq!(r.failures.len(), failed);
+        for f in &r.failures {
+            let world = &worlds[f.world_index];
+            let robot = world
+                .robot_index(&f.path.label)
+                .expect("a robot of its world");
+            assert_eq!(
+                f.path.start_m,
+                [world.robots[robot].start.x_m, world.robots[robot].start.y_m]
+            );
+            assert!(configs.iter().any(|c| c.name == f.config));
+        }
     }
 
     #[test]

@@ -1,14 +1,15 @@
 //! The off-board planner around the planning core (`planner-core`): the Zenoh server for a
 //! fleet ([`server`]), simulated runs in process ([`sim`]) or over Zenoh with the real agent
-//! loop ([`netsim`]), the evaluation suites ([`eval`]), reports and figures ([`report`]), the
-//! `inspect` input files ([`inspect`]) and the plan-step bench ([`bench`]); and the rules the
-//! command line applies, for every front end to share: which obstacle models a fleet is not
-//! served with ([`served_model`]) and how an operator's goal outranks the goals before it
-//! ([`operator_goal`]).
+//! loop ([`netsim`]), the evaluation suites ([`eval`]), reports ([`report`]) and figures
+//! ([`figures`]), the `inspect` input files ([`inspect`]) and the plan-step bench
+//! ([`bench`]); and the rules the command line applies, for every front end to share: which
+//! obstacle models a fleet is not served with ([`served_model`]) and how an operator's goal
+//! outranks the goals before it ([`operator_goal`]).
 
 pub mod bench;
 pub mod credentials;
 pub mod eval;
+pub mod figures;
 pub mod inspect;
 pub mod neighbours;
 pub mod netsim;

@@ -4,6 +4,7 @@
 //! the figures. The binary parses its flags, calls these and prints what they return.
 
 use crate::eval::EvalConfig;
+use crate::figures::{self, LabelledRun, RobotPath};
 use crate::netsim::{self, NetSimError, NetSimOptions};
 use crate::record::{PlanRecorder, RecordingObserver};
 use crate::report;
@@ -64,6 +65,8 @@ pub enum RunError {
     Runtime(#[source] std::io::Error),
     #[error(transparent)]
     Record(#[from] fleet_record::RecordError),
+    #[error(transparent)]
+    Figure(#[from] crate::figures::FigureError),
 }
 
 impl From<sim::RecordedRunError> for RunError {
@@ -141,6 +144,7 @@ pub fn run_config(
 /// (`<robot>.csv`) and `summary.json` into `dir`.
 ///
 /// With `record`, every plan step also goes to `<dir>/run.mcap` ([`crate::record`]).
+/// [`plot_paths_into`] draws the runs it returns.
 pub fn simulate_into(
     world: &World,
     config: &SimConfig,
@@ -210,6 +214,34 @@ pub fn simulate_into(
         );
     }
     Ok(runs)
+}
+
+/// `sim --plot`: `<dir>/paths.svg`, the world with every robot's path of `runs`, its start
+/// and goal, and its contact if it had one ([`figures::paths_svg`]).
+pub fn plot_paths_into(
+    world: &World,
+    config: &SimConfig,
+    runs: &[RobotRun],
+    dir: &Path,
+    written: &mut Written,
+) -> Result<(), RunError> {
+    let paths: Vec<RobotPath> = runs
+        .iter()
+        .enumerate()
+        .map(|(i, run)| RobotPath::of_run(world, i, run, run.summary.id.clone()))
+        .collect();
+    let title = format!(
+        "{}: {} / {}, profile {}, seed {}",
+        world.name,
+        config.perception.model,
+        config.safety.controller,
+        proto::choice::Choice::choice_name(config.profile.name),
+        config.seed
+    );
+    written.file(
+        dir.join("paths.svg"),
+        &figures::paths_svg(world, &paths, &title)?,
+    )
 }
 
 fn over_zenoh(
@@ -334,15 +366,30 @@ pub fn demo(
         report::area_table(&rows, d_safe_m),
         report::coverage_table(&rows),
     );
-    let first_runs: Vec<(ModelKind, &RobotRun)> = results
+    // The figures: each paper model's first robot on the left (the paper's Figs. 4-8), the
+    // default configuration's, ideal and under lds01, beside them.
+    let paper_labels: Vec<String> = results.iter().map(|(k, _)| k.to_string()).collect();
+    let paper_runs: Vec<LabelledRun<'_>> = results
         .iter()
-        .filter_map(|(k, runs)| runs.first().map(|r| (*k, r)))
+        .zip(&paper_labels)
+        .filter_map(|((_, runs), label)| runs.first().map(|run| LabelledRun { label, run }))
         .collect();
+    let lds01_label = format!("{default_label}, lds01");
+    let default_runs: Vec<LabelledRun<'_>> = [
+        (default_label.as_str(), default_runs.first()),
+        (lds01_label.as_str(), real_runs.first()),
+    ]
+    .into_iter()
+    .filter_map(|(label, run)| run.map(|run| LabelledRun { label, run }))
+    .collect();
     written.file(
         out.join("trajectories.svg"),
-        &report::trajectories_svg(world, &first_runs, &rows, d_safe_m),
+        &figures::trajectories_svg(world, &paper_runs, &default_runs, &rows, d_safe_m)?,
     )?;
-    written.file(out.join("h_and_v.svg"), &report::h_and_v_svg(&first_runs))?;
+    written.file(
+        out.join("h_and_v.svg"),
+        &figures::h_and_v_svg(&paper_runs, &default_runs)?,
+    )?;
     Ok(DemoReport { markdown, written })
 }
 

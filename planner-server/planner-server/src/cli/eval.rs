@@ -1,17 +1,20 @@
 //! `planner-server eval`: every model under every controller over the same worlds, as a
-//! table and JSON.
+//! table, JSON and figures, with a progress bar on a terminal and a summary at the end.
 
 use super::shared::{load_settings, positive_s, write, RecordArgs};
 use anyhow::{Context, Result};
 use clap::Args;
 use fleet_glue::choice::choice;
 use fleet_sim::profile::{Profile, ProfileName};
+use indicatif::{ProgressBar, ProgressStyle};
 use planner_core::perception::ModelKind;
 use planner_core::safety::Controller;
 use planner_server::eval::{self, EvalConfig};
+use planner_server::figures;
 use planner_server::runs;
 use planner_server::sim::SimConfig;
 use proto::clock::MonotonicClock;
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -62,7 +65,9 @@ pub struct EvalArgs {
         default_value = "clearance,paper"
     )]
     controllers: Vec<Controller>,
-    /// Output directory for eval.md and eval.json (created if missing).
+    /// Output directory (created if missing): eval.md, eval.json, the figure eval.svg (success
+    /// rate and mean path length per model and controller) and failures/, a thumbnail per
+    /// failed run (its world, its path, where it failed).
     #[arg(long, value_name = "DIR", default_value = "eval-out")]
     out: PathBuf,
     /// Give up on a robot after this many simulated seconds [default: 40 for random worlds,
@@ -139,14 +144,37 @@ pub fn run(args: EvalArgs) -> Result<()> {
         .map(|options| (args.out.join("record"), options));
     let total = worlds.len();
     let started = Instant::now();
-    let mut progress = |done: usize| {
+    // A bar on a terminal only: tests and CI logs read stderr from a pipe or a file.
+    let bar = if std::io::stderr().is_terminal() {
+        ProgressBar::new(total as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} worlds, eta {eta} {msg}",
+        )?
+        .progress_chars("=> "),
+    );
+    let (mut ok, mut contacts, mut robot_runs) = (0usize, 0usize, 0usize);
+    let mut progress = |done: usize, outcome: &eval::WorldOutcome| {
+        ok += outcome.successes.iter().sum::<usize>();
+        contacts += outcome.contacts.iter().sum::<usize>();
+        robot_runs += outcome.robots * outcome.successes.len();
+        bar.set_position(done as u64);
+        bar.set_message(format!(
+            "{}: {ok}/{robot_runs} runs reached, {contacts} contacts",
+            outcome.world
+        ));
         if done % 10 == 0 || done == total {
-            tracing::info!(
-                done,
-                of = total,
-                elapsed_s = started.elapsed().as_secs(),
-                "worlds run"
-            );
+            bar.suspend(|| {
+                tracing::info!(
+                    done,
+                    of = total,
+                    elapsed_s = started.elapsed().as_secs(),
+                    "worlds run"
+                )
+            });
         }
     };
     let report = eval::evaluate(
@@ -160,16 +188,35 @@ pub fn run(args: EvalArgs) -> Result<()> {
             .map(|(dir, options)| (dir.as_path(), *options)),
         &mut progress,
     )?;
+    bar.finish_and_clear();
     let table = eval::eval_table(&report);
     write(&args.out.join("eval.md"), &table)?;
     write(
         &args.out.join("eval.json"),
         &serde_json::to_string_pretty(&report)?,
     )?;
+    for (name, svg) in figures::eval_figures(&report, &worlds)? {
+        let path = args.out.join(name);
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        write(&path, &svg)?;
+    }
     println!("{table}");
+    // The summary, on stdout whatever the log level.
+    let sum = |f: fn(&eval::ModelEval) -> usize| report.models.iter().map(f).sum::<usize>();
+    let thumbnails = match report.failures.len() {
+        0 => String::new(),
+        _ => format!(" (thumbnails in {})", args.out.join("failures").display()),
+    };
     println!(
-        "{} runs in {:.0} s; wrote {}",
-        report.models.iter().map(|m| m.worlds).sum::<usize>(),
+        "{} robot runs over {} worlds and {} configurations: {} reached without contact, {} contacts, {} failed{thumbnails}; {:.0} s; wrote {}",
+        sum(|m| m.worlds),
+        report.scenes,
+        report.models.len(),
+        sum(|m| m.successes),
+        sum(|m| m.contacts),
+        report.failures.len(),
         started.elapsed().as_secs_f64(),
         args.out.display()
     );

@@ -1,5 +1,5 @@
 //! `planner-server inspect`: cluster one scan or point set and print the clusters and
-//! obstacle models as JSON.
+//! obstacle models as JSON (and with `--plot`, draw them).
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -7,6 +7,7 @@ use fleet_glue::choice::choice;
 use planner_core::perception::{
     DbscanSettings, ModelKind, ModelSettings, PerceptionSettings, PieceSettings,
 };
+use planner_server::figures;
 use planner_server::inspect::{inspect, InspectInput, InspectReport};
 use std::path::PathBuf;
 
@@ -56,6 +57,10 @@ pub struct InspectArgs {
     /// Print the JSON on one line instead of indented.
     #[arg(long)]
     compact: bool,
+    /// Also draw the points, the clusters (a colour each, noise grey), each cluster's model
+    /// and its pieces' models to this SVG file.
+    #[arg(long, value_name = "FILE.svg")]
+    plot: Option<PathBuf>,
 }
 
 /// A distance flag's value: a positive number of metres.
@@ -105,6 +110,21 @@ pub fn run(args: InspectArgs) -> Result<()> {
         serde_json::to_string_pretty(&report)
     }
     .context("serialising the report")?;
+    if let Some(plot) = &args.plot {
+        let shown = match &input {
+            InspectInput::Points(p) | InspectInput::Scan(p) => p.display(),
+        };
+        let title = format!(
+            "{shown}: {} points, {} clusters, {}, eps {} m, min_points {}",
+            report.points.len(),
+            report.clusters.len(),
+            report.model,
+            report.eps_m,
+            report.min_points
+        );
+        let svg = figures::inspect_svg(&report, &title)?;
+        std::fs::write(plot, svg).with_context(|| format!("writing {}", plot.display()))?;
+    }
     println!("{json}");
     Ok(())
 }

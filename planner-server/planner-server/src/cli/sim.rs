@@ -1,5 +1,5 @@
 //! `planner-server sim`: run one world in closed loop and write each robot's CSV and
-//! summary.json.
+//! summary.json (and with `--plot`, paths.svg).
 
 use super::shared::{load_settings, positive_s, print_written, RecordArgs, TransportArgs};
 use anyhow::Result;
@@ -51,6 +51,10 @@ pub struct SimArgs {
     transport: TransportArgs,
     #[command(flatten)]
     record: RecordArgs,
+    /// Also draw paths.svg in the output directory: the world, every robot's path with its
+    /// start and goal, and a marker where a robot touched something.
+    #[arg(long)]
+    plot: bool,
 }
 
 pub fn run(args: SimArgs) -> Result<()> {
@@ -72,6 +76,9 @@ pub fn run(args: SimArgs) -> Result<()> {
         args.record.options()?,
         &mut written,
     )?;
+    if args.plot {
+        runs::plot_paths_into(&world, &config, &results, &args.out, &mut written)?;
+    }
     println!("{}", report::summary_json(&world, &config, &results));
     print_written(&written);
     Ok(())
