@@ -2,7 +2,7 @@
 //! --plot`'s paths, `eval`'s comparison and its thumbnails of failed runs, and `inspect
 //! --plot`'s clusters and models. Pure: data in, an SVG string out; the binary writes it.
 //!
-//! Every world figure goes through [`world_chart`]: equal aspect (a metre is as long across
+//! Every world figure goes through `world_chart`: equal aspect (a metre is as long across
 //! as up), axes in metres with ticks, the world's obstacles in grey, and a legend.
 
 use crate::eval::EvalReport;
@@ -14,6 +14,7 @@ use fleet_sim::world::World;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// Why a figure could not be drawn (plotters' own error, as text: it is generic over the
 /// backend and not `Send`).
@@ -281,7 +282,7 @@ pub enum Ending {
     Reached,
     /// Touched an obstacle or another robot here, m.
     Contact([f64; 2]),
-    /// Stopped short of its goal here, m (out of time, stuck, or believed arrived).
+    /// Stopped short of its goal here, m (out of time, or stuck).
     Stopped([f64; 2]),
 }
 
@@ -374,6 +375,8 @@ fn draw_paths(
         .label("goal")
         .legend(move |(x, y)| Circle::new((x + 7, y), 6, ring));
     let (mut contacts, mut stops): (Vec<[f64; 2]>, Vec<[f64; 2]>) = (Vec::new(), Vec::new());
+    // A run without a step has no position to mark (NaN): counted in the legend, not drawn.
+    let finite = |at: &&[f64; 2]| at.iter().all(|v| v.is_finite());
     for p in paths {
         match p.ending {
             Ending::Contact(at) => contacts.push(at),
@@ -386,6 +389,7 @@ fn draw_paths(
         .draw_series(
             contacts
                 .iter()
+                .filter(finite)
                 .map(|c| TriangleMarker::new((c[0], c[1]), 8, red)),
         )
         .map_err(fail(figure))?
@@ -394,7 +398,12 @@ fn draw_paths(
     if !stops.is_empty() {
         let cross = BLACK.stroke_width(2);
         chart
-            .draw_series(stops.iter().map(|s| Cross::new((s[0], s[1]), 6, cross)))
+            .draw_series(
+                stops
+                    .iter()
+                    .filter(finite)
+                    .map(|s| Cross::new((s[0], s[1]), 6, cross)),
+            )
             .map_err(fail(figure))?
             .label(format!("stopped short of the goal ({})", stops.len()))
             .legend(move |(x, y)| Cross::new((x + 7, y), 5, cross));
@@ -658,7 +667,7 @@ fn time_panel(
 }
 
 /// `eval`'s `eval.svg`: per model (across) and controller (one bar colour each, in the
-/// legend), the success rate [%] above and the mean path length over the successes [m]
+/// legend), the success rate (%) above and the mean path length over the successes (m)
 /// below. A configuration without a success has no path bar.
 pub fn eval_svg(report: &EvalReport) -> Result<String, FigureError> {
     const FIGURE: &str = "eval.svg";
@@ -715,28 +724,33 @@ pub fn eval_svg(report: &EvalReport) -> Result<String, FigureError> {
         let (top, bottom) = root.split_vertically(340);
         let path_max_m = path.iter().map(|b| b.2).fold(0.0, f64::max).max(0.1);
         let panels = [
-            // Room above 100% for the legend.
-            (&top, "success rate", "success [%]", &success, 125.0, true),
+            (
+                &top,
+                "success rate",
+                BarPanel {
+                    y_desc: "success [%]",
+                    bars: &success,
+                    // Room above 100% for the legend.
+                    y_max: 125.0,
+                    with_legend: true,
+                    value_text: |v| format!("{v:.0}%"),
+                },
+            ),
             (
                 &bottom,
                 "mean path length over the successes",
-                "mean path length [m]",
-                &path,
-                1.15 * path_max_m,
-                false,
+                BarPanel {
+                    y_desc: "mean path length [m]",
+                    bars: &path,
+                    y_max: 1.15 * path_max_m,
+                    with_legend: false,
+                    value_text: |v| format!("{v:.2} m"),
+                },
             ),
         ];
-        for (area, title, y_desc, bars, y_max, with_legend) in panels {
+        for (area, title, panel) in panels {
             let area = titled(area, title, FIGURE)?;
-            bar_panel(
-                &area,
-                &models,
-                &controllers,
-                bars,
-                y_desc,
-                y_max,
-                with_legend,
-            )?;
+            bar_panel(&area, &models, &controllers, &panel)?;
         }
         root.present().map_err(fail(FIGURE))?;
     }
@@ -788,15 +802,24 @@ pub fn eval_figures(
     Ok(out)
 }
 
-/// One panel of [`eval_svg`]: grouped bars, a model per group, a controller per colour.
+/// What one panel of [`eval_svg`] shows.
+struct BarPanel<'a> {
+    y_desc: &'a str,
+    /// (model index, controller index, value).
+    bars: &'a [(usize, usize, f64)],
+    y_max: f64,
+    with_legend: bool,
+    /// A bar's value as written over it.
+    value_text: fn(f64) -> String,
+}
+
+/// One panel of [`eval_svg`]: grouped bars, a model per group, a controller per colour, each
+/// bar's value over it.
 fn bar_panel(
     area: &SvgArea<'_>,
     models: &[String],
     controllers: &[String],
-    bars: &[(usize, usize, f64)],
-    y_desc: &str,
-    y_max: f64,
-    with_legend: bool,
+    panel: &BarPanel<'_>,
 ) -> Result<(), FigureError> {
     const FIGURE: &str = "eval.svg";
     let n = models.len().max(1);
@@ -804,7 +827,7 @@ fn bar_panel(
         .margin(MARGIN_PX)
         .x_label_area_size(X_LABEL_PX)
         .y_label_area_size(Y_LABEL_PX)
-        .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..y_max)
+        .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..panel.y_max)
         .map_err(fail(FIGURE))?;
     let name_at = |x: &f64| {
         let i = x.round();
@@ -820,7 +843,7 @@ fn bar_panel(
         // At most n labels over n units: one a unit, at the models' whole positions.
         .x_labels(n)
         .x_desc("model")
-        .y_desc(y_desc)
+        .y_desc(panel.y_desc)
         .x_label_formatter(&name_at)
         .y_label_formatter(&|v| {
             // 100 rather than 100.0, 2.5 rather than 2.50.
@@ -836,19 +859,33 @@ fn bar_panel(
     for (j, controller) in controllers.iter().enumerate() {
         let style = series_colour(j).filled();
         let left = |i: usize| i as f64 - 0.4 + width * j as f64;
+        let mine = || panel.bars.iter().filter(|b| b.1 == j);
         let series =
             chart
-                .draw_series(bars.iter().filter(|b| b.1 == j).map(|&(i, _, v)| {
+                .draw_series(mine().map(|&(i, _, v)| {
                     Rectangle::new([(left(i), 0.0), (left(i) + width, v)], style)
                 }))
                 .map_err(fail(FIGURE))?;
-        if with_legend {
+        if panel.with_legend {
             series
                 .label(format!("controller {controller}"))
                 .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], style));
         }
+        let above = ("sans-serif", 12)
+            .into_font()
+            .color(&BLACK)
+            .pos(Pos::new(HPos::Center, VPos::Bottom));
+        chart
+            .draw_series(mine().map(|&(i, _, v)| {
+                Text::new(
+                    (panel.value_text)(v),
+                    (left(i) + 0.5 * width, v),
+                    above.clone(),
+                )
+            }))
+            .map_err(fail(FIGURE))?;
     }
-    if with_legend {
+    if panel.with_legend {
         legend(&mut chart, FIGURE)?;
     }
     Ok(())
@@ -971,6 +1008,56 @@ mod tests {
         .with_aspect(400.0, 400.0);
         assert!((b.width_m() - 4.0).abs() < 1e-12 && (b.height_m() - 4.0).abs() < 1e-12);
         assert!((b.y0_m + b.y1_m - 1.0).abs() < 1e-12, "centre kept: {b:?}");
+    }
+
+    fn row(t: f64, x: f64, clearance_m: f64) -> TraceRow {
+        TraceRow {
+            t,
+            x,
+            y: 0.0,
+            theta: 0.0,
+            v: 0.1,
+            omega: 0.0,
+            omega_ref: 0.0,
+            min_h: 1.0,
+            clf_v: 1.0,
+            status: "solved",
+            fallback: false,
+            clusters: 0,
+            clearance_m,
+            odom_x: x,
+            odom_y: 0.0,
+            odom_theta: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_contact_is_marked_where_the_clearance_first_reached_zero() {
+        let mut run = RobotRun::new("tb3_0".into());
+        run.trace = vec![row(0.0, 0.0, 0.5), row(0.2, 0.4, 0.0), row(0.4, 0.4, 0.0)];
+        run.summary.collided = true;
+        assert_eq!(ending_of(&run), Ending::Contact([0.4, 0.0]));
+        run.summary.collided = false;
+        assert_eq!(ending_of(&run), Ending::Stopped([0.4, 0.0]));
+        run.summary.reached = true;
+        assert_eq!(ending_of(&run), Ending::Reached);
+    }
+
+    #[test]
+    fn a_run_without_a_step_is_counted_but_not_drawn() {
+        let world = World::from_toml(
+            std::path::Path::new("w.toml"),
+            "name = \"w\"\n[[robots]]\nid = \"tb3_0\"\nstart = [0.0, 0.0, 0.0]\ngoal = [1.0, 0.0]\n",
+        )
+        .expect("valid world");
+        let mut run = RobotRun::new("tb3_0".into());
+        run.summary.collided = true;
+        let path = RobotPath::of_run(&world, 0, &run, "tb3_0".into());
+        assert!(matches!(path.ending, Ending::Contact(at) if at[0].is_nan()));
+        let svg = paths_svg(&world, &[path], "w").expect("drawn");
+        assert!(svg.contains("contact (1)"));
+        let red = format!("fill=\"{}\"", svg_colour(CONTACT_COLOUR));
+        assert_eq!(svg.matches(&red).count(), 1, "the legend's triangle only");
     }
 
     #[test]

@@ -276,8 +276,10 @@ pub struct DemoReport {
 /// then `base`'s own configuration (the default one, or a settings file's: [`run_config`]),
 /// and that configuration again under the `lds01` profile, each run's files under
 /// `out/<model>/` (`out/default/`, `out/default-lds01/`), Tables 2-4 in the report, and the
-/// figures `trajectories.svg` and `h_and_v.svg`. Every run takes the rest of its settings,
-/// footprint included, from `base`; its seed is `seed`, its time limit the demo's.
+/// figures `trajectories.svg` and `h_and_v.svg` (the paper's runs, and the default
+/// configuration's two beside them: [`figures::trajectories_svg`], [`figures::h_and_v_svg`]).
+/// Every run takes the rest of its settings, footprint included, from `base`; its seed is
+/// `seed`, its time limit the demo's.
 pub fn demo(
     world: &World,
     base: &SimConfig,

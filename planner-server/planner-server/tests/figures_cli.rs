@@ -256,6 +256,11 @@ fn eval_draws_its_comparison_and_a_thumbnail_per_failed_run() {
         })
         .sum();
     assert_eq!(bars, models.len() + with_success + 2);
+    // Each configuration's success rate written over its bar.
+    for m in models {
+        let rate = 100.0 * m["success_rate"].as_f64().expect("rate");
+        fig.assert_texts("eval.svg", &[&format!("{rate:.0}%")]);
+    }
 
     let thumbnails: Vec<PathBuf> = std::fs::read_dir(out.join("failures"))
         .expect("failures/")
