@@ -405,7 +405,7 @@ fn draw_paths(
                     .map(|s| Cross::new((s[0], s[1]), 6, cross)),
             )
             .map_err(fail(figure))?
-            .label(format!("stopped short of the goal ({})", stops.len()))
+            .label(format!("stopped short ({})", stops.len()))
             .legend(move |(x, y)| Cross::new((x + 7, y), 5, cross));
     }
     Ok(())
@@ -432,7 +432,7 @@ pub fn failure_svg(world: &World, path: &RobotPath, title: &str) -> Result<Strin
         world,
         std::slice::from_ref(path),
         title,
-        (380, 130),
+        (380, 170),
         "failure thumbnail",
     )
 }
