@@ -5,6 +5,7 @@
 
 use crate::eval::EvalConfig;
 use crate::live::LiveSink;
+use crate::figures::{self, LabelledRun, RobotPath};
 use crate::netsim::{self, NetSimError, NetSimOptions};
 use crate::record::{PlanRecorder, RecordingObserver};
 use crate::report;
@@ -65,6 +66,8 @@ pub enum RunError {
     Runtime(#[source] std::io::Error),
     #[error(transparent)]
     Record(#[from] fleet_record::RecordError),
+    #[error(transparent)]
+    Figure(#[from] crate::figures::FigureError),
 }
 
 impl From<sim::RecordedRunError> for RunError {
@@ -173,6 +176,8 @@ impl Observe {
 /// Runs `world` with `config` (its planner, seed and time limit) and writes a trace per robot
 /// (`<robot>.csv`) and `summary.json` into `dir`; every plan step also goes where `observe`
 /// says.
+///
+/// [`plot_paths_into`] draws the runs it returns.
 pub fn simulate_into(
     world: &World,
     config: &SimConfig,
@@ -239,6 +244,34 @@ pub fn simulate_into(
     Ok(runs)
 }
 
+/// `sim --plot`: `<dir>/paths.svg`, the world with every robot's path of `runs`, its start
+/// and goal, and its contact if it had one ([`figures::paths_svg`]).
+pub fn plot_paths_into(
+    world: &World,
+    config: &SimConfig,
+    runs: &[RobotRun],
+    dir: &Path,
+    written: &mut Written,
+) -> Result<(), RunError> {
+    let paths: Vec<RobotPath> = runs
+        .iter()
+        .enumerate()
+        .map(|(i, run)| RobotPath::of_run(world, i, run, run.summary.id.clone()))
+        .collect();
+    let title = format!(
+        "{}: {} / {}, profile {}, seed {}",
+        world.name,
+        config.perception.model,
+        config.safety.controller,
+        proto::choice::Choice::choice_name(config.profile.name),
+        config.seed
+    );
+    written.file(
+        dir.join("paths.svg"),
+        &figures::paths_svg(world, &paths, &title)?,
+    )
+}
+
 fn over_zenoh(
     world: &World,
     config: &SimConfig,
@@ -271,8 +304,10 @@ pub struct DemoReport {
 /// then `base`'s own configuration (the default one, or a settings file's: [`run_config`]),
 /// and that configuration again under the `lds01` profile, each run's files under
 /// `out/<model>/` (`out/default/`, `out/default-lds01/`), Tables 2-4 in the report, and the
-/// figures `trajectories.svg` and `h_and_v.svg`. Every run takes the rest of its settings,
-/// footprint included, from `base`; its seed is `seed`, its time limit the demo's.
+/// figures `trajectories.svg` and `h_and_v.svg` (the paper's runs, and the default
+/// configuration's two beside them: [`figures::trajectories_svg`], [`figures::h_and_v_svg`]).
+/// Every run takes the rest of its settings, footprint included, from `base`; its seed is
+/// `seed`, its time limit the demo's.
 pub fn demo(
     world: &World,
     base: &SimConfig,
@@ -362,15 +397,30 @@ pub fn demo(
         report::area_table(&rows, d_safe_m),
         report::coverage_table(&rows),
     );
-    let first_runs: Vec<(ModelKind, &RobotRun)> = results
+    // The figures: each paper model's first robot on the left (the paper's Figs. 4-8), the
+    // default configuration's, ideal and under lds01, beside them.
+    let paper_labels: Vec<String> = results.iter().map(|(k, _)| k.to_string()).collect();
+    let paper_runs: Vec<LabelledRun<'_>> = results
         .iter()
-        .filter_map(|(k, runs)| runs.first().map(|r| (*k, r)))
+        .zip(&paper_labels)
+        .filter_map(|((_, runs), label)| runs.first().map(|run| LabelledRun { label, run }))
         .collect();
+    let lds01_label = format!("{default_label}, lds01");
+    let default_runs: Vec<LabelledRun<'_>> = [
+        (default_label.as_str(), default_runs.first()),
+        (lds01_label.as_str(), real_runs.first()),
+    ]
+    .into_iter()
+    .filter_map(|(label, run)| run.map(|run| LabelledRun { label, run }))
+    .collect();
     written.file(
         out.join("trajectories.svg"),
-        &report::trajectories_svg(world, &first_runs, &rows, d_safe_m),
+        &figures::trajectories_svg(world, &paper_runs, &default_runs, &rows, d_safe_m)?,
     )?;
-    written.file(out.join("h_and_v.svg"), &report::h_and_v_svg(&first_runs))?;
+    written.file(
+        out.join("h_and_v.svg"),
+        &figures::h_and_v_svg(&paper_runs, &default_runs)?,
+    )?;
     Ok(DemoReport { markdown, written })
 }
 
