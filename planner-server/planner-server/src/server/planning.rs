@@ -288,6 +288,9 @@ fn plan_scan(
         ),
     };
     let waited_ns = u64::try_from((held + arrived.elapsed()).as_nanos()).unwrap_or(u64::MAX);
+    // Shown before the command goes out: the lockstep simulation (netsim) takes the plan
+    // from its observer when the command arrives. A recording or live view costs the command
+    // a fraction of a millisecond here (BENCHMARKS.md).
     if let Some(observer) = &state.observer {
         let inputs = PlanInputs {
             odometry: &odometry,
