@@ -8,6 +8,7 @@ use planner_core::perception::{
     perceive_points, perceive_scan, ModelKind, ObstacleModel, Percept, PerceptionSettings,
     SensorMount,
 };
+use planner_core::safety::Odometry;
 use proto::scan_file::ScanFile;
 use proto::{LaserScan, Pose2};
 use serde::Serialize;
@@ -125,6 +126,156 @@ pub enum InspectInput {
     Scan(PathBuf),
 }
 
+/// A scan of a recording, where it was taken and when: what `inspect --mcap` perceives.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RecordedScan {
+    #[serde(skip)]
+    pub scan: LaserScan,
+    /// Where the robot was at the scan's stamp, world frame: the pose the planner perceived
+    /// it at (its decision's odometry, extrapolated to the stamp), or the robot's own
+    /// odometry at or before the stamp (a recording of the agent's).
+    #[serde(skip)]
+    pub world_from_robot: Pose2,
+    #[serde(skip)]
+    pub mount: SensorMount,
+    /// The scan's stamp, robot clock, ns.
+    pub stamp_ns: u64,
+    /// The scan's time after the recording's first message, s.
+    pub at_s: f64,
+    /// Where the pose came from: `decision` or `odom`.
+    pub pose_from: &'static str,
+    /// Where the LiDAR mount came from: `planner`, `agent` or `default`.
+    pub mount_from: &'static str,
+}
+
+/// Why a recorded scan could not be taken.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordedScanError {
+    #[error(transparent)]
+    Read(#[from] fleet_record::read::ReadError),
+    #[error("{path}: no scans of robot `{robot}` (robots with scans: {robots}): check --robot")]
+    NoRobot {
+        path: PathBuf,
+        robot: String,
+        robots: String,
+    },
+    #[error("{path}: robot `{robot}`'s first scan is {first_s:.3} s after the recording's first message, after --at {at_s}: give a later --at")]
+    TooEarly {
+        path: PathBuf,
+        robot: String,
+        at_s: f64,
+        first_s: f64,
+    },
+    #[error("{path}: robot `{robot}`'s scan at {stamp_ns} ns has no pose: neither a /{robot}/decision of its stamp nor a /{robot}/odom at or before it")]
+    NoPose {
+        path: PathBuf,
+        robot: String,
+        stamp_ns: u64,
+    },
+}
+
+/// What `inspect` reads of a recorded decision: the scan's exact angles and the odometry.
+#[derive(Debug, serde::Deserialize)]
+struct DecisionPose {
+    stamp_ns: u64,
+    scan_angle_min_rad: f64,
+    scan_angle_increment_rad: f64,
+    odometry: crate::record::OdometryRow,
+}
+
+/// The LiDAR mount of a `/<robot>/planner` or `/<robot>/agent` message.
+#[derive(Debug, serde::Deserialize)]
+struct MountRecord {
+    robot_from_sensor: [f64; 3],
+}
+
+/// The scan of `robot` in the recording `path` at or just before `at_s` s after its first
+/// message, with its pose and the LiDAR's mount, as the planner's or the agent's recording has
+/// them.
+pub fn recorded_scan(
+    path: &Path,
+    robot: &str,
+    at_s: f64,
+) -> Result<RecordedScan, RecordedScanError> {
+    let file = fleet_record::read::read(path)?;
+    let Some(channels) = file.robots.get(robot).filter(|r| !r.scans.is_empty()) else {
+        let robots: Vec<&str> = file
+            .robots
+            .iter()
+            .filter(|(_, r)| !r.scans.is_empty())
+            .map(|(id, _)| id.as_str())
+            .collect();
+        return Err(RecordedScanError::NoRobot {
+            path: path.to_path_buf(),
+            robot: robot.to_owned(),
+            robots: if robots.is_empty() {
+                "none".into()
+            } else {
+                robots.join(", ")
+            },
+        });
+    };
+    let first_ns = file.first_ns.unwrap_or(0);
+    let since_s = |t: u64| t.saturating_sub(first_ns) as f64 * 1e-9;
+    let at_ns = first_ns.saturating_add((at_s.max(0.0) * 1e9) as u64);
+    let Some((&stamp_ns, scan)) = channels.scans.range(..=at_ns).next_back() else {
+        let first = channels.scans.keys().next().copied().unwrap_or(0);
+        return Err(RecordedScanError::TooEarly {
+            path: path.to_path_buf(),
+            robot: robot.to_owned(),
+            at_s,
+            first_s: since_s(first),
+        });
+    };
+    let mut scan = scan.clone();
+    let decisions: Vec<(u64, DecisionPose)> = file.json(robot, "decision")?;
+    let decision = decisions.iter().find(|(_, d)| d.stamp_ns == stamp_ns);
+    let (odometry, pose_from) = match decision {
+        Some((_, d)) => {
+            // The angles as planned on: the message holds them as f32.
+            scan.angle_min_rad = d.scan_angle_min_rad;
+            scan.angle_increment_rad = d.scan_angle_increment_rad;
+            (d.odometry.odometry(), "decision")
+        }
+        None => {
+            let Some((&t, o)) = channels.odometry.range(..=stamp_ns).next_back() else {
+                return Err(RecordedScanError::NoPose {
+                    path: path.to_path_buf(),
+                    robot: robot.to_owned(),
+                    stamp_ns,
+                });
+            };
+            let odometry = Odometry {
+                pose: o.pose,
+                v_mps: o.v_mps,
+                omega_radps: o.omega_radps,
+                stamp_ns: t,
+            };
+            (odometry, "odom")
+        }
+    };
+    let mut mount_from = "default";
+    let mut mount = SensorMount::default();
+    for channel in ["agent", "planner"] {
+        if let Some((_, m)) = file.json::<MountRecord>(robot, channel)?.last() {
+            let [x, y, theta] = m.robot_from_sensor;
+            mount = SensorMount {
+                robot_from_sensor: Pose2::new(x, y, theta),
+            };
+            mount_from = channel;
+        }
+    }
+    Ok(RecordedScan {
+        scan,
+        world_from_robot: odometry.pose_at(stamp_ns),
+        mount,
+        stamp_ns,
+        at_s: since_s(stamp_ns),
+        pose_from,
+        mount_from,
+    })
+}
+
 /// Reads the input and runs perception on it.
 pub fn inspect(
     input: &InspectInput,
@@ -142,6 +293,19 @@ pub fn inspect(
     }
 }
 
+/// `inspect --mcap`: perception on the scan of `robot` at or just before `at_s` s after the
+/// recording's first message ([`recorded_scan`]), and which scan that was.
+pub fn inspect_recorded(
+    path: &Path,
+    robot: &str,
+    at_s: f64,
+    settings: &PerceptionSettings,
+) -> Result<(Percept, RecordedScan), InspectError> {
+    let r = recorded_scan(path, robot, at_s)?;
+    let percept = perceive_scan(&r.scan, &r.world_from_robot, &r.mount, settings)?;
+    Ok((percept, r))
+}
+
 /// Either error `inspect` can end in.
 #[derive(Debug, thiserror::Error)]
 pub enum InspectError {
@@ -149,6 +313,8 @@ pub enum InspectError {
     Input(#[from] InputError),
     #[error(transparent)]
     Perception(#[from] planner_core::perception::PerceptionError),
+    #[error(transparent)]
+    Recording(#[from] RecordedScanError),
 }
 
 /// The JSON `inspect` prints (DESIGN section 7), plus each model's coverage, the points and

@@ -105,6 +105,18 @@ pub(crate) struct OdometryRow {
     pub stamp_ns: u64,
 }
 
+impl OdometryRow {
+    /// The odometry the row was written from.
+    pub fn odometry(&self) -> Odometry {
+        Odometry {
+            pose: Pose2::new(self.x_m, self.y_m, self.theta_rad),
+            v_mps: self.v_mps,
+            omega_radps: self.omega_radps,
+            stamp_ns: self.stamp_ns,
+        }
+    }
+}
+
 #[derive(Debug, Serialize)]
 struct ModelRow {
     center: [f64; 2],

@@ -5,13 +5,13 @@
 //! machine replays them.
 
 use crate::record::{NeighbourRow, OdometryRow, PlanRecorder, PlannerRecord, StepRecord};
+use fleet_record::read::ReadError;
 use fleet_record::RecordError;
 use planner_core::perception::{ModelKind, PerceptionSettings};
 use planner_core::planner::{PlanError, RobotPlanner};
-use planner_core::safety::{Controller, Neighbour, Odometry, SafetySettings};
+use planner_core::safety::{Controller, Neighbour, SafetySettings};
 use proto::clock::NoClock;
 use proto::{LaserScan, Pose2};
-use ros_msgs::cdr::CdrMessage;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -19,20 +19,8 @@ use std::path::{Path, PathBuf};
 /// Why a recording could not be replayed, naming the file and what in it.
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
-    #[error("cannot read {path}: {source}")]
-    Read {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("{path} is not a readable MCAP file: {reason}")]
-    Mcap { path: PathBuf, reason: String },
-    #[error("{path}: {topic} at {stamp_ns} ns: {reason}")]
-    Message {
-        path: PathBuf,
-        topic: String,
-        stamp_ns: u64,
-        reason: String,
-    },
+    #[error(transparent)]
+    Read(#[from] ReadError),
     #[error("{path}: robot {robot} has no /{robot}/planner settings in this file (a file rotated out of a longer recording?): give --settings")]
     NoSettings { path: PathBuf, robot: String },
     #[error(
@@ -144,25 +132,20 @@ pub fn replay(
         let mut goal = None;
         for step in &part.steps {
             let Some(ros_scan) = part.scans.get(&step.stamp_ns) else {
-                return Err(ReplayError::Message {
+                return Err(ReadError::Message {
                     path: path.to_path_buf(),
                     topic: format!("/{robot}/scan"),
                     stamp_ns: step.stamp_ns,
                     reason: "no scan of this step's stamp".into(),
-                });
+                }
+                .into());
             };
             let scan = LaserScan {
                 angle_min_rad: step.scan_angle_min_rad,
                 angle_increment_rad: step.scan_angle_increment_rad,
                 ..ros_scan.clone()
             };
-            let o = &step.odometry;
-            let odometry = Odometry {
-                pose: Pose2::new(o.x_m, o.y_m, o.theta_rad),
-                v_mps: o.v_mps,
-                omega_radps: o.omega_radps,
-                stamp_ns: o.stamp_ns,
-            };
+            let odometry = step.odometry.odometry();
             let neighbours: Vec<Neighbour> = step
                 .neighbours
                 .iter()
@@ -226,55 +209,25 @@ pub fn replay(
     Ok(report)
 }
 
-/// Every robot's settings, scans and steps, in file order.
+/// Every robot's settings, scans and steps, in file order ([`fleet_record::read`]).
 fn read(path: &Path) -> Result<BTreeMap<String, RobotSteps>, ReplayError> {
-    let bytes = std::fs::read(path).map_err(|source| ReplayError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let mcap_error = |e: mcap::McapError| ReplayError::Mcap {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    };
+    let file = fleet_record::read::read(path)?;
     let mut robots: BTreeMap<String, RobotSteps> = BTreeMap::new();
-    for message in mcap::MessageStream::new(&bytes).map_err(mcap_error)? {
-        let message = message.map_err(mcap_error)?;
-        let topic = &message.channel.topic;
-        let Some((robot, channel)) = topic.strip_prefix('/').and_then(|t| t.split_once('/')) else {
+    for (robot, channels) in &file.robots {
+        let steps: Vec<(u64, RecordedStep)> = file.json(robot, "decision")?;
+        if steps.is_empty() {
             continue;
-        };
-        let bad = |reason: String| ReplayError::Message {
-            path: path.to_path_buf(),
-            topic: topic.clone(),
-            stamp_ns: message.log_time,
-            reason,
-        };
-        let part = robots.entry(robot.to_owned()).or_default();
-        match channel {
-            "planner" => {
-                part.settings =
-                    Some(serde_json::from_slice(&message.data).map_err(|e| bad(e.to_string()))?);
-            }
-            "decision" => {
-                part.steps
-                    .push(serde_json::from_slice(&message.data).map_err(|e| bad(e.to_string()))?);
-            }
-            "scan" => {
-                let s = ros_msgs::msgs::LaserScan::decode(&message.data)
-                    .map_err(|e| bad(e.to_string()))?;
-                let scan = LaserScan {
-                    angle_min_rad: f64::from(s.angle_min),
-                    angle_increment_rad: f64::from(s.angle_increment),
-                    range_min_m: s.range_min,
-                    range_max_m: s.range_max,
-                    ranges_m: s.ranges,
-                };
-                part.scans.insert(message.log_time, scan);
-            }
-            _ => {}
         }
+        let settings: Vec<(u64, PlannerRecord)> = file.json(robot, "planner")?;
+        robots.insert(
+            robot.clone(),
+            RobotSteps {
+                settings: settings.into_iter().last().map(|(_, s)| s),
+                scans: channels.scans.clone(),
+                steps: steps.into_iter().map(|(_, s)| s).collect(),
+            },
+        );
     }
-    robots.retain(|_, part| !part.steps.is_empty());
     if robots.is_empty() {
         return Err(ReplayError::Empty {
             path: path.to_path_buf(),

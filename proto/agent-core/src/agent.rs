@@ -10,8 +10,8 @@ use fleet_sim::sim::Simulator;
 use fleet_sim::world::World;
 use proto::clock::Clock;
 use proto::keys::Keys;
-use proto::msg::{self, BaseReport, Goal, Message, Odom, Scan};
-use proto::{LaserScan, Pose2, RobotId};
+use proto::msg::{self, BaseReport, Command, Goal, Message, Odom, Scan};
+use proto::{LaserScan, PlannerId, Pose2, RobotId};
 use serde::Deserialize;
 use std::collections::VecDeque;
 use std::future::Future;
@@ -426,6 +426,86 @@ impl RobotLink {
     }
 }
 
+/// What the agent loop did, told as it happens to an [`AgentObserver`] (a recorder).
+#[derive(Clone, Copy, Debug)]
+pub enum AgentEvent<'a> {
+    /// Odometry published, stamped `stamp_ns` (robot clock). A scan's own odometry comes
+    /// first, of the same stamp.
+    Odometry {
+        seq: u64,
+        stamp_ns: u64,
+        odom: &'a OdomReading,
+    },
+    /// A scan published, stamped `stamp_ns` (robot clock).
+    Scan {
+        seq: u64,
+        stamp_ns: u64,
+        scan: &'a LaserScan,
+        lidar_fault: Option<&'a str>,
+    },
+    /// A frame arrived on the command key, and what the gate did with it.
+    Command(CommandEvent<'a>),
+    /// The velocity given to the base changed, for `cause`.
+    Velocity {
+        stamp_ns: u64,
+        v_mps: f64,
+        omega_radps: f64,
+        cause: VelocityCause,
+    },
+}
+
+/// A frame on the command key and the gate's verdict on it.
+#[derive(Clone, Copy, Debug)]
+pub struct CommandEvent<'a> {
+    /// When it arrived, robot clock, ns.
+    pub received_ns: u64,
+    /// `None`: the frame did not decode as a command (counted as `undecodable`).
+    pub command: Option<&'a Command>,
+    /// `None` with `command`.
+    pub verdict: Option<Verdict>,
+    /// The velocity given to the base once the gate had judged it.
+    pub v_mps: f64,
+    pub omega_radps: f64,
+    /// The planner the gate follows after it.
+    pub following: Option<&'a PlannerId>,
+}
+
+/// Why the velocity given to the base changed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VelocityCause {
+    /// A command was applied.
+    Command,
+    /// The hold ran out with no fresh command: the robot stops.
+    WatchdogStop,
+    /// The agent is leaving: the robot stops.
+    Shutdown,
+}
+
+impl VelocityCause {
+    /// `command`, `watchdog_stop` or `shutdown`.
+    pub fn name(self) -> &'static str {
+        match self {
+            VelocityCause::Command => "command",
+            VelocityCause::WatchdogStop => "watchdog_stop",
+            VelocityCause::Shutdown => "shutdown",
+        }
+    }
+}
+
+/// Told every [`AgentEvent`] of the loop, on the loop's task: it must return at once (a
+/// recorder hands the event to a thread of its own), or it delays the control loop.
+pub trait AgentObserver: Send + Sync {
+    fn on_event(&self, event: &AgentEvent<'_>);
+}
+
+/// The observer of [`run_agent`]: none.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoObserver;
+
+impl AgentObserver for NoObserver {
+    fn on_event(&self, _: &AgentEvent<'_>) {}
+}
+
 /// Runs the agent of `robot` on `session` until `shutdown` resolves, then stops the robot.
 ///
 /// `goal` is the robot's starting mission (seq 0): any goal an operator sends is newer.
@@ -439,6 +519,33 @@ pub async fn run_agent(
     goal: Option<[f64; 2]>,
     stats: Arc<Mutex<AgentStats>>,
     shutdown: impl Future<Output = ()>,
+) -> Result<AgentStats, AgentError> {
+    run_agent_observed(
+        session,
+        robot,
+        driver,
+        settings,
+        clock,
+        goal,
+        stats,
+        shutdown,
+        &NoObserver,
+    )
+    .await
+}
+
+/// [`run_agent`], telling `observer` every scan, odometry, command and velocity change.
+#[allow(clippy::too_many_arguments)]
+pub async fn run_agent_observed(
+    session: &zenoh::Session,
+    robot: RobotId,
+    driver: &mut dyn Driver,
+    settings: &AgentSettings,
+    clock: &dyn Clock,
+    goal: Option<[f64; 2]>,
+    stats: Arc<Mutex<AgentStats>>,
+    shutdown: impl Future<Output = ()>,
+    observer: &dyn AgentObserver,
 ) -> Result<AgentStats, AgentError> {
     let keys = Keys::new(&settings.prefix).map_err(|e| TransportError::Setting {
         field: "prefix",
@@ -489,13 +596,18 @@ pub async fn run_agent(
                 let Ok(sample) = sample else { break };
                 let now_ns = clock.now_ns();
                 let mut latency_ns = None;
-                let switches = gate.stats().planner_switches;
-                let verdict = match msg::decode(&sample.payload().to_bytes()) {
-                    Ok(Message::Command(cmd)) => {
+                let (switches, stops) =
+                    (gate.stats().planner_switches, gate.stats().watchdog_stops);
+                let command = match msg::decode(&sample.payload().to_bytes()) {
+                    Ok(Message::Command(cmd)) => Some(cmd),
+                    _ => None,
+                };
+                let verdict = match &command {
+                    Some(cmd) => {
                         latency_ns = Some(now_ns.saturating_sub(cmd.scan_stamp_ns));
-                        Some(gate.offer(&cmd, now_ns))
+                        Some(gate.offer(cmd, now_ns))
                     }
-                    _ => {
+                    None => {
                         gate.note_undecodable();
                         None
                     }
@@ -513,6 +625,27 @@ pub async fn run_agent(
                 }
                 let (v, omega) = gate.velocity(now_ns);
                 driver.set_velocity(v, omega, now_ns)?;
+                observer.on_event(&AgentEvent::Command(CommandEvent {
+                    received_ns: now_ns,
+                    command: command.as_ref(),
+                    verdict,
+                    v_mps: v,
+                    omega_radps: omega,
+                    following: gate.following(),
+                }));
+                let cause = if verdict == Some(Verdict::Applied) {
+                    Some(VelocityCause::Command)
+                } else {
+                    (gate.stats().watchdog_stops != stops).then_some(VelocityCause::WatchdogStop)
+                };
+                if let Some(cause) = cause {
+                    observer.on_event(&AgentEvent::Velocity {
+                        stamp_ns: now_ns,
+                        v_mps: v,
+                        omega_radps: omega,
+                        cause,
+                    });
+                }
                 let mut st = lock_unpoisoned(&stats);
                 st.gate = gate.stats();
                 st.velocity = (v, omega);
@@ -566,6 +699,11 @@ pub async fn run_agent(
                     &odom_message(&robot, odom_seq, now_ns, &odom, driver.base_report()),
                 )
                 .await;
+                observer.on_event(&AgentEvent::Odometry {
+                    seq: odom_seq,
+                    stamp_ns: now_ns,
+                    odom: &odom,
+                });
                 odom_seq += 1;
                 next_odom_ns = now_ns + odom_period_ns;
                 let frame = Message::Scan(Scan {
@@ -579,6 +717,14 @@ pub async fn run_agent(
                 // Before the put: an answer can come back before the put returns.
                 gate.published(scan_seq);
                 publish(scan_pub, &frame).await;
+                if let Message::Scan(s) = &frame {
+                    observer.on_event(&AgentEvent::Scan {
+                        seq: scan_seq,
+                        stamp_ns: now_ns,
+                        scan: &s.scan,
+                        lidar_fault: s.lidar_fault.as_deref(),
+                    });
+                }
                 scan_seq += 1;
             } else if now_ns >= next_odom_ns {
                 publish(
@@ -586,6 +732,11 @@ pub async fn run_agent(
                     &odom_message(&robot, odom_seq, now_ns, &odom, driver.base_report()),
                 )
                 .await;
+                observer.on_event(&AgentEvent::Odometry {
+                    seq: odom_seq,
+                    stamp_ns: now_ns,
+                    odom: &odom,
+                });
                 odom_seq += 1;
                 next_odom_ns = now_ns + odom_period_ns;
             }
@@ -599,8 +750,17 @@ pub async fn run_agent(
                 publish(goal_pub, &frame).await;
                 next_goal_ns = now_ns + goal_period_ns;
             }
+            let stops = gate.stats().watchdog_stops;
             let (v, omega) = gate.velocity(now_ns);
             driver.set_velocity(v, omega, now_ns)?;
+            if gate.stats().watchdog_stops != stops {
+                observer.on_event(&AgentEvent::Velocity {
+                    stamp_ns: now_ns,
+                    v_mps: v,
+                    omega_radps: omega,
+                    cause: VelocityCause::WatchdogStop,
+                });
+            }
             let mut st = lock_unpoisoned(&stats);
             if st.gate.watchdog_stops != gate.stats().watchdog_stops {
                 tracing::warn!(%robot, "no fresh command within the hold time: robot stopped");
@@ -613,8 +773,15 @@ pub async fn run_agent(
             st.goal = held_goal.map(|g| g.xy);
         }
     }
-    driver.stop(clock.now_ns())?;
+    let now_ns = clock.now_ns();
+    driver.stop(now_ns)?;
     guard.done = true;
+    observer.on_event(&AgentEvent::Velocity {
+        stamp_ns: now_ns,
+        v_mps: 0.0,
+        omega_radps: 0.0,
+        cause: VelocityCause::Shutdown,
+    });
     let mut st = lock_unpoisoned(&stats);
     st.velocity = (0.0, 0.0);
     st.gate = gate.stats();

@@ -38,6 +38,26 @@ pub enum Verdict {
     OtherPlanner,
 }
 
+impl Verdict {
+    /// The verdict's name in logs and recordings: `applied`, `late`, `stale`, `duplicate`,
+    /// `wrong_robot`, `invalid`, `other_run`, `unpublished`, `too_old`, `other_planner` (the
+    /// [`GateStats`] field that counts it).
+    pub fn name(self) -> &'static str {
+        match self {
+            Verdict::Applied => "applied",
+            Verdict::Late => "late",
+            Verdict::Stale => "stale",
+            Verdict::Duplicate => "duplicate",
+            Verdict::WrongRobot => "wrong_robot",
+            Verdict::Invalid => "invalid",
+            Verdict::OtherRun => "other_run",
+            Verdict::Unpublished => "unpublished",
+            Verdict::TooOld => "too_old",
+            Verdict::OtherPlanner => "other_planner",
+        }
+    }
+}
+
 /// Counts of everything the gate saw, for logs and tests.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct GateStats {

@@ -7,8 +7,10 @@
 //! decision is JSON with a JSON schema. Chunks are zstd-compressed. Log and publish times are
 //! the stamp of what the message describes (the robot's clock or the simulation's), ns.
 //!
-//! [`ros`] turns the project's own types into the ROS messages the channels carry.
+//! [`ros`] turns the project's own types into the ROS messages the channels carry, and
+//! [`read`] reads a file back.
 
+pub mod read;
 pub mod ros;
 
 use mcap::records::MessageHeader;
@@ -38,6 +40,8 @@ pub enum RecordError {
     Json { topic: String, reason: String },
     #[error("no ros2msg schema for {type_name}: ros_msgs::schema does not define it")]
     NoSchema { type_name: &'static str },
+    #[error("a recording's files must be a positive number of MiB, got {mib}")]
+    MaxSize { mib: f64 },
 }
 
 /// How a recording is written.
@@ -47,8 +51,27 @@ pub struct RecordOptions {
     pub max_file_bytes: Option<u64>,
 }
 
+impl RecordOptions {
+    /// Files of at most `mib` MiB each (`--record-max-mib`); refused unless a positive number.
+    pub fn of_mib(mib: f64) -> Result<Self, RecordError> {
+        if !(mib.is_finite() && mib > 0.0) {
+            return Err(RecordError::MaxSize { mib });
+        }
+        Ok(Self {
+            max_file_bytes: Some((mib * 1024.0 * 1024.0) as u64),
+        })
+    }
+}
+
 /// The chunk size: small enough that rotation by size lands within a chunk of the limit.
 const CHUNK_BYTES: u64 = 256 * 1024;
+
+/// The chunk size for files of at most `max_file_bytes`: [`CHUNK_BYTES`], or a quarter of a
+/// smaller limit, so that a small limit still rotates within a quarter of itself (chunks are
+/// counted when written whole).
+fn chunk_bytes(max_file_bytes: Option<u64>) -> u64 {
+    max_file_bytes.map_or(CHUNK_BYTES, |max| (max / 4).clamp(1024, CHUNK_BYTES))
+}
 
 /// A `Write + Seek` that counts what reached the file, for rotation by size.
 struct Counted {
@@ -89,7 +112,7 @@ struct OpenFile {
 }
 
 impl OpenFile {
-    fn create(path: PathBuf) -> Result<Self, RecordError> {
+    fn create(path: PathBuf, chunk_bytes: u64) -> Result<Self, RecordError> {
         let file = File::create(&path).map_err(|source| RecordError::Create {
             path: path.clone(),
             source,
@@ -104,7 +127,7 @@ impl OpenFile {
             .library(concat!("fleet-record/", env!("CARGO_PKG_VERSION")))
             .compression(Some(Compression::Zstd))
             .compression_level(1)
-            .chunk_size(Some(CHUNK_BYTES))
+            .chunk_size(Some(chunk_bytes))
             .create(counted)
             .map_err(|source| RecordError::Write {
                 path: path.clone(),
@@ -212,7 +235,10 @@ impl std::fmt::Debug for Recording {
 impl Recording {
     /// Starts a recording at `path` (its rotated files beside it, numbered).
     pub fn create(path: &Path, options: RecordOptions) -> Result<Self, RecordError> {
-        let current = Some(OpenFile::create(path.to_path_buf())?);
+        let current = Some(OpenFile::create(
+            path.to_path_buf(),
+            chunk_bytes(options.max_file_bytes),
+        )?);
         Ok(Self {
             first_path: path.to_path_buf(),
             options,
@@ -248,7 +274,10 @@ impl Recording {
         }
         if self.current.is_none() {
             let path = self.nth_path(self.files.len());
-            self.current = Some(OpenFile::create(path)?);
+            self.current = Some(OpenFile::create(
+                path,
+                chunk_bytes(self.options.max_file_bytes),
+            )?);
         }
         Ok(self.current.as_mut().expect("opened above"))
     }

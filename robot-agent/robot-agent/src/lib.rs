@@ -3,12 +3,14 @@
 //! hardware driver: a robot's own ROS 2 graph ([`ros2`]) or a bare TurtleBot3's serial ports
 //! ([`tb3`]), or the simulator's. [`base`] describes the robot base a hardware driver drives;
 //! [`settings`] is `agent.toml`, [`overrides`] how command-line flags override it, [`drivers`]
-//! which driver opens on what, and [`summary`] what the binary prints when it exits.
+//! which driver opens on what, [`summary`] what the binary prints when it exits, and
+//! [`record`] what `run --record` writes.
 
 pub use agent_core::{agent, gate};
 pub mod base;
 pub mod drivers;
 pub mod overrides;
+pub mod record;
 pub mod ros2;
 pub mod settings;
 pub mod summary;

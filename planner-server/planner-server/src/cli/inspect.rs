@@ -7,7 +7,7 @@ use fleet_glue::choice::choice;
 use planner_core::perception::{
     DbscanSettings, ModelKind, ModelSettings, PerceptionSettings, PieceSettings,
 };
-use planner_server::inspect::{inspect, InspectInput, InspectReport};
+use planner_server::inspect::{inspect, inspect_recorded, InspectInput, InspectReport};
 use std::path::PathBuf;
 
 #[derive(Args, Debug)]
@@ -16,15 +16,27 @@ pub struct InspectArgs {
     #[arg(
         long,
         value_name = "FILE.csv",
-        conflicts_with = "scan",
-        required_unless_present = "scan"
+        conflicts_with_all = ["scan", "mcap"],
+        required_unless_present_any = ["scan", "mcap"]
     )]
     points: Option<PathBuf>,
     /// A scan file: JSON with angle_min, angle_increment (rad), range_min, range_max (m),
     /// ranges (m; 0.0 or null for no return), optional pose [x, y, theta] of the robot in the
     /// world and sensor_offset [x, y, yaw] of the LiDAR on the robot.
-    #[arg(long, value_name = "FILE.json")]
+    #[arg(long, value_name = "FILE.json", conflicts_with = "mcap")]
     scan: Option<PathBuf>,
+    /// A recording (MCAP, from `--record` of `planner-server` or `robot-agent run`): inspect
+    /// the scan of --robot at or just before --at, with the pose and LiDAR mount recorded
+    /// with it. The output's `recorded_scan` says which scan it was.
+    #[arg(long, value_name = "FILE.mcap", requires_all = ["robot", "at"])]
+    mcap: Option<PathBuf>,
+    /// With --mcap: the robot whose scan to inspect.
+    #[arg(long, value_name = "ID", requires = "mcap")]
+    robot: Option<String>,
+    /// With --mcap: seconds after the recording's first message; the robot's scan at or just
+    /// before it is taken.
+    #[arg(long, value_name = "SECONDS", requires = "mcap")]
+    at: Option<f64>,
     /// DBSCAN neighbourhood radius in metres (> 0). Points closer than this are neighbours.
     /// Raise it if one obstacle splits into several clusters; lower it if two obstacles merge.
     #[arg(long, default_value_t = DbscanSettings::default().eps_m, value_parser = positive_m, allow_hyphen_values = true)]
@@ -86,19 +98,33 @@ pub fn run(args: InspectArgs) -> Result<()> {
         ..PerceptionSettings::default()
     };
     settings.validate()?;
-    let input = match (args.points, args.scan) {
-        (Some(p), _) => InspectInput::Points(p),
-        (None, Some(s)) => InspectInput::Scan(s),
-        (None, None) => anyhow::bail!("give --points FILE.csv or --scan FILE.json"),
+    let (percept, recorded) = match (args.points, args.scan, args.mcap) {
+        (Some(p), _, _) => (inspect(&InspectInput::Points(p), &settings)?, None),
+        (None, Some(s), _) => (inspect(&InspectInput::Scan(s), &settings)?, None),
+        (None, None, Some(m)) => {
+            let (robot, at_s) = (args.robot.unwrap_or_default(), args.at.unwrap_or(0.0));
+            anyhow::ensure!(
+                at_s.is_finite() && at_s >= 0.0,
+                "--at must be a number of seconds >= 0, got {at_s}"
+            );
+            let (percept, r) = inspect_recorded(&m, &robot, at_s, &settings)?;
+            tracing::info!(robot, at_s = r.at_s, stamp_ns = r.stamp_ns, "recorded scan");
+            (percept, Some(r))
+        }
+        (None, None, None) => {
+            anyhow::bail!("give --points FILE.csv, --scan FILE.json or --mcap FILE.mcap")
+        }
     };
-    let percept = inspect(&input, &settings)?;
     tracing::info!(
         points = percept.points.len(),
         clusters = percept.clusters.len(),
         noise = percept.labels.iter().filter(|&&l| l < 0).count(),
         "inspected"
     );
-    let report = InspectReport::new(&percept, &settings);
+    let mut report = serde_json::to_value(InspectReport::new(&percept, &settings))?;
+    if let (Some(r), Some(o)) = (recorded, report.as_object_mut()) {
+        o.insert("recorded_scan".into(), serde_json::to_value(r)?);
+    }
     let json = if args.compact {
         serde_json::to_string(&report)
     } else {

@@ -1,13 +1,79 @@
-//! Flags more than one subcommand takes: where the robot's ROS 2 graph is (`run` and
-//! `tb3-sim`), and the parser of `--lidar-model` (`run`, `tb3-sim`, `tb3-emulate`).
+//! Flags more than one subcommand takes: the hardware a driver opens, its settings file and
+//! the flags over it (`run` and `scan`), where the robot's ROS 2 graph is (those and
+//! `tb3-sim`), and the parser of `--lidar-model` (`run`, `scan`, `tb3-sim`, `tb3-emulate`).
 
 use clap::builder::{PossibleValue, TypedValueParser};
 use fleet_glue::choice::choice;
+use fleet_glue::flags::parse_pose;
 use proto::lidar::LidarModel;
-use robot_agent::overrides::GraphOverrides;
+use proto::Pose2;
+use robot_agent::overrides::{AgentOverrides, GraphOverrides};
 use robot_agent::ros2::graph::Distro;
 use robot_agent::ros2::link::Transport;
 use std::ffi::OsStr;
+use std::path::{Path, PathBuf};
+
+/// What the ros2 and tb3 drivers open, for `run` and `scan`: the settings file and the flags
+/// that override its `[base]`, `[ros2]` and `[tb3]` tables.
+#[derive(clap::Args, Debug, Default)]
+pub struct DriverArgs {
+    /// Agent settings (TOML, see deploy/agent.toml); flags override them.
+    #[arg(long, value_name = "FILE.toml")]
+    settings: Option<PathBuf>,
+    /// ros2 and tb3 drivers: where the robot's odometry frame sits in the fleet's world frame, i.e.
+    /// the robot's world pose when its odometry read zero, `X,Y,THETA` (m, m, rad)
+    /// [default: 0,0,0].
+    #[arg(long, value_name = "X,Y,THETA", value_parser = parse_pose, allow_hyphen_values = true)]
+    initial_pose: Option<Pose2>,
+    /// ros2 and tb3 drivers: the LiDAR's pose on the robot, `X,Y,YAW` (m, m, rad) [default: the
+    /// Burger's base_scan, -0.032,0,0].
+    #[arg(long, value_name = "X,Y,YAW", value_parser = parse_pose, allow_hyphen_values = true)]
+    lidar_mount: Option<Pose2>,
+    #[command(flatten)]
+    ros: RosArgs,
+    #[command(flatten)]
+    tb3: Tb3Args,
+}
+
+impl DriverArgs {
+    /// `--settings`.
+    pub fn settings(&self) -> Option<&Path> {
+        self.settings.as_deref()
+    }
+
+    /// The flags given, as overrides of `agent.toml` (none of its top-level keys).
+    pub fn overrides(&self) -> AgentOverrides {
+        AgentOverrides {
+            prefix: None,
+            hold_ms: None,
+            initial_pose: self.initial_pose,
+            lidar_mount: self.lidar_mount,
+            ros2: self.ros.overrides(),
+            opencr: self.tb3.opencr.clone(),
+            lidar: self.tb3.lidar.clone(),
+            lidar_model: self.tb3.lidar_model,
+        }
+    }
+}
+
+/// Where a bare TurtleBot3's devices are; each flag overrides the `[tb3]` table of --settings.
+#[derive(clap::Args, Debug, Default)]
+pub struct Tb3Args {
+    /// tb3 driver: the OpenCR board's serial device [default: /dev/ttyACM0].
+    #[arg(long, value_name = "PATH")]
+    opencr: Option<String>,
+    /// tb3 driver: the LiDAR's serial device [default: /dev/ttyUSB0].
+    #[arg(long, value_name = "PATH")]
+    lidar: Option<String>,
+    /// The robot's LiDAR: `lds-01`, `lds-02` or `lds-03` (`lds01` etc. also). Every scan then
+    /// goes to the planner with the model's rated range window (LDS-01 0.12-3.5 m, LDS-02
+    /// 0.16-8.0 m, LDS-03 0.05-12 m), returns outside it dropped as no returns, rather than
+    /// the window the vendor's driver writes (LDS-02 0.0-100.0, which hides its 0.16 m blind
+    /// zone). tb3 driver: also the serial protocol to decode [default: lds-01]. ros2 driver:
+    /// optional; without it scans keep the window their ROS driver wrote [default: none].
+    #[arg(long, value_name = "MODEL", value_parser = lidar_model(), hide_possible_values = true)]
+    lidar_model: Option<LidarModel>,
+}
 
 /// Where the robot's ROS 2 graph is; each flag overrides the `[ros2]` table of --settings.
 #[derive(clap::Args, Debug, Default)]

@@ -27,8 +27,9 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Capture one LiDAR scan from the simulated driver and write it as a scan file (JSON),
-    /// the format `planner-server inspect --scan` reads.
+    /// Capture one LiDAR scan, from the simulator or a real robot's driver (--driver ros2 or
+    /// tb3, with run's connection flags), and the pose it was taken at; write them as a scan
+    /// file (JSON), the format `planner-server inspect --scan` reads.
     Scan(scan::ScanArgs),
     /// Run the agent: publish scans and odometry, apply fresh commands, stop the robot
     /// when they stop coming. Runs until Ctrl-C or SIGTERM.

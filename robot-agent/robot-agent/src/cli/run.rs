@@ -1,40 +1,22 @@
 //! `robot-agent run`: the agent's loop over the driver `--driver` names, until Ctrl-C or
 //! SIGTERM, then the exit summary.
 
-use super::args::{lidar_model, RosArgs};
+use super::args::DriverArgs;
 use anyhow::{Context, Result};
 use fleet_glue::choice::choice;
-use fleet_glue::flags::{parse_pose, parse_xy};
+use fleet_glue::flags::parse_xy;
 use fleet_glue::ZenohArgs;
+use fleet_record::RecordOptions;
 use fleet_sim::world::World;
 use proto::clock::MonotonicClock;
-use proto::lidar::LidarModel;
-use proto::{Pose2, RobotId};
-use robot_agent::agent::{self, AgentStats};
+use proto::RobotId;
+use robot_agent::agent::{self, AgentObserver, AgentStats, NoObserver};
 use robot_agent::drivers::{DriverKind, OpenDriver, SimWorld};
 use robot_agent::overrides::{self, AgentOverrides};
+use robot_agent::record::{AgentRecord, AgentRecorder};
 use robot_agent::summary::RunSummary;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
-
-/// Where a bare TurtleBot3's devices are; each flag overrides the `[tb3]` table of --settings.
-#[derive(clap::Args, Debug, Default)]
-pub struct Tb3Args {
-    /// tb3 driver: the OpenCR board's serial device [default: /dev/ttyACM0].
-    #[arg(long, value_name = "PATH")]
-    opencr: Option<String>,
-    /// tb3 driver: the LiDAR's serial device [default: /dev/ttyUSB0].
-    #[arg(long, value_name = "PATH")]
-    lidar: Option<String>,
-    /// The robot's LiDAR: `lds-01`, `lds-02` or `lds-03` (`lds01` etc. also). Every scan then
-    /// goes to the planner with the model's rated range window (LDS-01 0.12-3.5 m, LDS-02
-    /// 0.16-8.0 m, LDS-03 0.05-12 m), returns outside it dropped as no returns, rather than
-    /// the window the vendor's driver writes (LDS-02 0.0-100.0, which hides its 0.16 m blind
-    /// zone). tb3 driver: also the serial protocol to decode [default: lds-01]. ros2 driver:
-    /// optional; without it scans keep the window their ROS driver wrote [default: none].
-    #[arg(long, value_name = "MODEL", value_parser = lidar_model(), hide_possible_values = true)]
-    lidar_model: Option<LidarModel>,
-}
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
@@ -52,9 +34,6 @@ pub struct RunArgs {
     /// robot re-announces it so that a restarted planner picks it up.
     #[arg(long, value_name = "X,Y", value_parser = parse_xy, allow_hyphen_values = true)]
     goal: Option<[f64; 2]>,
-    /// Agent settings (TOML, see deploy/agent.toml); flags override them.
-    #[arg(long, value_name = "FILE.toml")]
-    settings: Option<PathBuf>,
     /// Key prefix of the fleet [default: fleet].
     #[arg(long)]
     prefix: Option<String>,
@@ -64,24 +43,24 @@ pub struct RunArgs {
     /// Seed of the simulated LiDAR noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// ros2 and tb3 drivers: where the robot's odometry frame sits in the fleet's world frame, i.e.
-    /// the robot's world pose when its odometry read zero, `X,Y,THETA` (m, m, rad)
-    /// [default: 0,0,0].
-    #[arg(long, value_name = "X,Y,THETA", value_parser = parse_pose, allow_hyphen_values = true)]
-    initial_pose: Option<Pose2>,
-    /// ros2 and tb3 drivers: the LiDAR's pose on the robot, `X,Y,YAW` (m, m, rad) [default: the
-    /// Burger's base_scan, -0.032,0,0].
-    #[arg(long, value_name = "X,Y,YAW", value_parser = parse_pose, allow_hyphen_values = true)]
-    lidar_mount: Option<Pose2>,
     #[command(flatten)]
-    ros: RosArgs,
-    #[command(flatten)]
-    tb3: Tb3Args,
+    hardware: DriverArgs,
     /// Print the exit summary as JSON (one object: the counts, the latency, and with
     /// --driver ros2 the ROS counters under `ros2`, with --driver tb3 the board's and the
     /// LiDAR's under `tb3`).
     #[arg(long)]
     json: bool,
+    /// Record what the robot saw and did to FILE (MCAP, ROS 2 types, for Foxglove, `ros2 bag`
+    /// or `planner-server inspect --mcap`): every scan and odometry published, /tf, the
+    /// velocity given to the base (`cmd_vel`), and per command received the gate's verdict
+    /// (`gate`, JSON). Written on a thread of its own, never waited for by the control loop;
+    /// finished cleanly on Ctrl-C or SIGTERM.
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
+    /// With --record: start a new file (FILE-0001.mcap, ...) once one reaches this many MiB,
+    /// as `planner-server serve --record` does [default: 512].
+    #[arg(long, value_name = "MIB", requires = "record", default_value_t = 512.0)]
+    record_max_mib: f64,
     #[command(flatten)]
     zenoh: ZenohArgs,
 }
@@ -92,18 +71,13 @@ impl RunArgs {
         AgentOverrides {
             prefix: self.prefix.clone(),
             hold_ms: self.hold_ms,
-            initial_pose: self.initial_pose,
-            lidar_mount: self.lidar_mount,
-            ros2: self.ros.overrides(),
-            opencr: self.tb3.opencr.clone(),
-            lidar: self.tb3.lidar.clone(),
-            lidar_model: self.tb3.lidar_model,
+            ..self.hardware.overrides()
         }
     }
 }
 
 pub fn run(args: RunArgs) -> Result<()> {
-    let settings = overrides::agent_file(args.settings.as_deref(), &args.overrides())?;
+    let settings = overrides::agent_file(args.hardware.settings(), &args.overrides())?;
     let robot =
         RobotId::new(args.robot.clone()).with_context(|| format!("--robot `{}`", args.robot))?;
     // A robot's credentials let it use only its own keys: under another robot's, every frame
@@ -131,11 +105,36 @@ pub fn run(args: RunArgs) -> Result<()> {
             .as_ref()
             .zip(args.world.as_deref())
             .map(|(world, path)| SimWorld { world, path });
+        let recorder = match &args.record {
+            None => None,
+            Some(path) => {
+                let options =
+                    RecordOptions::of_mib(args.record_max_mib).context("--record-max-mib")?;
+                // Every driver hands its scans over as seen from the Burger's base_scan
+                // (`base::LidarMount::reexpress`), whatever --lidar-mount says.
+                let m = proto::burger::ROBOT_FROM_SENSOR;
+                let header = AgentRecord {
+                    robot: robot.to_string(),
+                    driver: args.driver.to_string(),
+                    hold_ms: settings.agent.hold_ms,
+                    max_command_age_ms: settings.agent.max_command_age_ms,
+                    robot_from_sensor: [m.x_m, m.y_m, m.theta_rad],
+                };
+                Some(
+                    AgentRecorder::start(path, options, &header)
+                        .with_context(|| format!("--record {}", path.display()))?,
+                )
+            }
+        };
         let mut driver = OpenDriver::open(args.driver, &settings, &robot, sim, args.seed).await?;
         let session = args.zenoh.open().await?;
         let stats = Arc::new(Mutex::new(AgentStats::default()));
         let clock = MonotonicClock::starting_now();
-        let report = agent::run_agent(
+        let observer: &dyn AgentObserver = match &recorder {
+            Some(r) => r,
+            None => &NoObserver,
+        };
+        let report = agent::run_agent_observed(
             &session,
             robot.clone(),
             driver.driver(),
@@ -144,11 +143,21 @@ pub fn run(args: RunArgs) -> Result<()> {
             goal,
             stats,
             fleet_glue::shutdown_signal(),
+            observer,
         )
-        .await?;
+        .await;
+        // Finished whatever ended the loop, so that the file is readable.
+        let recording = match recorder.map(AgentRecorder::finish).transpose() {
+            Ok(r) => r,
+            Err(e) => {
+                tracing::error!(error = %e, "--record: the recording is incomplete");
+                None
+            }
+        };
+        let report = report?;
         let agent_summary = report.summary(&robot);
         let (counters, ros_session) = driver.finish();
-        let summary = RunSummary::new(agent_summary, counters);
+        let summary = RunSummary::new(agent_summary, counters).with_recording(recording);
         if args.json {
             println!("{}", summary.to_json()?);
         } else {

@@ -4,6 +4,7 @@
 //! numbers are kept here, one function each, and pinned by the tests below.
 
 use crate::drivers::DriverCounters;
+use crate::record::RecordSummary;
 use crate::ros2::driver::Ros2Stats;
 use crate::ros2::tb3_sim::Tb3SimStats;
 use crate::tb3::driver::Tb3Stats;
@@ -18,6 +19,8 @@ pub struct RunSummary {
     pub ros2: Option<Ros2Stats>,
     /// The tb3 driver's counters, with `--driver tb3`.
     pub tb3: Option<Tb3Stats>,
+    /// What `--record` wrote.
+    pub recording: Option<RecordSummary>,
 }
 
 impl RunSummary {
@@ -26,7 +29,13 @@ impl RunSummary {
             agent,
             ros2: driver.ros2,
             tb3: driver.tb3,
+            recording: None,
         }
+    }
+
+    /// With what `--record` wrote: one more line, or `recording` in the JSON.
+    pub fn with_recording(self, recording: Option<RecordSummary>) -> Self {
+        Self { recording, ..self }
     }
 
     /// The text summary: the agent's two lines, then one line per driver counters present.
@@ -35,11 +44,12 @@ impl RunSummary {
         let mut lines = agent_lines(&self.agent).to_vec();
         lines.extend(self.ros2.as_ref().map(|r| ros2_line(robot, r)));
         lines.extend(self.tb3.as_ref().map(|t| tb3_line(robot, t)));
+        lines.extend(self.recording.as_ref().map(|r| record_line(robot, r)));
         lines
     }
 
     /// The `--json` summary: [`AgentSummary`]'s fields, and the driver's counters under
-    /// `ros2` or `tb3`.
+    /// `ros2` or `tb3`, and what `--record` wrote under `recording`.
     pub fn to_json(&self) -> serde_json::Result<serde_json::Value> {
         let mut v = serde_json::to_value(&self.agent)?;
         if let (Some(r), Some(o)) = (&self.ros2, v.as_object_mut()) {
@@ -47,6 +57,9 @@ impl RunSummary {
         }
         if let (Some(t), Some(o)) = (&self.tb3, v.as_object_mut()) {
             o.insert("tb3".into(), serde_json::to_value(t)?);
+        }
+        if let (Some(r), Some(o)) = (&self.recording, v.as_object_mut()) {
+            o.insert("recording".into(), serde_json::to_value(r)?);
         }
         Ok(v)
     }
@@ -118,6 +131,24 @@ pub fn tb3_line(robot: &str, t: &Tb3Stats) -> String {
         l.bytes_skipped,
         t.scans_without_odometry,
         last_problem(&t.last_problem)
+    )
+}
+
+/// `--record`'s line: the messages and files written, what the loop dropped and what handing
+/// the events over cost it.
+pub fn record_line(robot: &str, r: &RecordSummary) -> String {
+    let files: Vec<String> = r.files.iter().map(|p| p.display().to_string()).collect();
+    let per_event_us = if r.events > 0 {
+        r.loop_cost_total_us / r.events as f64
+    } else {
+        0.0
+    };
+    format!(
+        "{robot}: recorded {} messages in {} ({} events dropped); the loop spent {per_event_us:.1} µs per event on it (max {:.1} µs)",
+        r.messages,
+        files.join(", "),
+        r.dropped,
+        r.loop_cost_max_us
     )
 }
 
