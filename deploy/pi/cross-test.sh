@@ -16,7 +16,8 @@
 #     `robot-agent run --driver sim` on the built-in `paper` world under
 #     `qemu-aarch64 -L /usr/aarch64-linux-gnu` as its client, polls `planner-server status
 #     --json` until tb3_0 is at its goal (TIMEOUT_S, default 120 s: qemu is slow), then
-#     SIGTERMs the agent (it stops the robot and prints its summary) and the planner.
+#     SIGTERMs the agent (it stops the robot and prints its summary) and the planner. The
+#     agent records its run (`--record`): its summary must count messages and drop none.
 # It fails, naming what failed, if a build fails, the planner does not come up, the goal is not
 # reached in time, the agent exits non-zero (or not within 20 s of SIGTERM), or its summary
 # reports 0 commands applied. It prints the binary's size next to the x86 release build's and
@@ -177,6 +178,7 @@ echo "cross-test: planner $id listening on tcp/127.0.0.1:$port"
 
 t_run=$(now)
 qemu-aarch64 -L "$sysroot" "$pi_bin" run --driver sim --world "$world" --robot "$robot" --json \
+    --record "$out/agent.mcap" \
     "${zflags[@]}" -e "tcp/127.0.0.1:$port" >"$out/agent.json" 2>"$out/agent.log" &
 agent_pid=$!
 reached=
@@ -221,6 +223,15 @@ applied=$(python3 -c 'import json, sys; print(json.load(sys.stdin)["gate"]["appl
     <"$out/agent.json" 2>/dev/null || true)
 [ -n "$applied" ] || { show_logs; fail "the agent printed no JSON summary"; }
 [ "$applied" -gt 0 ] || { show_logs; fail "the agent's summary reports 0 commands applied"; }
+# Its own recording (`--record`: mcap with zstd, cross-compiled C): finished on SIGTERM,
+# messages written, none dropped.
+recorded=$(python3 -c 'import json, sys; r = json.load(sys.stdin)["recording"]; print(r["messages"], r["dropped"])' \
+    <"$out/agent.json" 2>/dev/null || true)
+read -r rec_messages rec_dropped <<<"$recorded"
+[ -n "$rec_messages" ] || { show_logs; fail "the agent's summary has no recording (--record)"; }
+[ "$rec_messages" -gt 0 ] && [ "$rec_dropped" -eq 0 ] \
+    || { show_logs; fail "the agent's recording: $rec_messages messages, $rec_dropped dropped"; }
+[ -s "$out/agent.mcap" ] || { show_logs; fail "the agent's recording $out/agent.mcap is missing or empty"; }
 
 stop "$planner_pid"
 planner_rc=0; wait "$planner_pid" 2>/dev/null || planner_rc=$?

@@ -4,8 +4,8 @@
 //! the figures. The binary parses its flags, calls these and prints what they return.
 
 use crate::eval::EvalConfig;
-use crate::live::LiveSink;
 use crate::figures::{self, LabelledRun, RobotPath};
+use crate::live::LiveSink;
 use crate::netsim::{self, NetSimError, NetSimOptions};
 use crate::record::{PlanRecorder, RecordingObserver};
 use crate::report;
