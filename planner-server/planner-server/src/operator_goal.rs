@@ -6,17 +6,76 @@
 //! goal has seq 0). An operator's goal takes as its seq the wall clock in nanoseconds since
 //! the Unix epoch: a goal sent later outranks every goal sent before it, from any operator's
 //! machine, with no counter to share.
+//!
+//! A seq is only a claim, and a forged or corrupted frame can claim any: one goal of seq
+//! near `u64::MAX` would outrank every goal an operator could ever send. So a planner
+//! ([`admit`]) refuses a seq more than [`FUTURE_SEQ_NS`] ahead of its own wall clock, and
+//! of a seq ahead of its clock keeps only its clock as the mark to beat: the operator's
+//! next goal applies, whatever the frame before it claimed. It also refuses a goal outside
+//! the robot's world (farther than `max_goal_range_m` from the frame's origin).
 
 use proto::msg::Goal;
 use proto::RobotId;
-use std::time::{SystemTime, UNIX_EPOCH};
+use std::time::SystemTime;
+
+/// How far ahead of the planner's wall clock an operator's seq may be, ns: the clocks of a
+/// fleet's machines agree within seconds (NTP); a forged or corrupted seq is years ahead.
+pub const FUTURE_SEQ_NS: u64 = 60_000_000_000;
+
+/// A goal as a planner holds it: its mark (the seq a newer goal must pass) and where.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeldGoal {
+    pub seq: u64,
+    pub xy_m: [f64; 2],
+}
+
+/// What a planner does with a goal it is sent.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum GoalAdmission {
+    /// A new goal: hold this from now on.
+    New(HeldGoal),
+    /// The goal held, sent again with a later seq: only its mark moves.
+    Again(HeldGoal),
+    /// Not newer than the goal held.
+    Older,
+    /// Refused, and why.
+    Refused(&'static str),
+}
+
+/// What a planner whose wall clock reads `now_ns` (ns since the Unix epoch) does with `goal`
+/// when it holds `held`.
+pub fn admit(
+    held: Option<&HeldGoal>,
+    goal: &Goal,
+    now_ns: u64,
+    max_goal_range_m: f64,
+) -> GoalAdmission {
+    let xy_m = [goal.x_m, goal.y_m];
+    if !(xy_m.iter().all(|v| v.is_finite()) && goal.x_m.hypot(goal.y_m) <= max_goal_range_m) {
+        return GoalAdmission::Refused("a goal outside the robot's world (max_goal_range_m)");
+    }
+    if goal.seq > now_ns.saturating_add(FUTURE_SEQ_NS) {
+        return GoalAdmission::Refused("a goal whose seq is ahead of the wall clock");
+    }
+    if held.is_some_and(|h| goal.seq <= h.seq) {
+        return GoalAdmission::Older;
+    }
+    // A seq ahead of this clock is believed only as far as the clock: the next goal sent
+    // after it, from a clock that agrees with this one, outranks it.
+    let kept = HeldGoal {
+        seq: goal.seq.min(now_ns),
+        xy_m,
+    };
+    match held {
+        Some(h) if h.xy_m == xy_m => GoalAdmission::Again(kept),
+        _ => GoalAdmission::New(kept),
+    }
+}
 
 /// The seq of an operator's goal sent at `wall_clock`: nanoseconds since the Unix epoch
 /// (truncated to 64 bits), or 1 on a clock set before the epoch.
 pub fn seq_at(wall_clock: SystemTime) -> u64 {
-    wall_clock
-        .duration_since(UNIX_EPOCH)
-        .map_or(1, |since_epoch| since_epoch.as_nanos() as u64)
+    proto::clock::unix_ns(wall_clock)
 }
 
 /// The goal an operator sends at `wall_clock` for `robot` to drive to `xy_m` (world frame).
@@ -32,7 +91,7 @@ pub fn at(robot: RobotId, xy_m: [f64; 2], wall_clock: SystemTime) -> Goal {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::time::Duration;
+    use std::time::{Duration, UNIX_EPOCH};
 
     #[test]
     fn the_seq_is_the_wall_clock_in_nanoseconds_since_the_epoch() {
@@ -41,6 +100,102 @@ mod tests {
         let later = at_1_5_s + Duration::from_nanos(1);
         assert!(seq_at(later) > seq_at(at_1_5_s));
         assert_eq!(seq_at(UNIX_EPOCH - Duration::from_secs(1)), 1);
+    }
+
+    const NOW: u64 = 1_798_000_000_000_000_000;
+    const RANGE_M: f64 = 1000.0;
+
+    fn goal(seq: u64, x_m: f64, y_m: f64) -> Goal {
+        Goal {
+            robot: RobotId::new("r").expect("id"),
+            seq,
+            x_m,
+            y_m,
+        }
+    }
+
+    /// Issue 31: a mutated frame set seq to about 9.2e18 and locked the operator out.
+    #[test]
+    fn a_forged_seq_never_outranks_the_operators_next_goal() {
+        let held = HeldGoal {
+            seq: NOW - 5_000_000_000,
+            xy_m: [1.0, 1.0],
+        };
+        // Far ahead: refused outright, and the held goal stays.
+        assert!(matches!(
+            admit(
+                Some(&held),
+                &goal(9_200_000_000_000_000_000, 2.0, 2.0),
+                NOW,
+                RANGE_M
+            ),
+            GoalAdmission::Refused(_)
+        ));
+        // Ahead, but within what clocks may disagree by: taken, with the clock as its mark.
+        let GoalAdmission::New(forged) = admit(
+            Some(&held),
+            &goal(NOW + 50_000_000_000, 2.0, 2.0),
+            NOW,
+            RANGE_M,
+        ) else {
+            panic!("a seq within the tolerance is taken");
+        };
+        assert_eq!(forged.seq, NOW);
+        // The operator's next goal, one second later on a clock that agrees: it applies.
+        let next = goal(NOW + 1_000_000_000, 3.0, 1.0);
+        assert_eq!(
+            admit(Some(&forged), &next, NOW + 1_000_000_000, RANGE_M),
+            GoalAdmission::New(HeldGoal {
+                seq: NOW + 1_000_000_000,
+                xy_m: [3.0, 1.0]
+            })
+        );
+    }
+
+    #[test]
+    fn a_goal_outside_the_world_is_refused() {
+        for (x, y) in [
+            (3.4e10, 1.7e-316),
+            (f64::NAN, 0.0),
+            (0.0, f64::INFINITY),
+            (800.0, 800.0),
+        ] {
+            assert!(
+                matches!(
+                    admit(None, &goal(NOW, x, y), NOW, RANGE_M),
+                    GoalAdmission::Refused(_)
+                ),
+                "({x}, {y})"
+            );
+        }
+        assert!(matches!(
+            admit(None, &goal(NOW, -999.0, 0.0), NOW, RANGE_M),
+            GoalAdmission::New(_)
+        ));
+    }
+
+    #[test]
+    fn older_goals_are_not_kept_and_the_same_goal_again_moves_only_its_mark() {
+        let held = HeldGoal {
+            seq: NOW - 10,
+            xy_m: [1.0, 2.0],
+        };
+        assert_eq!(
+            admit(Some(&held), &goal(NOW - 10, 5.0, 5.0), NOW, RANGE_M),
+            GoalAdmission::Older
+        );
+        assert_eq!(
+            admit(Some(&held), &goal(NOW - 5, 1.0, 2.0), NOW, RANGE_M),
+            GoalAdmission::Again(HeldGoal {
+                seq: NOW - 5,
+                xy_m: [1.0, 2.0]
+            })
+        );
+        // A robot's starting goal (seq 0) is taken when nothing is held.
+        assert!(matches!(
+            admit(None, &goal(0, 1.0, 2.0), NOW, RANGE_M),
+            GoalAdmission::New(_)
+        ));
     }
 
     #[test]

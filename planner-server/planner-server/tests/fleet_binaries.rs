@@ -155,3 +155,143 @@ fn planner_and_agent_binaries_drive_a_robot_to_its_goal_through_a_router() {
     eprintln!("{summary}");
     router.close().wait().expect("router closes");
 }
+
+/// Issue 31: frames mutated on a live robot's keys (a fleet without credentials) set a goal's
+/// seq near `u64::MAX`, with absurd coordinates, and a scan's and an odometry's stamps
+/// centuries ahead. None of them may take the robot from its operator: the forged frames are
+/// refused and counted, the operator's next goal applies at once, and the robot drives to it.
+#[test]
+fn forged_goals_and_stamps_do_not_take_a_robot_from_its_operator() {
+    use proto::keys::Keys;
+    use proto::msg::{self, Goal, Message};
+    use proto::RobotId;
+
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .expect("runtime");
+    let router_args = ZenohArgs::loopback(Mode::Router, &[], &[]);
+    let (_router, endpoint) = runtime
+        .block_on(open_on_free_loopback_port(&router_args))
+        .expect("router opens");
+    let prefix = "fleet_forged";
+    let logs = Path::new(env!("CARGO_TARGET_TMPDIR")).join("fleet_forged");
+    std::fs::create_dir_all(&logs).expect("log dir");
+    let with_flags = |args: &[&str]| -> Vec<String> {
+        let mut v: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+        v.extend(zenoh_flags(&endpoint));
+        v
+    };
+    let _planner = spawn(
+        &planner_bin(),
+        &with_flags(&["serve", "--prefix", prefix, "--id", "forged"]),
+        &logs.join("serve.log"),
+    );
+    let agent_args: Vec<&str> = [&PAPER_AGENT[..], &["--prefix", prefix]].concat();
+    let _agent = spawn(
+        &agent_bin(),
+        &with_flags(&agent_args),
+        &logs.join("agent.log"),
+    );
+
+    // The forger: a client of the same router, as anyone on an open fleet's network can be.
+    let forger_args = ZenohArgs::loopback(Mode::Client, &[endpoint.clone()], &[]);
+    let session = runtime
+        .block_on(forger_args.open())
+        .expect("the forger's session");
+    let keys = Keys::new(prefix).expect("prefix");
+    let robot = RobotId::new("tb3_0").expect("id");
+    // A real scan, for the robot's epoch: a forged stamp of another epoch would only start
+    // the robot's clock over.
+    let scans = session
+        .declare_subscriber(keys.scan(&robot))
+        .wait()
+        .expect("subscribed");
+    let real = loop {
+        let sample = scans
+            .recv_timeout(Duration::from_secs(30))
+            .expect("the subscriber")
+            .expect("a scan of the robot within 30 s");
+        if let Ok(Message::Scan(s)) = msg::decode(&sample.payload().to_bytes()) {
+            break s;
+        }
+    };
+    let put = |key: &str, m: &Message| {
+        session
+            .put(key.to_owned(), msg::encode(m).expect("encodes"))
+            .wait()
+            .expect("put");
+    };
+    let far = 9_200_000_000_000_000_000u64;
+    for i in 0..20u64 {
+        put(
+            &keys.goal(&robot),
+            &Message::Goal(Goal {
+                robot: robot.clone(),
+                seq: far + i,
+                x_m: 3.4e10,
+                y_m: 1.7e-316,
+            }),
+        );
+        // A plausible place, a seq from the future.
+        put(
+            &keys.goal(&robot),
+            &Message::Goal(Goal {
+                robot: robot.clone(),
+                seq: far + i,
+                x_m: -1.0,
+                y_m: 0.0,
+            }),
+        );
+        let mut scan = real.clone();
+        scan.seq = far + i;
+        scan.stamp_ns = far + i;
+        put(&keys.scan(&robot), &Message::Scan(scan));
+        std::thread::sleep(Duration::from_millis(50));
+    }
+
+    // The operator's goal, somewhere else than the world's: confirmed at once.
+    let asked = Instant::now();
+    let goal = run(
+        &planner_bin(),
+        &with_flags(&["goal", "tb3_0", "0.3", "0.9", "--prefix", prefix]),
+    );
+    assert!(
+        goal.status.success(),
+        "the operator's goal after the forged frames: {}",
+        String::from_utf8_lossy(&goal.stderr)
+    );
+    assert!(String::from_utf8_lossy(&goal.stdout).contains("goal (0.3, 0.9) set"));
+    assert!(
+        asked.elapsed() < Duration::from_secs(15),
+        "{:?}",
+        asked.elapsed()
+    );
+
+    let start = Instant::now();
+    let reached = loop {
+        if let Some(r) = status_json(&endpoint, prefix)
+            .as_ref()
+            .and_then(|s| robot_status(s, "tb3_0").cloned())
+        {
+            let at = |k: &str| r["pose"][k].as_f64().unwrap_or(f64::NAN);
+            if r["at_goal"] == true && (at("x_m") - 0.3).hypot(at("y_m") - 0.9) < 0.1 {
+                break r;
+            }
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(90),
+            "tb3_0 did not reach the operator's goal; logs in {}",
+            logs.display()
+        );
+        std::thread::sleep(Duration::from_millis(500));
+    };
+    // Every forged goal and the forged scans were refused and counted against the robot.
+    assert!(
+        reached["rejected"].as_u64().expect("count") >= 60
+            && reached["commands_sent"].as_u64().expect("count") > 10,
+        "{reached}"
+    );
+    assert_eq!(reached["goal"], serde_json::json!([0.3, 0.9]), "{reached}");
+}

@@ -352,7 +352,10 @@ impl LogLimiter {
 }
 
 /// The goal the agent holds and re-announces. `seq` orders goals from every source: the
-/// newest wins.
+/// newest wins. A seq ahead of the agent's wall clock is held only as far as the clock (a
+/// forged frame's near `u64::MAX` would otherwise outrank every goal an operator can send);
+/// a Pi without a clock battery that boots behind holds goals at lower seqs, which costs
+/// only the order of two goals sent within that lag of each other.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct HeldGoal {
     seq: u64,
@@ -675,7 +678,8 @@ pub async fn run_agent_observed(
                     Ok(Message::Goal(g)) if g.robot == robot && g.x_m.is_finite() && g.y_m.is_finite() => {
                         if held_goal.is_none_or(|h| g.seq > h.seq) {
                             tracing::info!(%robot, x_m = g.x_m, y_m = g.y_m, seq = g.seq, "new goal");
-                            held_goal = Some(HeldGoal { seq: g.seq, xy: [g.x_m, g.y_m] });
+                            let seq = g.seq.min(proto::clock::unix_ns(std::time::SystemTime::now()));
+                            held_goal = Some(HeldGoal { seq, xy: [g.x_m, g.y_m] });
                             lock_unpoisoned(&stats).goal = Some([g.x_m, g.y_m]);
                         }
                     }

@@ -3,7 +3,15 @@
 //! hand them a fake one.
 
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::Instant;
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+/// `wall_clock` in nanoseconds since the Unix epoch (truncated to 64 bits), or 1 on a clock
+/// set before the epoch: the seq of an operator's goal, and what a seq is measured against.
+pub fn unix_ns(wall_clock: SystemTime) -> u64 {
+    wall_clock
+        .duration_since(UNIX_EPOCH)
+        .map_or(1, |since_epoch| since_epoch.as_nanos() as u64)
+}
 
 /// Monotonic nanoseconds from an origin of the clock's own.
 pub trait Clock: Send + Sync {

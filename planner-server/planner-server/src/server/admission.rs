@@ -3,13 +3,15 @@
 //! names, and past capacity a scan is shed at the door instead of queued into staleness.
 
 use super::state::{PlannerState, RobotSlot};
+use crate::operator_goal::{self, GoalAdmission};
+use crate::transit::MIN_FUTURE_NS;
 use fleet_glue::flags::{declare_error, TransportError};
 use fleet_glue::lock_unpoisoned;
 use proto::msg::{self, Message};
 use proto::RobotId;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::{Duration, Instant, SystemTime};
 use zenoh::pubsub::Subscriber;
 use zenoh::sample::SampleKind;
 
@@ -117,12 +119,18 @@ pub(super) fn admit_scan(
     let admitted = {
         let mut st = lock_unpoisoned(&slot.state);
         st.counters.scans_received += 1;
-        st.last_scan_at = Some(now);
-        let held = Duration::from_nanos(st.arrival.observe(
+        let Some(held_ns) = st.arrival.observe(
             scan.epoch,
             scan.stamp_ns,
             state.clock.at(now),
-        ));
+            state.future_ns(),
+        ) else {
+            // Not taken as the robot's newest: a forged or corrupted frame may be refused,
+            // never let stop the scans after it.
+            return Err("a scan stamped ahead of its robot's clock (from the future)");
+        };
+        st.last_scan_at = Some(now);
+        let held = Duration::from_nanos(held_ns);
         let served_ns = st.served_ns;
         if st.queued {
             // Its older scan is still waiting: this one takes its place.
@@ -186,6 +194,15 @@ pub(super) fn admit_odom(
         .slot(&odom.robot)
         .ok_or("odometry from a robot without a live token")?;
     let mut st = lock_unpoisoned(&slot.state);
+    // The robot's scans and odometry share its clock: odometry stamped ahead of what its
+    // scans show would be kept as the newest and make every real one after it late news.
+    let arrived = state.clock.at(Instant::now());
+    if st
+        .arrival
+        .is_from_the_future(odom.stamp_ns, arrived, state.future_ns())
+    {
+        return Err("odometry stamped ahead of its robot's clock (from the future)");
+    }
     // Kept in stamp order; a frame older than the newest is late news and is dropped. Seq 0
     // is a restarted agent: a new clock.
     if odom.seq == 0 {
@@ -221,14 +238,25 @@ pub(super) fn admit_goal(
     if Some(&g.robot) != robot {
         return Err("not this robot's goal");
     }
+    let now_ns = operator_goal::seq_at(SystemTime::now());
     let mut goals = lock_unpoisoned(&state.goals);
-    let newer = goals.get(&g.robot).is_none_or(|(seq, _)| g.seq > *seq);
-    if newer {
-        tracing::info!(robot = %g.robot, x_m = g.x_m, y_m = g.y_m, seq = g.seq, "goal set");
-        goals.insert(g.robot.clone(), (g.seq, [g.x_m, g.y_m]));
-        drop(goals);
-        if let Some(slot) = state.slot(&g.robot) {
-            lock_unpoisoned(&slot.state).at_goal = false;
+    let held = goals
+        .get(&g.robot)
+        .map(|&(seq, xy_m)| operator_goal::HeldGoal { seq, xy_m });
+    match operator_goal::admit(held.as_ref(), &g, now_ns, state.settings.max_goal_range_m) {
+        GoalAdmission::Refused(why) => {
+            tracing::info!(robot = %g.robot, x_m = g.x_m, y_m = g.y_m, seq = g.seq, why, "goal refused");
+            return Err(why);
+        }
+        // The goal held, announced again by its agent: nothing changes.
+        GoalAdmission::Older | GoalAdmission::Again(_) => {}
+        GoalAdmission::New(kept) => {
+            tracing::info!(robot = %g.robot, x_m = g.x_m, y_m = g.y_m, seq = g.seq, "goal set");
+            goals.insert(g.robot.clone(), (kept.seq, kept.xy_m));
+            drop(goals);
+            if let Some(slot) = state.slot(&g.robot) {
+                lock_unpoisoned(&slot.state).at_goal = false;
+            }
         }
     }
     Ok(())
@@ -263,6 +291,13 @@ impl PlannerState {
             self.rejected_unattributed.fetch_add(1, Ordering::Relaxed);
         }
         tracing::debug!(key, why, "frame rejected");
+    }
+
+    /// How far ahead of its robot's clock a frame may be stamped before it is refused as
+    /// from the future, ns: [`MIN_FUTURE_NS`], or the scan budget when that is longer (in
+    /// lockstep, an hour: simulated time outruns the planner's clock there).
+    pub(super) fn future_ns(&self) -> u64 {
+        MIN_FUTURE_NS.max(self.settings.scan_budget_ms.saturating_mul(1_000_000))
     }
 
     /// How long a scan may take from its stamp to a planning thread (`scan_budget_ms`).

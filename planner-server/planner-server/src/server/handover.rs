@@ -3,12 +3,14 @@
 //! a robot over with one last `release` command when the robot passes to another planner.
 
 use super::state::PlannerState;
+use crate::operator_goal::{self, GoalAdmission};
 use fleet_glue::flags::{declare_error, TransportError};
 use fleet_glue::lock_unpoisoned;
 use fleet_glue::status::query_status;
+use proto::msg::Goal;
 use proto::RobotId;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::{Duration, Instant, SystemTime};
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::Subscriber;
 use zenoh::sample::SampleKind;
@@ -75,13 +77,35 @@ pub(super) async fn take_goals_from_other_planners(state: Arc<PlannerState>) {
         answers.retain(|st| st.planner != state.planner_id);
         statuses = answers;
     }
+    let now_ns = operator_goal::seq_at(SystemTime::now());
     let mut goals = lock_unpoisoned(&state.goals);
     for r in statuses.iter().flat_map(|st| &st.robots) {
-        if let Some(xy) = r.goal {
-            let newer = goals.get(&r.robot).is_none_or(|(seq, _)| r.goal_seq > *seq);
-            if newer {
-                goals.insert(r.robot.clone(), (r.goal_seq, xy));
+        let Some([x_m, y_m]) = r.goal else {
+            continue;
+        };
+        // Checked as a goal from the wire: a status is a frame like any other.
+        let goal = Goal {
+            robot: r.robot.clone(),
+            seq: r.goal_seq,
+            x_m,
+            y_m,
+        };
+        let held = goals
+            .get(&r.robot)
+            .map(|&(seq, xy_m)| operator_goal::HeldGoal { seq, xy_m });
+        match operator_goal::admit(
+            held.as_ref(),
+            &goal,
+            now_ns,
+            state.settings.max_goal_range_m,
+        ) {
+            GoalAdmission::New(kept) => {
+                goals.insert(r.robot.clone(), (kept.seq, kept.xy_m));
             }
+            GoalAdmission::Refused(why) => {
+                tracing::info!(robot = %r.robot, why, "a goal in another planner's status refused");
+            }
+            GoalAdmission::Older | GoalAdmission::Again(_) => {}
         }
     }
     tracing::debug!(known = goals.len(), "goals taken from the other planners");

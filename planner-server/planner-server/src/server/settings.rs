@@ -44,6 +44,9 @@ pub struct ServerSettings {
     /// door is open, ms. Default 150: half the agent's default hold, so that the answer can
     /// come before the robot stops. 0: a robot served clearly longer ago always may.
     pub rescue_after_ms: u64,
+    /// A goal farther than this from the origin of the robots' frame is refused (a forged or
+    /// corrupted frame, not a place a robot can drive to), m. Default 1000.
+    pub max_goal_range_m: f64,
     /// Publish telemetry (models, h values, solve time) for every plan. Default true.
     pub telemetry: bool,
     /// Plan steps kept per robot for the status figures, at most [`MAX_SOLVE_WINDOW`].
@@ -118,6 +121,7 @@ impl Default for ServerSettings {
             queue_wait_ms: 20,
             odom_wait_ms: 20,
             rescue_after_ms: 150,
+            max_goal_range_m: 1000.0,
             telemetry: true,
             solve_window: 1000,
             planning_threads: 0,
@@ -155,6 +159,12 @@ impl ServerSettings {
                     "{} ms: must be positive and at most scan_budget_ms ({} ms)",
                     self.queue_wait_ms, self.scan_budget_ms
                 ),
+            ));
+        }
+        if !(self.max_goal_range_m.is_finite() && self.max_goal_range_m > 0.0) {
+            return Err(bad(
+                "max_goal_range_m",
+                format!("{} m: must be a positive number", self.max_goal_range_m),
             ));
         }
         if self.solve_window == 0 || self.solve_window > MAX_SOLVE_WINDOW {

@@ -13,6 +13,22 @@
 /// The span of one window of the minimum, ns.
 const WINDOW_NS: u64 = 5_000_000_000;
 
+/// A scan whose `arrival - stamp` falls more than this below the floor claims to have arrived
+/// before it was taken: its stamp is from the future, ns. The real clocks drift by
+/// milliseconds a minute; a forged or corrupted stamp jumps by hours. (The planner passes the
+/// larger of this and its scan budget: in lockstep, where simulated time outruns the
+/// planner's clock, the budget is an hour.)
+pub const MIN_FUTURE_NS: u64 = 1_000_000_000;
+
+/// A robot's clock that really stepped forward within one epoch (a ROS clock set by NTP after
+/// boot) is followed once its scans have come only from the new clock, each within the
+/// tolerance of the one before, for this long, ns, and at least [`STEP_AGREEING`] of them.
+/// Frames forged between a robot's real scans never are: each real scan starts the count over.
+const STEP_FOLLOW_NS: u64 = 2_000_000_000;
+
+/// See [`STEP_FOLLOW_NS`].
+const STEP_AGREEING: u32 = 3;
+
 /// One robot's arrival delays.
 #[derive(Clone, Debug, Default)]
 pub struct ArrivalDelay {
@@ -20,13 +36,43 @@ pub struct ArrivalDelay {
     window_start_ns: u64,
     current_min_ns: Option<i128>,
     previous_min_ns: Option<i128>,
+    /// Scans from the future in a row: the offset of the last, when the first arrived, and
+    /// how many.
+    ahead: Option<(i128, u64, u32)>,
 }
 
 impl ArrivalDelay {
     /// A scan of `epoch` stamped `stamp_ns` on the robot's clock arrived at `arrival_ns` on
-    /// the planner's: how much later than the quickest of its recent scans, ns. A new epoch
-    /// (the agent restarted, its clock with it) starts over.
-    pub fn observe(&mut self, epoch: u64, stamp_ns: u64, arrival_ns: u64) -> u64 {
+    /// the planner's: how much later than the quickest of its recent scans, ns; `None` for a
+    /// stamp more than `future_ns` from the future ([`MIN_FUTURE_NS`]), which is not taken
+    /// into the floor (one forged stamp would otherwise make every real scan after it read as
+    /// hours late). A new epoch (the agent restarted, its clock with it) starts over.
+    pub fn observe(
+        &mut self,
+        epoch: u64,
+        stamp_ns: u64,
+        arrival_ns: u64,
+        future_ns: u64,
+    ) -> Option<u64> {
+        let offset_ns = i128::from(arrival_ns) - i128::from(stamp_ns);
+        let from_the_future =
+            self.epoch == Some(epoch) && self.is_from_the_future(stamp_ns, arrival_ns, future_ns);
+        if from_the_future {
+            let (since_ns, agreeing) = match self.ahead {
+                Some((last, since, n)) if (offset_ns - last).abs() < i128::from(future_ns) => {
+                    (since, n + 1)
+                }
+                _ => (arrival_ns, 1),
+            };
+            self.ahead = Some((offset_ns, since_ns, agreeing));
+            if agreeing < STEP_AGREEING || arrival_ns.saturating_sub(since_ns) < STEP_FOLLOW_NS {
+                return None;
+            }
+            // The robot's clock did step: follow it.
+            self.epoch = None;
+        } else {
+            self.ahead = None;
+        }
         if self.epoch != Some(epoch) {
             *self = Self {
                 epoch: Some(epoch),
@@ -39,14 +85,27 @@ impl ArrivalDelay {
             self.current_min_ns = None;
             self.window_start_ns = arrival_ns;
         }
-        let offset_ns = i128::from(arrival_ns) - i128::from(stamp_ns);
         self.current_min_ns = Some(self.current_min_ns.map_or(offset_ns, |m| m.min(offset_ns)));
-        let floor = match (self.current_min_ns, self.previous_min_ns) {
-            (Some(c), Some(p)) => c.min(p),
-            (Some(c), None) => c,
-            (None, _) => offset_ns,
-        };
-        u64::try_from(offset_ns - floor).unwrap_or(0)
+        let floor = self.floor_ns().unwrap_or(offset_ns);
+        Some(u64::try_from(offset_ns - floor).unwrap_or(0))
+    }
+
+    /// Whether a frame of the same clock stamped `stamp_ns` that arrived at `arrival_ns`
+    /// claims to have arrived more than `future_ns` before it was taken. Without a scan yet,
+    /// nothing is.
+    pub fn is_from_the_future(&self, stamp_ns: u64, arrival_ns: u64, future_ns: u64) -> bool {
+        let offset_ns = i128::from(arrival_ns) - i128::from(stamp_ns);
+        self.floor_ns()
+            .is_some_and(|floor| offset_ns < floor - i128::from(future_ns))
+    }
+
+    /// The smallest `arrival - stamp` of the two windows, ns.
+    fn floor_ns(&self) -> Option<i128> {
+        match (self.current_min_ns, self.previous_min_ns) {
+            (Some(c), Some(p)) => Some(c.min(p)),
+            (Some(c), None) | (None, Some(c)) => Some(c),
+            (None, None) => None,
+        }
     }
 }
 
