@@ -196,7 +196,7 @@ fn forged_goals_and_stamps_do_not_take_a_robot_from_its_operator() {
     );
 
     // The forger: a client of the same router, as anyone on an open fleet's network can be.
-    let forger_args = ZenohArgs::loopback(Mode::Client, &[endpoint.clone()], &[]);
+    let forger_args = ZenohArgs::loopback(Mode::Client, std::slice::from_ref(&endpoint), &[]);
     let session = runtime
         .block_on(forger_args.open())
         .expect("the forger's session");
