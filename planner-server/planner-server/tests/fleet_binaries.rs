@@ -217,6 +217,24 @@ fn forged_goals_and_stamps_do_not_take_a_robot_from_its_operator() {
             break s;
         }
     };
+    // The robot is live: its planner drives it before the frames are forged. (Forged
+    // scans that reach a planner before the robot's first real one are the transit unit
+    // tests' case.)
+    let live = Instant::now();
+    let driven = || {
+        status_json(&endpoint, prefix)
+            .as_ref()
+            .and_then(|s| robot_status(s, "tb3_0").cloned())
+            .is_some_and(|r| r["commands_sent"].as_u64().unwrap_or(0) > 0)
+    };
+    while !driven() {
+        assert!(
+            live.elapsed() < Duration::from_secs(60),
+            "the planner never drove tb3_0; logs in {}",
+            logs.display()
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
     let put = |key: &str, m: &Message| {
         session
             .put(key.to_owned(), msg::encode(m).expect("encodes"))

@@ -9,6 +9,12 @@
 //! follows a slow drift between the two clocks. A robot's first scans set it; should they
 //! themselves come late, the delays after them read short (answers are then sent that the
 //! robot refuses as late, the robot's own check), until the window moves on.
+//!
+//! A forged or corrupted stamp must not move the floor for longer than one frame: a stamp
+//! far ahead of the floor is refused, and should such a stamp have come first (before any
+//! real scan set the floor), the real scans that then read as hours late, agreeing with each
+//! other, are followed after 2 s. The same two rules follow a robot's clock that really
+//! stepped, forward or back.
 
 /// The span of one window of the minimum, ns.
 const WINDOW_NS: u64 = 5_000_000_000;
@@ -29,6 +35,14 @@ const STEP_FOLLOW_NS: u64 = 2_000_000_000;
 /// See [`STEP_FOLLOW_NS`].
 const STEP_AGREEING: u32 = 3;
 
+/// Scans that read later than this behind the floor, ns, are no queue's doing: no socket or
+/// router holds a scan for 10 s (and the agent refuses the answer to one that old on its own
+/// clock). Read that late, agreeing with each other, for [`STEP_FOLLOW_NS`], they mean the
+/// floor itself is wrong (set by a forged stamp before any real scan, or by a clock that
+/// stepped back) and are followed. The planner passes the larger of this and its future
+/// tolerance.
+pub const MIN_BEHIND_NS: u64 = 10_000_000_000;
+
 /// One robot's arrival delays.
 #[derive(Clone, Debug, Default)]
 pub struct ArrivalDelay {
@@ -38,7 +52,42 @@ pub struct ArrivalDelay {
     previous_min_ns: Option<i128>,
     /// Scans from the future in a row: the offset of the last, when the first arrived, and
     /// how many.
-    ahead: Option<(i128, u64, u32)>,
+    ahead: Option<Run>,
+    /// Scans read more than [`MIN_BEHIND_NS`] late in a row, the same way.
+    behind: Option<Run>,
+}
+
+/// Scans in a row that disagree with the floor and agree with each other: the offset of the
+/// last, ns, when the first arrived, ns, and how many.
+#[derive(Clone, Copy, Debug)]
+struct Run {
+    last_offset_ns: i128,
+    since_ns: u64,
+    count: u32,
+}
+
+impl Run {
+    /// `run` extended by a scan of offset `offset_ns` that arrived at `arrival_ns`, when it
+    /// agrees with the last within `tolerance_ns`; a new run otherwise.
+    fn extend(run: Option<Run>, offset_ns: i128, arrival_ns: u64, tolerance_ns: u64) -> Run {
+        match run {
+            Some(r) if (offset_ns - r.last_offset_ns).abs() < i128::from(tolerance_ns) => Run {
+                last_offset_ns: offset_ns,
+                since_ns: r.since_ns,
+                count: r.count + 1,
+            },
+            _ => Run {
+                last_offset_ns: offset_ns,
+                since_ns: arrival_ns,
+                count: 1,
+            },
+        }
+    }
+
+    /// Whether the run has lasted long enough to be the robot's clock rather than a forger's.
+    fn is_the_clock(&self, arrival_ns: u64) -> bool {
+        self.count >= STEP_AGREEING && arrival_ns.saturating_sub(self.since_ns) >= STEP_FOLLOW_NS
+    }
 }
 
 impl ArrivalDelay {
@@ -55,23 +104,32 @@ impl ArrivalDelay {
         future_ns: u64,
     ) -> Option<u64> {
         let offset_ns = i128::from(arrival_ns) - i128::from(stamp_ns);
-        let from_the_future =
-            self.epoch == Some(epoch) && self.is_from_the_future(stamp_ns, arrival_ns, future_ns);
-        if from_the_future {
-            let (since_ns, agreeing) = match self.ahead {
-                Some((last, since, n)) if (offset_ns - last).abs() < i128::from(future_ns) => {
-                    (since, n + 1)
-                }
-                _ => (arrival_ns, 1),
-            };
-            self.ahead = Some((offset_ns, since_ns, agreeing));
-            if agreeing < STEP_AGREEING || arrival_ns.saturating_sub(since_ns) < STEP_FOLLOW_NS {
+        let same_clock = self.epoch == Some(epoch);
+        if same_clock && self.is_from_the_future(stamp_ns, arrival_ns, future_ns) {
+            let run = Run::extend(self.ahead, offset_ns, arrival_ns, future_ns);
+            self.ahead = Some(run);
+            if !run.is_the_clock(arrival_ns) {
                 return None;
             }
-            // The robot's clock did step: follow it.
+            // The robot's clock did step forward: follow it.
             self.epoch = None;
         } else {
             self.ahead = None;
+        }
+        let behind_ns = future_ns.max(MIN_BEHIND_NS);
+        let far_behind = same_clock
+            && self
+                .floor_ns()
+                .is_some_and(|floor| offset_ns > floor + i128::from(behind_ns));
+        if far_behind {
+            let run = Run::extend(self.behind, offset_ns, arrival_ns, future_ns);
+            self.behind = Some(run);
+            if run.is_the_clock(arrival_ns) {
+                // The floor was a forged stamp's, or the robot's clock stepped back.
+                self.epoch = None;
+            }
+        } else {
+            self.behind = None;
         }
         if self.epoch != Some(epoch) {
             *self = Self {

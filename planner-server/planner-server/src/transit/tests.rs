@@ -115,3 +115,60 @@ fn forged_stamps_between_real_scans_never_move_the_clock() {
         }
     }
 }
+
+#[test]
+fn a_forged_stamp_before_any_real_scan_is_followed_away_from_after_two_seconds() {
+    let mut d = ArrivalDelay::default();
+    // The forged frame comes first, of the robot's epoch, stamped centuries ahead: it sets
+    // the floor, and the real scans after it read as centuries late.
+    assert_eq!(d.observe(1, u64::MAX / 2, 0, MIN_FUTURE_NS), Some(0));
+    let late = (1..40u64)
+        .take_while(|&k| {
+            let stamp = k * 200 * MS;
+            held(&mut d, 1, stamp, stamp + 3 * MS) > MIN_BEHIND_NS
+        })
+        .count();
+    // Ten scans at 5 Hz (STEP_FOLLOW_NS), then the real clock is the floor.
+    assert_eq!(late, 10);
+    for k in 12..40u64 {
+        let stamp = k * 200 * MS;
+        assert_eq!(held(&mut d, 1, stamp, stamp + 3 * MS), 0, "scan {k}");
+    }
+}
+
+#[test]
+fn a_robot_clock_that_steps_back_is_followed_and_a_real_backlog_is_not() {
+    let mut d = ArrivalDelay::default();
+    for k in 0..5u64 {
+        let stamp = 100_000 * MS + k * 200 * MS;
+        held(&mut d, 1, stamp, k * 200 * MS + 3 * MS);
+    }
+    // A link that holds every scan 5 s for 4 s: a backlog, read as one, not followed.
+    for k in 5..25u64 {
+        let stamp = 100_000 * MS + k * 200 * MS;
+        assert!(held(&mut d, 1, stamp, k * 200 * MS + 5_000 * MS) >= 4_990 * MS);
+    }
+    // The robot's clock steps back 60 s: read late for 2 s, then followed.
+    let late = (25..90u64)
+        .take_while(|&k| {
+            let stamp = 40_000 * MS + k * 200 * MS;
+            held(&mut d, 1, stamp, k * 200 * MS + 3 * MS) > MIN_BEHIND_NS
+        })
+        .count();
+    assert_eq!(late, 10);
+}
+
+#[test]
+fn forged_old_stamps_between_real_scans_never_move_the_clock() {
+    let mut d = ArrivalDelay::default();
+    // Between each two real scans, four forged ones stamped near zero: read as late and shed,
+    // and the real ones read on time throughout.
+    for k in 0..300u64 {
+        let stamp = 1_000_000_000 * MS + k * 200 * MS;
+        assert_eq!(held(&mut d, 1, stamp, k * 200 * MS + 3 * MS), 0, "scan {k}");
+        for f in 1..5u64 {
+            let arrival = k * 200 * MS + f * 50 * MS;
+            assert!(held(&mut d, 1, f, arrival) > MIN_BEHIND_NS);
+        }
+    }
+}
