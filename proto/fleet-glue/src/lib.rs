@@ -94,8 +94,17 @@ pub fn settings_file<T: DeserializeOwned + Default>(
         path: path.display().to_string(),
         source,
     })?;
-    toml::from_str(&text).map_err(|e| SettingsFileError::Parse {
-        path: path.display().to_string(),
+    settings_text(&path.display().to_string(), &text)
+}
+
+/// The settings in `text`, the TOML of the file at `origin` (named in errors): the one parser
+/// behind [`settings_file`].
+pub fn settings_text<T: DeserializeOwned>(
+    origin: &str,
+    text: &str,
+) -> Result<T, SettingsFileError> {
+    toml::from_str(text).map_err(|e| SettingsFileError::Parse {
+        path: origin.to_owned(),
         reason: e.to_string(),
     })
 }

@@ -68,17 +68,150 @@ pub fn read(path: &Path) -> Result<RecordingFile, ReadError> {
         path: path.to_path_buf(),
         source,
     })?;
+    read_bytes(path, &bytes)
+}
+
+/// The longest record or chunk a recording may hold once decompressed, bytes: far above the
+/// chunks any writer makes (the mcap crate's are 1 MiB), and a bound on what a corrupt
+/// length field can make the reader allocate.
+pub const MAX_RECORD_BYTES: usize = 64 * 1024 * 1024;
+
+/// How much larger than its file a record may be once decompressed: zstd makes our scans and
+/// markers 3 to 10 times smaller; a length far beyond that is corruption. (At least 1 MiB,
+/// at most [`MAX_RECORD_BYTES`].)
+const MAX_RECORD_PER_FILE_BYTE: usize = 32;
+
+/// The bound on one record of a file of `file_len` bytes.
+fn record_limit(file_len: usize) -> usize {
+    file_len
+        .saturating_mul(MAX_RECORD_PER_FILE_BYTE)
+        .clamp(1024 * 1024, MAX_RECORD_BYTES)
+}
+
+/// mcap's reader over every record, chunks' records included, with its lengths bounded.
+/// (mcap 0.26's `MessageStream` reads the records inside a chunk with no bound: a corrupted
+/// length there asked for 2^59 bytes and aborted the process, found by fuzzing.)
+fn bounded_reader(file_len: usize) -> mcap::sans_io::LinearReader {
+    mcap::sans_io::LinearReader::new_with_options(
+        mcap::sans_io::LinearReaderOptions::default()
+            .with_record_length_limit(record_limit(file_len))
+            .with_validate_chunk_crcs(true),
+    )
+}
+
+/// The MCAP opcodes the check below walks by.
+const OP_CHUNK: u8 = 0x06;
+const OP_DATA_END: u8 = 0x0f;
+
+/// What mcap 0.26's reader does not check, checked before it reads: that every record inside
+/// an uncompressed chunk ends inside it (one that ran past made its remaining count
+/// underflow: a panic under overflow checks, a misread without; found by fuzzing). Records
+/// it cannot frame are left to mcap to report.
+fn check_chunks(bytes: &[u8]) -> Result<(), String> {
+    let u64_at = |b: &[u8], at: usize| -> Option<u64> {
+        Some(u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?))
+    };
+    let mut at = 8; // the magic
+    while let (Some(&opcode), Some(len)) = (bytes.get(at), u64_at(bytes, at + 1)) {
+        let body_start = at + 9;
+        let Some(body) = usize::try_from(len)
+            .ok()
+            .and_then(|len| bytes.get(body_start..body_start.checked_add(len)?))
+        else {
+            return Ok(());
+        };
+        match opcode {
+            OP_CHUNK => check_chunk(body)?,
+            OP_DATA_END => return Ok(()),
+            _ => {}
+        }
+        at = body_start + body.len();
+    }
+    Ok(())
+}
+
+/// One chunk's body: start and end times, uncompressed size and CRC, compression, records.
+fn check_chunk(body: &[u8]) -> Result<(), String> {
+    let Some(name_len) = body
+        .get(28..32)
+        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+    else {
+        return Ok(());
+    };
+    let Some(records_at) = 32usize.checked_add(name_len).map(|a| a + 8) else {
+        return Ok(());
+    };
+    if name_len != 0 {
+        return Ok(()); // compressed: mcap bounds what it decompresses
+    }
+    let Some(records) = body.get(records_at..) else {
+        return Ok(());
+    };
+    let mut at = 0usize;
+    while at < records.len() {
+        let len = records
+            .get(at + 1..at + 9)
+            .map(|b| u64::from_le_bytes(b.try_into().unwrap_or_default()));
+        let end = len
+            .and_then(|len| usize::try_from(len).ok())
+            .and_then(|len| (at + 9).checked_add(len));
+        match end {
+            Some(end) if end <= records.len() => at = end,
+            _ => {
+                return Err(format!(
+                    "a record at byte {at} of an uncompressed chunk runs past its end"
+                ))
+            }
+        }
+    }
+    Ok(())
+}
+
+/// [`read`] of a file's `bytes`, already in memory (`path` names it in errors).
+pub fn read_bytes(path: &Path, bytes: &[u8]) -> Result<RecordingFile, ReadError> {
     let mcap_error = |e: mcap::McapError| ReadError::Mcap {
         path: path.to_path_buf(),
         reason: e.to_string(),
     };
     let mut robots: BTreeMap<String, RobotChannels> = BTreeMap::new();
     let mut first_ns: Option<u64> = None;
-    for message in mcap::MessageStream::new(&bytes).map_err(mcap_error)? {
-        let message = message.map_err(mcap_error)?;
-        let t = message.log_time;
+    let mut channels: BTreeMap<u16, (String, String)> = BTreeMap::new();
+    check_chunks(bytes).map_err(|reason| ReadError::Mcap {
+        path: path.to_path_buf(),
+        reason,
+    })?;
+    let mut reader = bounded_reader(bytes.len());
+    let mut rest = bytes;
+    while let Some(event) = reader.next_event() {
+        let (opcode, data) = match event.map_err(mcap_error)? {
+            mcap::sans_io::LinearReadEvent::ReadRequest(need) => {
+                let n = need.min(rest.len());
+                reader.insert(n).copy_from_slice(&rest[..n]);
+                reader.notify_read(n);
+                rest = &rest[n..];
+                continue;
+            }
+            mcap::sans_io::LinearReadEvent::Record { opcode, data } => (opcode, data),
+        };
+        let (header, data) = match mcap::parse_record(opcode, data).map_err(mcap_error)? {
+            mcap::records::Record::Channel(c) => {
+                channels.insert(c.id, (c.topic, c.message_encoding));
+                continue;
+            }
+            mcap::records::Record::Message { header, data } => (header, data),
+            _ => continue,
+        };
+        let Some((topic, encoding)) = channels.get(&header.channel_id) else {
+            return Err(ReadError::Mcap {
+                path: path.to_path_buf(),
+                reason: format!(
+                    "a message on channel {} before the channel's record",
+                    header.channel_id
+                ),
+            });
+        };
+        let t = header.log_time;
         first_ns = Some(first_ns.map_or(t, |f| f.min(t)));
-        let topic = &message.channel.topic;
         let Some((robot, channel)) = topic.strip_prefix('/').and_then(|t| t.split_once('/')) else {
             continue;
         };
@@ -89,17 +222,16 @@ pub fn read(path: &Path) -> Result<RecordingFile, ReadError> {
             reason,
         };
         let part = robots.entry(robot.to_owned()).or_default();
-        if message.channel.message_encoding == "json" {
+        if encoding == "json" {
             part.json
                 .entry(channel.to_owned())
                 .or_default()
-                .push((t, message.data.into_owned()));
+                .push((t, data.into_owned()));
             continue;
         }
         match channel {
             "scan" => {
-                let s = ros_msgs::msgs::LaserScan::decode(&message.data)
-                    .map_err(|e| bad(e.to_string()))?;
+                let s = ros_msgs::msgs::LaserScan::decode(&data).map_err(|e| bad(e.to_string()))?;
                 let scan = LaserScan {
                     angle_min_rad: f64::from(s.angle_min),
                     angle_increment_rad: f64::from(s.angle_increment),
@@ -110,8 +242,7 @@ pub fn read(path: &Path) -> Result<RecordingFile, ReadError> {
                 part.scans.insert(t, scan);
             }
             "odom" => {
-                let o = ros_msgs::msgs::Odometry::decode(&message.data)
-                    .map_err(|e| bad(e.to_string()))?;
+                let o = ros_msgs::msgs::Odometry::decode(&data).map_err(|e| bad(e.to_string()))?;
                 let p = &o.pose.pose;
                 part.odometry.insert(
                     t,
@@ -163,6 +294,21 @@ impl RecordingFile {
 mod tests {
     use super::*;
     use crate::{ros, JsonChannel, RecordOptions, Recording, WriteMessages};
+
+    /// The inputs the fuzzer found (tests/fuzz/regressions): a record length of 2^59 inside
+    /// a chunk aborted the process on allocation, and one past an uncompressed chunk's end
+    /// panicked on a subtraction. Both are errors that name the file now.
+    #[test]
+    fn corrupt_lengths_are_errors_not_crashes() {
+        let found: [&[u8]; 2] = [
+            include_bytes!("../../../tests/fuzz/regressions/mcap-recording/abort-chunk-record-length-2pow59.mcap"),
+            include_bytes!("../../../tests/fuzz/regressions/mcap-recording/panic-record-past-uncompressed-chunk.mcap"),
+        ];
+        for bytes in found {
+            let err = read_bytes(Path::new("found.mcap"), bytes).expect_err("corrupt");
+            assert!(err.to_string().contains("found.mcap"), "{err}");
+        }
+    }
 
     #[test]
     fn scans_odometry_and_json_come_back_per_robot() {
