@@ -1,8 +1,9 @@
 //! Whole-system tests live in `tests/tests/`; this library holds what several of them need:
 //! timeouts on every await, an in-process Zenoh router on loopback, a planner on a session
-//! of its own, an agent loop on a task of its own, and a fleet's generated credentials; and
-//! the fuzzer of every decoder ([`fuzz`]).
+//! of its own, an agent loop on a task of its own, and a fleet's generated credentials; the
+//! fuzzer of every decoder ([`fuzz`]) and the fleet chaos run ([`chaos`]).
 
+pub mod chaos;
 pub mod fuzz;
 
 use fleet_glue::flags::{open_on_free_loopback_port, Mode, ZenohArgs};

@@ -20,7 +20,7 @@
 use crate::server::{query_status, serve, PlanInputs, PlanObserver, ServerError, ServerSettings};
 use crate::sim::{perception_for, safety_for, DueScan, Lockstep, RobotRun, SimConfig};
 use agent_core::agent::{
-    publish, run_agent, AgentError, AgentSettings, AgentStats, RobotLink, SimDriver,
+    publish, run_agent, AgentError, AgentSettings, AgentStats, Driver, RobotLink, SimDriver,
 };
 use agent_core::gate::{CommandGate, Verdict};
 use fleet_glue::flags::{open_on_free_loopback_port, Mode, TransportError, ZenohArgs};
@@ -571,10 +571,61 @@ pub struct AgentFleet {
     agents: Vec<Option<RunningAgent>>,
 }
 
+/// An agent loop on a task of its own, on its own session, until [`RunningAgent::stop`].
 #[derive(Debug)]
-struct RunningAgent {
+pub struct RunningAgent {
     halt: tokio::sync::watch::Sender<bool>,
     task: tokio::task::JoinHandle<Result<AgentStats, AgentError>>,
+}
+
+impl RunningAgent {
+    /// Runs robot `id`'s agent loop on `session` with `driver`, towards `goal`; the session
+    /// is closed when the loop ends.
+    #[allow(clippy::too_many_arguments)]
+    pub fn spawn(
+        session: zenoh::Session,
+        id: RobotId,
+        mut driver: impl Driver + 'static,
+        settings: AgentSettings,
+        clock: MonotonicClock,
+        goal: [f64; 2],
+        stats: Arc<Mutex<AgentStats>>,
+    ) -> Self {
+        let (halt, mut halted) = tokio::sync::watch::channel(false);
+        let task = tokio::spawn(async move {
+            let stop = async move {
+                let _ = halted.wait_for(|h| *h).await;
+            };
+            let out = run_agent(
+                &session,
+                id,
+                &mut driver,
+                &settings,
+                &clock,
+                Some(goal),
+                stats,
+                stop,
+            )
+            .await;
+            let _ = session.close().await;
+            out
+        });
+        Self { halt, task }
+    }
+
+    /// Gives the loop its shutdown signal and waits at most `limit` for it: its final
+    /// figures, or why not.
+    pub async fn stop(self, limit: Duration) -> Result<AgentStats, NetSimError> {
+        let _ = self.halt.send(true);
+        match tokio::time::timeout(limit, self.task).await {
+            Ok(Ok(Ok(stats))) => Ok(stats),
+            Ok(Ok(Err(e))) => Err(e.into()),
+            Ok(Err(e)) => Err(NetSimError::Setup(format!("agent task: {e}"))),
+            Err(_) => Err(NetSimError::Setup(format!(
+                "agent did not stop in {limit:?}"
+            ))),
+        }
+    }
 }
 
 impl AgentFleet {
@@ -619,30 +670,18 @@ impl AgentFleet {
         args: &ZenohArgs,
     ) -> Result<(), NetSimError> {
         let session = args.open().await?;
-        let stats = self.stats[i].clone();
-        let mut driver = SimDriver::new(self.world.clone(), i);
+        let driver = SimDriver::new(self.world.clone(), i);
         let goal = lock_unpoisoned(&self.world).world.robots[i].goal;
-        let (settings, id, clock) = (settings.clone(), self.ids[i].clone(), self.clock);
-        let (halt, mut halted) = tokio::sync::watch::channel(false);
-        let task = tokio::spawn(async move {
-            let stop = async move {
-                let _ = halted.wait_for(|h| *h).await;
-            };
-            let out = run_agent(
-                &session,
-                id,
-                &mut driver,
-                &settings,
-                &clock,
-                Some(goal),
-                stats,
-                stop,
-            )
-            .await;
-            let _ = session.close().await;
-            out
-        });
-        self.agents[i] = Some(RunningAgent { halt, task });
+        let agent = RunningAgent::spawn(
+            session,
+            self.ids[i].clone(),
+            driver,
+            settings.clone(),
+            self.clock,
+            goal,
+            self.stats[i].clone(),
+        );
+        self.agents[i] = Some(agent);
         Ok(())
     }
 
@@ -651,15 +690,12 @@ impl AgentFleet {
         let Some(agent) = self.agents[i].take() else {
             return Ok(None);
         };
-        let _ = agent.halt.send(true);
-        match tokio::time::timeout(Duration::from_secs(10), agent.task).await {
-            Ok(Ok(Ok(stats))) => Ok(Some(stats)),
-            Ok(Ok(Err(e))) => Err(e.into()),
-            Ok(Err(e)) => Err(NetSimError::Setup(format!("agent task: {e}"))),
-            Err(_) => Err(NetSimError::Setup(format!(
-                "agent {} did not stop",
-                self.ids[i]
-            ))),
+        match agent.stop(Duration::from_secs(10)).await {
+            Ok(stats) => Ok(Some(stats)),
+            Err(NetSimError::Setup(why)) => {
+                Err(NetSimError::Setup(format!("agent {}: {why}", self.ids[i])))
+            }
+            Err(e) => Err(e),
         }
     }
 
