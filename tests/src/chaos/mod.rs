@@ -51,6 +51,9 @@ const ARRIVED_M: f64 = 0.08;
 /// A robot stopped this near either end of its lane is waiting for its next goal, m.
 const AT_AN_END_M: f64 = 0.25;
 
+/// How long the operator waits for a robot to hold a goal before sending it again.
+const GOAL_RESEND: Duration = Duration::from_secs(1);
+
 /// How long after a fault's end a robot's stop is still put down to it.
 const STOP_WINDOW_AFTER: Duration = Duration::from_secs(1);
 
@@ -190,6 +193,9 @@ pub struct ChaosReport {
     pub faults: Vec<Fault>,
     pub legs_done: usize,
     pub legs_lost: usize,
+    /// Times a robot held another goal than the operator's (garbage that decoded as a goal),
+    /// until the operator sent its own again.
+    pub goals_taken_by_garbage: usize,
     pub contacts: usize,
     /// The oldest command any robot moved on (since the gate last applied one), ms.
     pub max_command_age_moving_ms: f64,
@@ -202,6 +208,8 @@ pub struct ChaosReport {
     pub panics: Vec<String>,
     /// Robots that never moved again after some fault (ids).
     pub never_recovered: Vec<String>,
+    /// What happened when: each fault, each leg lost, each robot that did not move again.
+    pub events: Vec<String>,
 }
 
 impl ChaosReport {
@@ -239,12 +247,13 @@ impl ChaosReport {
         }
         let _ = writeln!(
             out,
-            "\n{:.0} s, {} faults; {} patrol legs done, {} lost (not done in {} s); {} contacts; oldest command moved on {:.0} ms (hold {} ms); panics: {}",
+            "\n{:.0} s, {} faults; {} patrol legs done, {} lost (not done in {} s), {} goals taken by garbage and sent again; {} contacts; oldest command moved on {:.0} ms (hold {} ms); panics: {}",
             self.duration.as_secs_f64(),
             self.faults.len(),
             self.legs_done,
             self.legs_lost,
             LEG_TIMEOUT.as_secs(),
+            self.goals_taken_by_garbage,
             self.contacts,
             self.max_command_age_moving_ms,
             self.hold_ms,
@@ -252,6 +261,13 @@ impl ChaosReport {
         );
         for (who, start, end) in &self.rss_kib {
             let _ = writeln!(out, "RSS {who}: {start} -> {end} KiB");
+        }
+        if self.legs_lost > 0 || !self.never_recovered.is_empty() || self.goals_taken_by_garbage > 0
+        {
+            let _ = writeln!(out, "\nwhat happened when:");
+            for e in &self.events {
+                let _ = writeln!(out, "{e}");
+            }
         }
         out
     }
@@ -360,6 +376,9 @@ struct RobotRun {
     legs: [[f64; 2]; 2],
     next: usize,
     leg_started: Instant,
+    /// Whether the robot has held this leg's goal, and when the operator last sent it.
+    confirmed: bool,
+    sent: Option<Instant>,
     /// When the gate last applied a command, and how many it had then.
     applied: (u64, Instant),
 }
@@ -473,6 +492,9 @@ pub async fn run(opts: &ChaosOptions) -> Result<ChaosReport, String> {
             legs: [[r.start.x_m, r.start.y_m], r.goal],
             next: 1,
             leg_started: Instant::now(),
+            // The first leg's goal is the world file's, which the agent starts with.
+            confirmed: false,
+            sent: Some(Instant::now()),
             applied: (0, Instant::now()),
         });
     }
@@ -581,18 +603,42 @@ pub async fn run(opts: &ChaosOptions) -> Result<ChaosReport, String> {
                     for &f in &active {
                         report.faults[f].legs_lost += 1;
                     }
-                    tracing::info!(robot = %r.id, ?target, "leg lost");
+                    let st = lock_unpoisoned(&r.stats).clone();
+                    report.events.push(format!(
+                        "{:6.1} s  leg lost: {} to {target:?}, at ({x:.2}, {y:.2}), following {:?}, holding goal {:?}, velocity {:?}, {} commands applied, {} watchdog stops",
+                        t.as_secs_f64(), r.id, st.following, st.goal, st.velocity, st.gate.applied, st.gate.watchdog_stops
+                    ));
                 }
                 r.next = 1 - r.next;
                 r.leg_started = now;
-                let goal = planner_server::operator_goal::at(
-                    r.id.clone(),
-                    r.legs[r.next],
-                    SystemTime::now(),
-                );
+                r.confirmed = false;
+                r.sent = None;
+            }
+            // The operator, as `planner-server goal` does, sends the goal again until the
+            // robot holds it (a goal sent while the router restarts is lost), and again when
+            // something else took its place (a garbage frame that decoded as a goal: on a
+            // fleet without credentials, any client may set one).
+            let target = r.legs[r.next];
+            let held = lock_unpoisoned(&r.stats).goal;
+            let holds = held.is_some_and(|g| (g[0] - target[0]).hypot(g[1] - target[1]) < 1e-6);
+            if holds {
+                r.confirmed = true;
+            } else if r.sent.is_none_or(|at| at.elapsed() >= GOAL_RESEND) {
+                if r.confirmed {
+                    report.goals_taken_by_garbage += 1;
+                    report.events.push(format!(
+                        "{:6.1} s  {} held {held:?} instead of its goal {target:?}: sent again",
+                        t.as_secs_f64(),
+                        r.id
+                    ));
+                    r.confirmed = false;
+                }
+                let goal =
+                    planner_server::operator_goal::at(r.id.clone(), target, SystemTime::now());
                 if let Ok(bytes) = msg::encode(&Message::Goal(goal)) {
                     let _ = operator.put(keys.goal(&r.id), bytes).await;
                 }
+                r.sent = Some(now);
             }
         }
         // A fault stays active (watched) until 20 s after its end.
@@ -729,7 +775,11 @@ pub async fn run(opts: &ChaosOptions) -> Result<ChaosReport, String> {
                     (Duration::from_secs(1), id.to_string(), vec![robot])
                 }
             };
-            tracing::info!(?kind, %target, "fault");
+            report.events.push(format!(
+                "{:6.1} s  {} on {target} (robots {affected:?})",
+                t.as_secs_f64(),
+                kind.name()
+            ));
             report.faults.push(Fault {
                 kind,
                 start: t,
