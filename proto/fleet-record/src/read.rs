@@ -138,14 +138,24 @@ fn check_chunk(body: &[u8]) -> Result<(), String> {
     else {
         return Ok(());
     };
-    let Some(records_at) = 32usize.checked_add(name_len).map(|a| a + 8) else {
-        return Ok(());
-    };
     if name_len != 0 {
         return Ok(()); // compressed: mcap bounds what it decompresses
     }
-    let Some(records) = body.get(records_at..) else {
+    // Uncompressed: the records' length, then the records, which mcap reads as far as that
+    // length says (not as far as the chunk's own record does).
+    let Some(records_len) = body
+        .get(32..40)
+        .map(|b| u64::from_le_bytes(b.try_into().unwrap_or_default()))
+    else {
         return Ok(());
+    };
+    let Some(records) = usize::try_from(records_len)
+        .ok()
+        .and_then(|n| body.get(40..40usize.checked_add(n)?))
+    else {
+        return Err(format!(
+            "an uncompressed chunk's records ({records_len} bytes) run past the chunk"
+        ));
     };
     let mut at = 0usize;
     while at < records.len() {
@@ -296,13 +306,15 @@ mod tests {
     use crate::{ros, JsonChannel, RecordOptions, Recording, WriteMessages};
 
     /// The inputs the fuzzer found (tests/fuzz/regressions): a record length of 2^59 inside
-    /// a chunk aborted the process on allocation, and one past an uncompressed chunk's end
-    /// panicked on a subtraction. Both are errors that name the file now.
+    /// a chunk aborted the process on allocation, and a record past an uncompressed chunk's
+    /// end panicked on a subtraction (the second one past the records' length, inside the
+    /// chunk's own: found by the 10-million run). All are errors that name the file now.
     #[test]
     fn corrupt_lengths_are_errors_not_crashes() {
-        let found: [&[u8]; 2] = [
+        let found: [&[u8]; 3] = [
             include_bytes!("../../../tests/fuzz/regressions/mcap-recording/abort-chunk-record-length-2pow59.mcap"),
             include_bytes!("../../../tests/fuzz/regressions/mcap-recording/panic-record-past-uncompressed-chunk.mcap"),
+            include_bytes!("../../../tests/fuzz/regressions/mcap-recording/panic-record-past-records-length.mcap"),
         ];
         for bytes in found {
             let err = read_bytes(Path::new("found.mcap"), bytes).expect_err("corrupt");
