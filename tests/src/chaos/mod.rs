@@ -323,7 +323,7 @@ impl PlannerProcess {
 
     /// The current instance's RSS, KiB.
     fn rss_kib(&self) -> Option<u64> {
-        rss_of(self.pid()?)
+        fleet_swarm::proc_usage(Some(self.pid()?)).map(|u| u.rss_kib)
     }
 
     /// Notes the current instance's figures before it goes.
@@ -354,15 +354,6 @@ impl Drop for PlannerProcess {
             let _ = c.wait();
         }
     }
-}
-
-/// A process's resident set, KiB, from `/proc`.
-fn rss_of(pid: u32) -> Option<u64> {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    status
-        .lines()
-        .find_map(|l| l.strip_prefix("VmRSS:"))
-        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
 }
 
 /// One robot as the run keeps it.

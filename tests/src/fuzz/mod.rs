@@ -362,14 +362,7 @@ pub(crate) fn hash_bytes(bytes: &[u8]) -> u64 {
 
 /// The process's resident set now and at its peak, KiB (Linux; `None` elsewhere).
 pub fn rss_kib() -> Option<(u64, u64)> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let field = |name: &str| {
-        status
-            .lines()
-            .find_map(|l| l.strip_prefix(name))
-            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
-    };
-    Some((field("VmRSS:")?, field("VmHWM:")?))
+    fleet_swarm::proc_usage(None).map(|u| (u.rss_kib, u.peak_rss_kib))
 }
 
 /// The report as a Markdown table.
