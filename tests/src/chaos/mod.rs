@@ -594,7 +594,7 @@ pub async fn run(opts: &ChaosOptions) -> Result<ChaosReport, String> {
                     for &f in &active {
                         report.faults[f].legs_lost += 1;
                     }
-                    let st = lock_unpoisoned(&r.stats).clone();
+                    let st = &stats;
                     report.events.push(format!(
                         "{:6.1} s  leg lost: {} to {target:?}, at ({x:.2}, {y:.2}), following {:?}, holding goal {:?}, velocity {:?}, {} commands applied, {} watchdog stops",
                         t.as_secs_f64(), r.id, st.following, st.goal, st.velocity, st.gate.applied, st.gate.watchdog_stops
@@ -610,7 +610,7 @@ pub async fn run(opts: &ChaosOptions) -> Result<ChaosReport, String> {
             // something else took its place (a garbage frame that decoded as a goal: on a
             // fleet without credentials, any client may set one).
             let target = r.legs[r.next];
-            let held = lock_unpoisoned(&r.stats).goal;
+            let held = stats.goal;
             let holds = held.is_some_and(|g| (g[0] - target[0]).hypot(g[1] - target[1]) < 1e-6);
             if holds {
                 r.confirmed = true;

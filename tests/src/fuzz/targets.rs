@@ -25,12 +25,12 @@ fn repo() -> &'static Path {
     Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
 }
 
-/// Every file of `folder` whose name ends with `suffix`, in name order.
-fn files(folder: &Path, suffix: &str) -> Vec<Vec<u8>> {
+/// Every file of `folder` whose name `keep` accepts, in name order.
+fn files(folder: &Path, keep: impl Fn(&str) -> bool) -> Vec<Vec<u8>> {
     let mut names: Vec<_> = std::fs::read_dir(folder)
         .unwrap_or_else(|e| panic!("corpus folder {}: {e}", folder.display()))
         .filter_map(|entry| entry.ok().map(|e| e.path()))
-        .filter(|p| p.to_string_lossy().ends_with(suffix))
+        .filter(|p| p.file_name().is_some_and(|n| keep(&n.to_string_lossy())))
         .collect();
     names.sort();
     names.iter().map(|p| read(p)).collect()
@@ -56,18 +56,7 @@ fn golden(case: &str) -> Vec<u8> {
 /// Every target, in the order the report lists them.
 pub fn all() -> Vec<Target> {
     let cdr_dir = corpus().join("cdr");
-    let recorded = |prefix: &str| -> Vec<Vec<u8>> {
-        let mut names: Vec<_> = std::fs::read_dir(&cdr_dir)
-            .expect("corpus/cdr")
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| {
-                p.file_name()
-                    .is_some_and(|n| n.to_string_lossy().starts_with(prefix))
-            })
-            .collect();
-        names.sort();
-        names.iter().map(|p| read(p)).collect()
-    };
+    let recorded = |prefix: &str| files(&cdr_dir, |name| name.starts_with(prefix));
     let with = |mut a: Vec<Vec<u8>>, b: Vec<Vec<u8>>| {
         a.extend(b);
         a
@@ -75,7 +64,7 @@ pub fn all() -> Vec<Target> {
     vec![
         Target::binary(
             "postcard frames",
-            files(&corpus().join("frames"), ".bin"),
+            files(&corpus().join("frames"), |n| n.ends_with(".bin")),
             frame,
         ),
         Target::binary(
@@ -132,7 +121,7 @@ pub fn all() -> Vec<Target> {
         }),
         Target::binary(
             "MCAP recording",
-            files(&corpus().join("recording"), ".mcap"),
+            files(&corpus().join("recording"), |n| n.ends_with(".mcap")),
             recording,
         ),
         Target::text("world file", worlds(), world),
