@@ -1,11 +1,12 @@
 //! The fleet chaos run (`system_tests::chaos`): twelve robots patrolling on the real agent loop
 //! in real time, two planner processes, a router, and a fault every few seconds. Two minutes
 //! in CI (`FLEET_CHAOS_SECONDS`, default 120); `deploy/chaos/run.sh MINUTES` runs it longer,
-//! in release, and prints the report BENCHMARKS.md keeps.
+//! in release, and prints the report BENCHMARKS.md keeps. `FLEET_CHAOS_NETNS`: `auto` (the
+//! default: network namespaces where the machine allows, as root), `require` or `off`.
 
 use std::path::PathBuf;
 use std::time::Duration;
-use system_tests::chaos::{run, ChaosOptions};
+use system_tests::chaos::{run, ChaosOptions, NetnsUse};
 
 /// Every robot a fault stopped moves again within this of the fault's end. The slowest is a
 /// router restart: every session reconnects (zenoh retries every second or so), then each
@@ -32,6 +33,10 @@ async fn a_fleet_under_repeated_faults_loses_nothing() {
         .ok()
         .map(|v| v.parse().expect("FLEET_CHAOS_SEED is a number"))
         .unwrap_or(20_261_225);
+    let netns: NetnsUse = std::env::var("FLEET_CHAOS_NETNS")
+        .ok()
+        .map(|v| v.parse().expect("FLEET_CHAOS_NETNS"))
+        .unwrap_or(NetnsUse::Auto);
     let bin = planner_bin();
     assert!(
         bin.exists(),
@@ -45,6 +50,7 @@ async fn a_fleet_under_repeated_faults_loses_nothing() {
         planner_bin: bin,
         logs: PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("chaos"),
         prefix: "chaos".into(),
+        netns,
     };
     let report = tokio::time::timeout(Duration::from_secs(seconds + 120), run(&opts))
         .await

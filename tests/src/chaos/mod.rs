@@ -12,12 +12,17 @@
 //!
 //! Where the faults are real and where they are stand-ins: the planners are processes and get
 //! real signals; the router restarts for real (its session closed and opened again on the same
-//! port); a link goes down in a TCP forwarder between the robot's session and the router
-//! ([`link`]), which stops forwarding both ways as a dropped Wi-Fi link does (the robots share
-//! one simulator, for exact geometry between them, so they live in one process and not in
-//! network namespaces of their own); the LiDAR and odometry faults are in the robot's driver.
+//! ports). Where the machine allows (root, iproute2), each planner runs in a network namespace
+//! of its own and each robot's traffic leaves through one of its own ([`netns`]), joined to
+//! the router by veth pairs, and a link goes down with `ip link set down` in the robot's
+//! namespace. The robots themselves share one simulator (exact geometry between them), so
+//! they live in one process, and their traffic reaches their namespaces through a forwarder
+//! each ([`link`]). Without namespaces everything is on loopback and the forwarder stands in
+//! for the link, stopping both ways as a dropped Wi-Fi link does. The LiDAR and odometry
+//! faults are in the robot's driver.
 
 pub mod link;
+pub mod netns;
 
 use crate::fuzz::mutate::{mutate, Grammar};
 use fleet_glue::flags::{Mode, ZenohArgs};
@@ -25,6 +30,7 @@ use fleet_glue::lock_unpoisoned;
 use fleet_sim::sim::Simulator;
 use fleet_sim::world::World;
 use link::Link;
+use netns::{Namespaces, Netns};
 use planner_server::netsim::RunningAgent;
 use proto::clock::{Clock, MonotonicClock};
 use proto::keys::Keys;
@@ -206,6 +212,8 @@ pub struct ChaosReport {
     pub rss_kib: Vec<(String, u64, u64)>,
     /// Lines of "panicked" in the planners' logs, and agent tasks that failed.
     pub panics: Vec<String>,
+    /// Where the run's members were: network namespaces, or loopback and why.
+    pub isolation: String,
     /// Robots that never moved again after some fault (ids).
     pub never_recovered: Vec<String>,
     /// What happened when: each fault, each leg lost, each robot that did not move again.
@@ -216,7 +224,8 @@ impl ChaosReport {
     /// Per fault kind: count, longest stop, longest recovery, contacts, legs lost; as
     /// Markdown.
     pub fn table(&self) -> String {
-        let mut out = String::from(
+        let mut out = format!("{}\n\n", self.isolation);
+        out.push_str(
             "| fault | count | longest time to stop (s) | longest time to move again (s) | contacts | goals lost |\n|---|---|---|---|---|---|\n",
         );
         for kind in FaultKind::ALL {
@@ -273,6 +282,29 @@ impl ChaosReport {
     }
 }
 
+/// Whether the run puts its members in network namespaces.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NetnsUse {
+    /// Where the machine allows; loopback otherwise, saying why.
+    Auto,
+    /// Namespaces, or the run does not start.
+    Require,
+    /// Loopback only.
+    Off,
+}
+
+impl std::str::FromStr for NetnsUse {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(NetnsUse::Auto),
+            "require" => Ok(NetnsUse::Require),
+            "off" => Ok(NetnsUse::Off),
+            other => Err(format!("{other:?}: one of auto, require, off")),
+        }
+    }
+}
+
 /// What the run is given.
 #[derive(Clone, Debug)]
 pub struct ChaosOptions {
@@ -285,12 +317,17 @@ pub struct ChaosOptions {
     /// Where the planners' logs go.
     pub logs: PathBuf,
     pub prefix: String,
+    pub netns: NetnsUse,
 }
 
 /// A planner process that can be killed, stopped and started again.
 #[derive(Debug)]
 struct PlannerProcess {
     id: String,
+    /// The router's endpoint as the planner reaches it.
+    router: String,
+    /// The planner's namespace, if it has one.
+    netns: Option<Netns>,
     child: Option<Child>,
     started: Instant,
     /// (RSS once settled, KiB; when taken) of the instance that has run longest, and the
@@ -301,11 +338,27 @@ struct PlannerProcess {
 }
 
 impl PlannerProcess {
-    fn spawn(opts: &ChaosOptions, id: &str, router: &str, restarts: u32) -> std::io::Result<Child> {
-        let log = std::fs::File::create(opts.logs.join(format!("{id}-{restarts}.log")))?;
-        Command::new(&opts.planner_bin)
+    /// Starts (or starts again) the planner's process, in its namespace when it has one.
+    fn spawn(&self, opts: &ChaosOptions) -> std::io::Result<Child> {
+        let id = &self.id;
+        let log = std::fs::File::create(opts.logs.join(format!("{id}-{}.log", self.restarts)))?;
+        let mut command = match &self.netns {
+            Some(ns) => {
+                let mut c = Command::new("ip");
+                c.args(ns.exec_prefix()).arg(&opts.planner_bin);
+                c
+            }
+            None => Command::new(&opts.planner_bin),
+        };
+        command
             .args(["serve", "--prefix", &opts.prefix, "--id", id])
-            .args(["-m", "client", "-e", router, "--no-multicast-scouting"])
+            .args([
+                "-m",
+                "client",
+                "-e",
+                &self.router,
+                "--no-multicast-scouting",
+            ])
             .stdout(Stdio::null())
             .stderr(log)
             .spawn()
@@ -374,15 +427,16 @@ struct RobotRun {
     applied: (u64, Instant),
 }
 
-/// The router, restartable on its port.
+/// The router, restartable on its ports.
 struct RouterProcess {
-    endpoint: String,
+    /// Loopback first, then one per namespace.
+    endpoints: Vec<String>,
     session: Option<zenoh::Session>,
 }
 
 impl RouterProcess {
-    async fn open(endpoint: &str) -> Result<zenoh::Session, String> {
-        let args = ZenohArgs::loopback(Mode::Router, &[], &[endpoint.to_owned()]);
+    async fn open(endpoints: &[String]) -> Result<zenoh::Session, String> {
+        let args = ZenohArgs::loopback(Mode::Router, &[], endpoints);
         let deadline = Instant::now() + Duration::from_secs(10);
         loop {
             match args.open().await {
@@ -392,7 +446,7 @@ impl RouterProcess {
                     tracing::debug!(%e, "router reopening");
                     tokio::time::sleep(Duration::from_millis(100)).await;
                 }
-                Err(e) => return Err(format!("router on {endpoint}: {e}")),
+                Err(e) => return Err(format!("router on {endpoints:?}: {e}")),
             }
         }
     }
@@ -409,7 +463,28 @@ pub async fn run(opts: &ChaosOptions) -> Result<ChaosReport, String> {
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let keys = Keys::new(&opts.prefix).map_err(|e| e.to_string())?;
 
-    // The router, on a port of its own.
+    // The namespaces, where the machine allows: each planner's, each robot's link.
+    let members: Vec<String> = ["p1", "p2"]
+        .into_iter()
+        .map(String::from)
+        .chain((0..world.robots.len()).map(|i| format!("r{i}")))
+        .collect();
+    let (namespaces, isolation) = match opts.netns {
+        NetnsUse::Off => (None, "loopback processes (namespaces off)".to_owned()),
+        use_ => match Namespaces::create(&members) {
+            Ok(n) => (
+                Some(n),
+                "network namespaces: each planner and each robot's link in its own, veth pairs to the router's; links taken down with `ip link set down`".to_owned(),
+            ),
+            Err(e) if use_ == NetnsUse::Auto => {
+                (None, format!("loopback processes (no network namespaces here: {e}); links taken down in the robots' forwarders"))
+            }
+            Err(e) => return Err(format!("network namespaces: {e}")),
+        },
+    };
+    let ns_of = |member: &str| namespaces.as_ref().and_then(|n| n.member(member)).cloned();
+
+    // The router, on a port of its own, on loopback and on each namespace's pair.
     let port = {
         let probe = std::net::TcpListener::bind("127.0.0.1:0").map_err(|e| e.to_string())?;
         probe.local_addr().map_err(|e| e.to_string())?.port()
@@ -418,28 +493,40 @@ pub async fn run(opts: &ChaosOptions) -> Result<ChaosReport, String> {
     let upstream: std::net::SocketAddr = format!("127.0.0.1:{port}")
         .parse()
         .map_err(|e| format!("{e}"))?;
+    let router_endpoint = |ns: &Netns| format!("tcp/{}", netns::router_addr(ns, port));
+    let endpoints: Vec<String> = std::iter::once(endpoint.clone())
+        .chain(
+            namespaces
+                .iter()
+                .flat_map(|n| n.members.iter().map(router_endpoint)),
+        )
+        .collect();
     let mut router = RouterProcess {
-        session: Some(RouterProcess::open(&endpoint).await?),
-        endpoint: endpoint.clone(),
+        session: Some(RouterProcess::open(&endpoints).await?),
+        endpoints,
     };
 
     // The planners.
     let mut planners = Vec::new();
     for id in ["p1", "p2"] {
-        let child = PlannerProcess::spawn(opts, id, &endpoint, 0).map_err(|e| {
-            format!(
-                "{}: {e} (build it: cargo build -p planner-server)",
-                opts.planner_bin.display()
-            )
-        })?;
-        planners.push(PlannerProcess {
+        let netns = ns_of(id);
+        let mut p = PlannerProcess {
             id: id.into(),
-            child: Some(child),
+            router: netns.as_ref().map_or(endpoint.clone(), router_endpoint),
+            netns,
+            child: None,
             started: Instant::now(),
             longest: None,
             settled_kib: None,
             restarts: 0,
-        });
+        };
+        p.child = Some(p.spawn(opts).map_err(|e| {
+            format!(
+                "{}: {e} (build it: cargo build -p planner-server)",
+                opts.planner_bin.display()
+            )
+        })?);
+        planners.push(p);
     }
 
     // The robots: one simulator, each robot's agent on its own session through its own link.
@@ -451,7 +538,13 @@ pub async fn run(opts: &ChaosOptions) -> Result<ChaosReport, String> {
     };
     let mut robots = Vec::new();
     for (i, r) in world.robots.iter().enumerate() {
-        let link = Arc::new(Link::default());
+        let (link, upstream) = match ns_of(&format!("r{i}")) {
+            Some(ns) => (
+                Arc::new(Link::through(ns.clone())),
+                netns::router_addr(&ns, port),
+            ),
+            None => (Arc::new(Link::default()), upstream),
+        };
         let (robot_endpoint, _forwarder) = link::forward(upstream, link.clone())
             .await
             .map_err(|e| e.to_string())?;
@@ -512,6 +605,7 @@ pub async fn run(opts: &ChaosOptions) -> Result<ChaosReport, String> {
     let own_rss_start = crate::fuzz::rss_kib().map(|(now, _)| now);
     let mut report = ChaosReport {
         hold_ms: agent_settings.hold_ms,
+        isolation,
         ..ChaosReport::default()
     };
     let mut next_fault = started + Duration::from_secs(15);
@@ -647,12 +741,12 @@ pub async fn run(opts: &ChaosOptions) -> Result<ChaosReport, String> {
         });
         for p in due {
             match p {
-                Pending::LinkUp(i) => robots[i].link.set_down(false),
+                Pending::LinkUp(i) => robots[i].link.set_down(false)?,
                 Pending::PlannerCont(k) => planners[k].signal("-CONT"),
                 Pending::PlannerStart(k) => {
                     let p = &mut planners[k];
                     p.restarts += 1;
-                    match PlannerProcess::spawn(opts, &p.id, &endpoint, p.restarts) {
+                    match p.spawn(opts) {
                         Ok(child) => {
                             p.child = Some(child);
                             p.started = Instant::now();
@@ -661,7 +755,7 @@ pub async fn run(opts: &ChaosOptions) -> Result<ChaosReport, String> {
                     }
                 }
                 Pending::RouterOpen => {
-                    router.session = Some(RouterProcess::open(&router.endpoint).await?);
+                    router.session = Some(RouterProcess::open(&router.endpoints).await?);
                 }
             }
         }
@@ -717,7 +811,7 @@ pub async fn run(opts: &ChaosOptions) -> Result<ChaosReport, String> {
                 }
                 FaultKind::LinkDown1s | FaultKind::LinkDown5s => {
                     let d = Duration::from_secs(if kind == FaultKind::LinkDown1s { 1 } else { 5 });
-                    robots[robot].link.set_down(true);
+                    robots[robot].link.set_down(true)?;
                     pending.push((now + d, Pending::LinkUp(robot)));
                     (d, robots[robot].id.to_string(), vec![robot])
                 }
