@@ -1,10 +1,12 @@
 //! Whole-system tests live in `tests/tests/`; this library holds what several of them need:
 //! timeouts on every await, an in-process Zenoh router on loopback, a planner on a session
 //! of its own, an agent loop on a task of its own, and a fleet's generated credentials; the
-//! fuzzer of every decoder ([`fuzz`]) and the fleet chaos run ([`chaos`]).
+//! fuzzer of every decoder ([`fuzz`]), the fleet chaos run ([`chaos`]), and the ends of a ROS 2
+//! robot's chain over `tb3-sim` ([`ros_chain`]).
 
 pub mod chaos;
 pub mod fuzz;
+pub mod ros_chain;
 
 use fleet_glue::flags::{open_on_free_loopback_port, Mode, ZenohArgs};
 use fleet_glue::Link;

@@ -490,6 +490,7 @@ fn garbage(round: u64) -> Vec<Vec<u8>> {
             ranges_m: vec![1.0; 8],
         },
         lidar_fault: None,
+        nominal: None,
     }))
     .expect("encodes");
     let mut wrong_version = valid.clone();

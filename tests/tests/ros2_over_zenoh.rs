@@ -8,146 +8,19 @@ use fleet_sim::sim::Simulator;
 use planner_server::server::ServerSettings;
 use proto::clock::{Clock, MonotonicClock};
 use proto::{Pose2, RobotId};
-use robot_agent::agent::{AgentSettings, AgentStats, SimDriver};
-use robot_agent::base::BaseSettings;
+use robot_agent::agent::SimDriver;
 use robot_agent::ros2::cdr::CdrMessage;
-use robot_agent::ros2::driver::{Ros2Driver, Ros2Stats};
 use robot_agent::ros2::graph::{self, Attachment, Distro};
 use robot_agent::ros2::link::{GraphSettings, Transport};
 use robot_agent::ros2::msgs;
-use robot_agent::ros2::tb3_sim::{run_tb3_sim, LidarModel, Tb3SimSettings, Tb3SimStats};
-use robot_agent::settings::AgentFile;
+use robot_agent::ros2::tb3_sim::{LidarModel, Tb3SimStats};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
-use system_tests::{wait_for, within, world, AgentTask, Planner, Router};
+use system_tests::ros_chain::{agent_settings, RosAgent, SimRobot};
+use system_tests::{wait_for, within, world, Planner, Router};
 use zenoh::Wait;
 
 const MS: u64 = 1_000_000;
-
-/// A `tb3-sim` on the robot's router, in a task of its own.
-struct SimRobot {
-    stats: Arc<Mutex<Tb3SimStats>>,
-    halt: tokio::sync::oneshot::Sender<()>,
-    task: tokio::task::JoinHandle<()>,
-}
-
-impl SimRobot {
-    async fn start(
-        router: &Router,
-        graph: &GraphSettings,
-        sim: SimDriver,
-        lidar: LidarModel,
-        clock: MonotonicClock,
-    ) -> Self {
-        let session = within(
-            Duration::from_secs(10),
-            "tb3-sim session",
-            router.client().open(),
-        )
-        .await
-        .expect("tb3-sim session");
-        let stats = Arc::new(Mutex::new(Tb3SimStats::default()));
-        let (halt, halted) = tokio::sync::oneshot::channel::<()>();
-        let (graph, st) = (graph.clone(), stats.clone());
-        let task = tokio::spawn(async move {
-            let settings = Tb3SimSettings {
-                lidar,
-                ..Default::default()
-            };
-            run_tb3_sim(
-                &session,
-                &graph,
-                sim,
-                &settings,
-                Arc::new(clock),
-                st,
-                async {
-                    let _ = halted.await;
-                },
-            )
-            .await
-            .expect("tb3-sim runs");
-            let _ = session.close().await;
-        });
-        Self { stats, halt, task }
-    }
-
-    fn stats(&self) -> Tb3SimStats {
-        lock_unpoisoned(&self.stats).clone()
-    }
-
-    async fn stop(self) {
-        let _ = self.halt.send(());
-        within(Duration::from_secs(10), "tb3-sim stops", self.task)
-            .await
-            .expect("tb3-sim task");
-    }
-}
-
-/// An agent with the `ros2` driver: a session on the robot's router, one on the fleet's.
-struct RosAgent {
-    task: AgentTask,
-    ros: Arc<Mutex<Ros2Stats>>,
-}
-
-impl RosAgent {
-    async fn start(
-        robot_router: &Router,
-        fleet_router: &Router,
-        settings: &AgentFile,
-        robot: &str,
-        goal: [f64; 2],
-        clock: MonotonicClock,
-    ) -> Self {
-        let ros_session = within(
-            Duration::from_secs(10),
-            "agent's robot session",
-            robot_router.client().open(),
-        )
-        .await
-        .expect("robot session");
-        let fleet_session = within(
-            Duration::from_secs(10),
-            "agent's fleet session",
-            fleet_router.client().open(),
-        )
-        .await
-        .expect("fleet session");
-        let ros = Arc::new(Mutex::new(Ros2Stats::default()));
-        let driver = within(
-            Duration::from_secs(10),
-            "ros2 driver",
-            Ros2Driver::open(&ros_session, &settings.ros2, &settings.base, ros.clone()),
-        )
-        .await
-        .expect("ros2 driver opens");
-        let goodbye = |driver: Ros2Driver| async move {
-            drop(driver);
-            let _ = ros_session.close().await;
-        };
-        let task = AgentTask::spawn(
-            fleet_session,
-            robot,
-            driver,
-            settings.agent.clone(),
-            clock,
-            goal,
-            goodbye,
-        );
-        Self { task, ros }
-    }
-
-    fn stats(&self) -> (AgentStats, Ros2Stats) {
-        (
-            lock_unpoisoned(&self.task.stats).clone(),
-            lock_unpoisoned(&self.ros).clone(),
-        )
-    }
-
-    async fn stop(self) {
-        self.task.stop(Duration::from_secs(10)).await;
-    }
-}
 
 fn graph(transport: Transport, distro: Distro, namespace: &str) -> GraphSettings {
     GraphSettings {
@@ -155,23 +28,6 @@ fn graph(transport: Transport, distro: Distro, namespace: &str) -> GraphSettings
         distro,
         namespace: namespace.into(),
         ..GraphSettings::default()
-    }
-}
-
-/// Agent settings for robot `start` of a world under `prefix`: its odometry origin is its
-/// start pose, as a user measures `--initial-pose`.
-fn agent_settings(prefix: &str, graph: &GraphSettings, start: Pose2) -> AgentFile {
-    AgentFile {
-        agent: AgentSettings {
-            prefix: prefix.into(),
-            ..AgentSettings::default()
-        },
-        ros2: graph.clone(),
-        base: BaseSettings {
-            initial_pose: [start.x_m, start.y_m, start.theta_rad],
-            ..BaseSettings::default()
-        },
-        ..AgentFile::default()
     }
 }
 

@@ -11,8 +11,8 @@ use crate::perception::{
 use crate::safety::clearance::body_center;
 use crate::safety::timing::{self, Motion};
 use crate::safety::{
-    barrier_value, plan_command, sensor_fault_stop, Controller, Neighbour, Odometry, SafetyCommand,
-    SafetyError, SafetySettings, SafetyWorkspace, Scene, StepStatus,
+    barrier_value, plan_command, sensor_fault_stop, Controller, Neighbour, Odometry, Reference,
+    SafetyCommand, SafetyError, SafetySettings, SafetyWorkspace, Scene, StepStatus,
 };
 use nalgebra::Point2;
 use proto::clock::Clock;
@@ -208,12 +208,32 @@ impl RobotPlanner {
     /// that the LiDAR is blank (it never returned anything, or remembered obstacles near it
     /// return nothing any more). Too few returns without such evidence is open space: beams
     /// without an echo are free up to the sensor's range, and the robot drives on.
-    #[allow(clippy::too_many_arguments)]
     pub fn plan(
         &mut self,
         scan: &LaserScan,
         odom: &Odometry,
         goal: [f64; 2],
+        neighbours: &[Neighbour],
+        stamp_ns: u64,
+        clock: &dyn Clock,
+    ) -> PlanStep {
+        self.plan_toward(
+            scan,
+            odom,
+            Reference::Goal(goal),
+            neighbours,
+            stamp_ns,
+            clock,
+        )
+    }
+
+    /// [`Self::plan`] towards a goal or through the safety filter on the robot's nominal
+    /// command ([`Reference`]): perception, the memory and the barrier rows are the same.
+    pub fn plan_toward(
+        &mut self,
+        scan: &LaserScan,
+        odom: &Odometry,
+        reference: Reference,
         neighbours: &[Neighbour],
         stamp_ns: u64,
         clock: &dyn Clock,
@@ -322,7 +342,7 @@ impl RobotPlanner {
         let step = self.filter(
             percept,
             (world_from_robot, velocity),
-            (goal, neighbours),
+            (reference, neighbours),
             (now_s, sees_all_round),
             start_ns,
             clock,
@@ -369,7 +389,7 @@ impl RobotPlanner {
         self.filter(
             percept,
             (world_from_robot, (0.0, 0.0)),
-            (goal, neighbours),
+            (Reference::Goal(goal), neighbours),
             (now_s, false),
             start_ns,
             clock,
@@ -394,21 +414,23 @@ impl RobotPlanner {
     }
 
     /// The safety filter on what perception found and the memory adds, the robot at
-    /// `world_from_robot` driving `velocity` at the scan's stamp, towards `goal` among
+    /// `world_from_robot` driving `velocity` at the scan's stamp, towards `reference` among
     /// `neighbours`, at `now_s` with a scan that `sees_all_round` or not; `start_ns` is when
-    /// perception began. The clearance controller plans at the pose the command will take
-    /// effect at; the paper's, as the paper does, at the scan's.
+    /// perception began. The clearance controller and the safety filter plan at the pose the
+    /// command will take effect at; the paper's controller, as the paper does, at the scan's.
     fn filter(
         &mut self,
         percept: Percept,
         (world_from_robot, velocity): (&Pose2, (f64, f64)),
-        (goal, neighbours): ([f64; 2], &[Neighbour]),
+        (reference, neighbours): (Reference, &[Neighbour]),
         (now_s, sees_all_round): (f64, bool),
         start_ns: u64,
         clock: &dyn Clock,
     ) -> PlanStep {
-        if !(goal[0].is_finite() && goal[1].is_finite()) {
-            return self.fault(format!("the goal {goal:?} is not finite"), start_ns, clock);
+        if let Reference::Goal(goal) = reference {
+            if !(goal[0].is_finite() && goal[1].is_finite()) {
+                return self.fault(format!("the goal {goal:?} is not finite"), start_ns, clock);
+            }
         }
         let robot = Point2::new(world_from_robot.x_m, world_from_robot.y_m);
         let horizon2 = self.safety.noise_horizon_m * self.safety.noise_horizon_m;
@@ -441,9 +463,9 @@ impl RobotPlanner {
         self.guide_points.extend_from_slice(remembered);
         self.models.clear();
         self.models.extend(percept.obstacle_models().copied());
-        let (state, motion) = match self.safety.controller {
-            Controller::Clearance => Motion::ahead(world_from_robot, velocity, &self.safety.timing),
-            Controller::Paper => (*world_from_robot, Motion::AT_REST),
+        let (state, motion) = match (reference, self.safety.controller) {
+            (Reference::Goal(_), Controller::Paper) => (*world_from_robot, Motion::AT_REST),
+            _ => Motion::ahead(world_from_robot, velocity, &self.safety.timing),
         };
         let scene = Scene {
             models: &self.models,
@@ -456,7 +478,7 @@ impl RobotPlanner {
             motion,
         };
         let qp_start_ns = clock.now_ns();
-        let command = plan_command(&state, goal, &scene, &self.safety, &mut self.workspace);
+        let command = plan_command(&state, reference, &scene, &self.safety, &mut self.workspace);
         let end_ns = clock.now_ns();
         PlanStep {
             command,

@@ -10,7 +10,7 @@ use fleet_record::{RecordOptions, Sinks};
 use futures_util::{SinkExt, StreamExt};
 use planner_core::perception::PerceptionSettings;
 use planner_core::planner::RobotPlanner;
-use planner_core::safety::{Odometry, SafetySettings};
+use planner_core::safety::{Odometry, Reference, SafetySettings};
 use planner_server::bench::{scene, BenchInput, SCENES};
 use planner_server::live::LiveServer;
 use planner_server::record::{PlanRecorder, StepRecord};
@@ -99,7 +99,7 @@ fn observe(c: &mut Criterion) {
             stamp_ns,
             scan: &scan,
             odometry: &odometry,
-            goal,
+            reference: Reference::Goal(goal),
             neighbours: &[],
             step: &step,
             sent: true,

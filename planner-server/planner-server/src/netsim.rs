@@ -323,6 +323,7 @@ impl LockstepLink {
             stamp_ns: now_ns,
             scan: due.scan.clone(),
             lidar_fault: None,
+            nominal: None,
         });
         publish(&self.link.scan, &scan).await;
     }

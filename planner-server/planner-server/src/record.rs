@@ -28,7 +28,7 @@ use fleet_record::{
 };
 use planner_core::planner::{status_name, PlanStep, RobotPlanner};
 use planner_core::safety::clearance::body_center;
-use planner_core::safety::{Neighbour, Odometry, StepStatus};
+use planner_core::safety::{Neighbour, Nominal, Odometry, Reference, StepStatus};
 use proto::msg::Scan;
 use proto::RobotId;
 use proto::{LaserScan, Pose2};
@@ -59,7 +59,8 @@ pub const DECISION_SCHEMA: &str = r#"{
     "plan_ns": {"type": "integer"},
     "qp_ns": {"type": "integer"},
     "sent": {"type": "boolean", "description": "the command went out (false: past its deadline, or not sent)"},
-    "goal": {"type": "array", "items": {"type": "number"}},
+    "goal": {"type": ["array", "null"], "items": {"type": "number"}, "description": "the goal planned towards; null in filter mode"},
+    "nominal": {"type": ["array", "null"], "items": {"type": "number"}, "description": "filter mode: the robot's nominal [v_mps, omega_radps] the command was kept closest to"},
     "scan_angle_min_rad": {"type": "number"},
     "scan_angle_increment_rad": {"type": "number"},
     "odometry": {"type": "object"},
@@ -86,7 +87,8 @@ struct Decision<'a> {
     plan_ns: u64,
     qp_ns: u64,
     sent: bool,
-    goal: [f64; 2],
+    goal: Option<[f64; 2]>,
+    nominal: Option<[f64; 2]>,
     /// The scan's first beam and spacing as planned on, rad (the ROS message has them as
     /// `f32`).
     scan_angle_min_rad: f64,
@@ -169,7 +171,8 @@ pub struct StepRecord<'a> {
     pub stamp_ns: u64,
     pub scan: &'a LaserScan,
     pub odometry: &'a Odometry,
-    pub goal: [f64; 2],
+    /// The goal planned towards, or the nominal command filtered.
+    pub reference: Reference,
     /// The other robots as the plan step was given them.
     pub neighbours: &'a [Neighbour],
     pub step: &'a PlanStep,
@@ -251,7 +254,15 @@ impl PlanObserver for RecordingObserver {
             stamp_ns: scan.stamp_ns,
             scan: &scan.scan,
             odometry: inputs.odometry,
-            goal: inputs.goal,
+            reference: match (inputs.nominal, inputs.goal) {
+                (Some(n), _) => Reference::Nominal(Nominal {
+                    v_mps: n.v_mps,
+                    omega_radps: n.omega_radps,
+                }),
+                (None, Some(g)) => Reference::Goal(g),
+                // Not planned: the server plans no robot without either.
+                (None, None) => return,
+            },
             neighbours: inputs.neighbours,
             step,
             sent: inputs.sent,
@@ -389,7 +400,14 @@ impl PlanRecorder {
             plan_ns: r.step.plan_ns,
             qp_ns: r.step.qp_ns,
             sent: r.sent,
-            goal: r.goal,
+            goal: match r.reference {
+                Reference::Goal(g) => Some(g),
+                Reference::Nominal(_) => None,
+            },
+            nominal: match r.reference {
+                Reference::Nominal(n) => Some([n.v_mps, n.omega_radps]),
+                Reference::Goal(_) => None,
+            },
             scan_angle_min_rad: r.scan.angle_min_rad,
             scan_angle_increment_rad: r.scan.angle_increment_rad,
             odometry: OdometryRow {

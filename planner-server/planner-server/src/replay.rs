@@ -9,7 +9,7 @@ use fleet_record::read::ReadError;
 use fleet_record::RecordError;
 use planner_core::perception::{ModelKind, PerceptionSettings};
 use planner_core::planner::{PlanError, RobotPlanner};
-use planner_core::safety::{Controller, Neighbour, SafetySettings};
+use planner_core::safety::{Controller, Neighbour, Nominal, Reference, SafetySettings};
 use proto::clock::NoClock;
 use proto::{LaserScan, Pose2};
 use serde::Deserialize;
@@ -62,7 +62,11 @@ struct RecordedStep {
     v_mps: f64,
     omega_radps: f64,
     sent: bool,
-    goal: [f64; 2],
+    /// `null` in filter mode.
+    goal: Option<[f64; 2]>,
+    /// Filter mode's nominal command (recordings before it have none).
+    #[serde(default)]
+    nominal: Option<[f64; 2]>,
     scan_angle_min_rad: f64,
     scan_angle_increment_rad: f64,
     odometry: OdometryRow,
@@ -158,15 +162,32 @@ pub fn replay(
                     uncertainty_m: n.uncertainty_m,
                 })
                 .collect();
-            // The server starts a robot's progress watch afresh on a new goal.
-            if goal.is_some_and(|g| g != step.goal) {
-                planner.new_goal();
-            }
-            goal = Some(step.goal);
-            let planned = planner.plan(
+            let reference = match (step.nominal, step.goal) {
+                (Some([v_mps, omega_radps]), _) => {
+                    Reference::Nominal(Nominal { v_mps, omega_radps })
+                }
+                (None, Some(g)) => {
+                    // The server starts a robot's progress watch afresh on a new goal.
+                    if goal.is_some_and(|old| old != g) {
+                        planner.new_goal();
+                    }
+                    goal = Some(g);
+                    Reference::Goal(g)
+                }
+                (None, None) => {
+                    return Err(ReadError::Message {
+                        path: path.to_path_buf(),
+                        topic: format!("/{robot}/decision"),
+                        stamp_ns: step.stamp_ns,
+                        reason: "neither a goal nor a nominal command".into(),
+                    }
+                    .into())
+                }
+            };
+            let planned = planner.plan_toward(
                 &scan,
                 &odometry,
-                step.goal,
+                reference,
                 &neighbours,
                 step.stamp_ns,
                 &NoClock,
@@ -192,7 +213,7 @@ pub fn replay(
                         stamp_ns: step.stamp_ns,
                         scan: &scan,
                         odometry: &odometry,
-                        goal: step.goal,
+                        reference,
                         neighbours: &neighbours,
                         step: &planned,
                         sent: step.sent,

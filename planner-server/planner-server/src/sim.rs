@@ -13,7 +13,9 @@ use nalgebra::Point2;
 use planner_core::footprint::FootprintSpec;
 use planner_core::perception::{ObstacleModel, PerceptionSettings};
 use planner_core::planner::{status_name, PlanError, PlanStep, RobotPlanner};
-use planner_core::safety::{Neighbour, Odometry, SafetySettings, StepStatus, TimingSettings};
+use planner_core::safety::{
+    Neighbour, Odometry, Reference, SafetySettings, StepStatus, TimingSettings,
+};
 use proto::{LaserScan, Pose2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -569,7 +571,7 @@ pub fn run_recorded(
                     stamp_ns,
                     scan: &d.scan,
                     odometry: &odom,
-                    goal,
+                    reference: Reference::Goal(goal),
                     neighbours,
                     step: &step,
                     sent: true,

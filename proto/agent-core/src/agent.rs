@@ -5,6 +5,7 @@
 //! touching this loop. The robot's clock is passed in ([`Clock`]).
 
 use crate::gate::{CommandGate, GateStats, Verdict};
+use crate::nominal::{DriverNominal, NominalInbox, NominalReading, NominalStats};
 use fleet_glue::{declare_error, declared_key, lock_unpoisoned, TransportError};
 use fleet_sim::sim::Simulator;
 use fleet_sim::world::World;
@@ -75,6 +76,11 @@ pub trait Driver: Send {
     /// What the base itself reports (battery, status), when the driver reads it; it travels
     /// with the odometry to the planner's status.
     fn base_report(&self) -> Option<BaseReport> {
+        None
+    }
+    /// In filter mode, the newest nominal command the driver's own side received (the ROS 2
+    /// driver's `cmd_vel_in`); `None` when it has none. Asked at every loop turn.
+    fn nominal(&self) -> Option<DriverNominal> {
         None
     }
 }
@@ -187,6 +193,44 @@ pub struct AgentSettings {
     /// clock, whatever deadline the planner wrote. Default 200 (one LiDAR period at 5 Hz; the
     /// planner's own deadline is 150).
     pub max_command_age_ms: u64,
+    /// `goal` (the default): the planner steers the robot to its goal. `filter`: something
+    /// else drives the robot (Nav2's controller, a joystick) and sends nominal commands, to
+    /// the driver's side (ROS 2: `cmd_vel_in`) or to the robot's `nominal` key; each scan
+    /// carries the newest, and the planner answers with the safe command closest to it.
+    pub mode: AgentMode,
+    /// In filter mode, a nominal older than this when a scan goes out is sent as a stop, ms.
+    /// Default 500.
+    pub nominal_timeout_ms: u64,
+}
+
+/// What drives the robot: the planner to a goal, or someone else through the safety filter.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AgentMode {
+    #[default]
+    Goal,
+    Filter,
+}
+
+impl proto::choice::Choice for AgentMode {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
+        (
+            AgentMode::Goal,
+            "goal",
+            "The planner steers the robot to its goal (the default)",
+        ),
+        (
+            AgentMode::Filter,
+            "filter",
+            "A safety filter: nominal commands in (cmd_vel_in, or the robot's `nominal` key), the safe command closest to each out",
+        ),
+    ];
+}
+
+impl std::fmt::Display for AgentMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(proto::choice::Choice::choice_name(*self))
+    }
 }
 
 impl Default for AgentSettings {
@@ -199,6 +243,8 @@ impl Default for AgentSettings {
             goal_announce_s: 1.0,
             reject_log_interval_s: 1.0,
             max_command_age_ms: 200,
+            mode: AgentMode::Goal,
+            nominal_timeout_ms: 500,
         }
     }
 }
@@ -229,6 +275,7 @@ impl AgentSettings {
         positive("goal_announce_s", self.goal_announce_s)?;
         positive("reject_log_interval_s", self.reject_log_interval_s)?;
         positive("max_command_age_ms", self.max_command_age_ms as f64)?;
+        positive("nominal_timeout_ms", self.nominal_timeout_ms as f64)?;
         Ok(())
     }
 
@@ -278,6 +325,12 @@ pub struct AgentStats {
     /// Scan published to its command received, robot clock, ns, for applied commands (the
     /// most recent [`LATENCY_WINDOW`]).
     pub latencies_ns: VecDeque<u64>,
+    /// Filter mode: the nominal commands taken and refused.
+    pub nominal: NominalStats,
+    /// Filter mode: a nominal's arrival to the base being given the command that answered
+    /// it, robot clock, ns, for applied commands on fresh nominals (the most recent
+    /// [`LATENCY_WINDOW`]).
+    pub nominal_latencies_ns: VecDeque<u64>,
 }
 
 /// What `robot-agent run` reports when it exits, as `--json` prints it.
@@ -373,6 +426,8 @@ pub struct RobotLink {
     pub goal: zenoh::pubsub::Publisher<'static>,
     pub commands: Inbox,
     pub goals: Inbox,
+    /// Nominal commands, for filter mode.
+    pub nominals: Inbox,
     /// The planners' liveliness tokens: the gate lets go of a planner when its token goes.
     pub planners: Inbox,
     _token: zenoh::liveliness::LivelinessToken,
@@ -405,6 +460,7 @@ impl RobotLink {
         let goal = publisher(keys.goal(robot)).await?;
         let commands = subscriber(keys.cmd(robot)).await?;
         let goals = subscriber(keys.goal(robot)).await?;
+        let nominals = subscriber(keys.nominal(robot)).await?;
         let planners_key = keys.all_planners_alive();
         let planners = session
             .liveliness()
@@ -423,6 +479,7 @@ impl RobotLink {
             goal,
             commands,
             goals,
+            nominals,
             planners,
             _token: token,
         })
@@ -558,6 +615,11 @@ pub async fn run_agent_observed(
     let link = RobotLink::declare(session, &keys, &robot).await?;
     let (scan_pub, odom_pub, goal_pub) = (&link.scan, &link.odom, &link.goal);
     let (cmd_sub, goal_sub, planners_sub) = (&link.commands, &link.goals, &link.planners);
+    let nominal_sub = &link.nominals;
+    let filter_mode = settings.mode == AgentMode::Filter;
+    let mut nominals = NominalInbox::new(settings.nominal_timeout_ms.saturating_mul(1_000_000));
+    // The count of the driver's newest nominal taken.
+    let mut driver_nominals: Option<u64> = None;
     tracing::info!(%robot, prefix = %settings.prefix, hold_ms = settings.hold_ms, "agent up");
 
     // A fresh epoch per run: answers to a previous run of this agent are refused.
@@ -654,11 +716,20 @@ pub async fn run_agent_observed(
                 st.velocity = (v, omega);
                 st.following = gate.following().cloned();
                 if let (Some(Verdict::Applied), Some(l)) = (verdict, latency_ns) {
-                    if st.latencies_ns.len() == LATENCY_WINDOW {
-                        st.latencies_ns.pop_front();
+                    keep_latest(&mut st.latencies_ns, l);
+                    if let Some(l) = command.as_ref().and_then(|c| nominals.applied(c.scan_seq, now_ns)) {
+                        keep_latest(&mut st.nominal_latencies_ns, l);
                     }
-                    st.latencies_ns.push_back(l);
                 }
+                false
+            }
+            sample = nominal_sub.recv_async() => {
+                let Ok(sample) = sample else { break };
+                match msg::decode(&sample.payload().to_bytes()) {
+                    Ok(Message::Nominal(n)) => nominals.offer_frame(&n, &robot, clock.now_ns()),
+                    _ => nominals.note_undecodable(),
+                }
+                lock_unpoisoned(&stats).nominal = nominals.stats();
                 false
             }
             sample = planners_sub.recv_async() => {
@@ -695,6 +766,17 @@ pub async fn run_agent_observed(
             let now_ns = clock.now_ns();
             let scan = driver.advance(now_ns)?;
             let odom = driver.odometry();
+            if let Some(n) = driver
+                .nominal()
+                .filter(|n| Some(n.count) != driver_nominals)
+            {
+                driver_nominals = Some(n.count);
+                nominals.offer_reading(NominalReading {
+                    v_mps: n.v_mps,
+                    omega_radps: n.omega_radps,
+                    received_ns: now_ns,
+                });
+            }
             if let Some(scan) = scan {
                 // Odometry of the scan's instant goes first, so that a planner reading
                 // the newest odometry plans from the pose the scan was taken at.
@@ -717,6 +799,7 @@ pub async fn run_agent_observed(
                     stamp_ns: now_ns,
                     scan,
                     lidar_fault: driver.lidar_fault(),
+                    nominal: filter_mode.then(|| nominals.for_scan(scan_seq, now_ns)),
                 });
                 // Before the put: an answer can come back before the put returns.
                 gate.published(scan_seq);
@@ -775,6 +858,7 @@ pub async fn run_agent_observed(
             st.odom_published = odom_seq;
             st.velocity = (v, omega);
             st.goal = held_goal.map(|g| g.xy);
+            st.nominal = nominals.stats();
         }
     }
     let now_ns = clock.now_ns();
@@ -792,6 +876,14 @@ pub async fn run_agent_observed(
     tracing::info!(%robot, applied = st.gate.applied, rejected = st.gate.rejected(),
         watchdog_stops = st.gate.watchdog_stops, scans = st.scans_published, "agent down");
     Ok(st.clone())
+}
+
+/// Appends `value` to a window of the most recent [`LATENCY_WINDOW`].
+fn keep_latest(window: &mut VecDeque<u64>, value: u64) {
+    if window.len() == LATENCY_WINDOW {
+        window.pop_front();
+    }
+    window.push_back(value);
 }
 
 fn odom_message(

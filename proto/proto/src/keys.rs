@@ -74,6 +74,10 @@ impl Keys {
     pub fn goal(&self, robot: &RobotId) -> String {
         self.robot_key(robot, "goal")
     }
+    /// Where a robot in filter mode takes its nominal commands from, besides its ROS 2 graph.
+    pub fn nominal(&self, robot: &RobotId) -> String {
+        self.robot_key(robot, "nominal")
+    }
     pub fn alive(&self, robot: &RobotId) -> String {
         self.robot_key(robot, "alive")
     }

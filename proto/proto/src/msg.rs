@@ -10,7 +10,7 @@ use crate::{LaserScan, Pose2, RobotId};
 use serde::{Deserialize, Serialize};
 
 /// Bumped on any change to the encoding of any message.
-pub const PROTOCOL_VERSION: u16 = 9;
+pub const PROTOCOL_VERSION: u16 = 10;
 
 /// The largest frame accepted: a 4096-beam scan is about 16 KiB.
 pub const MAX_FRAME_BYTES: usize = 256 * 1024;
@@ -29,6 +29,51 @@ pub struct Scan {
     /// Why the robot's driver does not trust this revolution, if it does not (packets
     /// refused, a turn too slow or too fast): the planner answers it with a stop.
     pub lidar_fault: Option<String>,
+    /// In filter mode, the robot's newest nominal command (its Nav2 controller's, a
+    /// joystick's): the planner answers with the safe command closest to it instead of
+    /// steering to a goal. `None`: goal mode.
+    pub nominal: Option<Nominal>,
+}
+
+/// A robot's nominal command as its agent sends it with a scan.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Nominal {
+    /// 0 when the nominal is stale (older than the agent's `nominal_timeout_ms`) or none has
+    /// come yet: a stop.
+    pub v_mps: f64,
+    pub omega_radps: f64,
+    /// How long before the scan was sent the agent received it, robot clock, ns;
+    /// `u64::MAX` when none has come yet.
+    pub age_ns: u64,
+}
+
+/// A nominal command published on a robot's `nominal` key, by whatever drives the robot
+/// (a teleop node, a controller on another machine): the agent passes the newest on with its
+/// scans, judging its age on its own clock from when it arrived.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NominalCommand {
+    pub robot: RobotId,
+    /// Increasing per sender: an older one arriving late is dropped.
+    pub seq: u64,
+    pub v_mps: f64,
+    pub omega_radps: f64,
+}
+
+/// What the safety filter did to one nominal command.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FilterReport {
+    /// The nominal `[v_mps, omega_radps]` the robot sent.
+    pub nominal: [f64; 2],
+    /// The command sent back.
+    pub command: [f64; 2],
+}
+
+impl FilterReport {
+    /// Whether the filter changed the command by more than rounding (1e-6 in either input).
+    pub fn changed(&self) -> bool {
+        (self.nominal[0] - self.command[0]).abs() > 1e-6
+            || (self.nominal[1] - self.command[1]).abs() > 1e-6
+    }
 }
 
 /// Odometry: where the robot believes it is, and how it moves.
@@ -143,6 +188,8 @@ pub struct Telemetry {
     /// minimum range, occluded, no echo), world frame, m: obstacles the plan kept clear of
     /// beyond what the scan showed.
     pub remembered: Vec<[f64; 2]>,
+    /// In filter mode, the nominal and what the filter made of it.
+    pub filter: Option<FilterReport>,
 }
 
 /// Per-robot figures of a planner, answered on its status queryable.
@@ -189,6 +236,12 @@ pub struct RobotStatus {
     pub base: Option<BaseReport>,
     /// This planner plans the robot (with several planners, each robot has one).
     pub planning: bool,
+    /// Plan steps on a nominal command (filter mode), and how many of them the filter
+    /// changed ([`FilterReport::changed`]).
+    pub filtered: u64,
+    pub filter_changed: u64,
+    /// The newest filter step's nominal and command.
+    pub last_filter: Option<FilterReport>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -209,6 +262,7 @@ pub enum Message {
     Goal(Goal),
     Telemetry(Telemetry),
     Status(Status),
+    Nominal(NominalCommand),
 }
 
 /// Why bytes are not a message.
@@ -291,7 +345,11 @@ fn check_finite(message: &Message) -> Result<(), DecodeError> {
             finite(
                 "scan.range_min/range_max",
                 &[f64::from(s.scan.range_min_m), f64::from(s.scan.range_max_m)],
-            )
+            )?;
+            match s.nominal {
+                Some(n) => finite("scan.nominal", &[n.v_mps, n.omega_radps]),
+                None => Ok(()),
+            }
         }
         Message::Odom(o) => {
             finite("odom.pose", &[o.pose.x_m, o.pose.y_m, o.pose.theta_rad])?;
@@ -303,6 +361,7 @@ fn check_finite(message: &Message) -> Result<(), DecodeError> {
         }
         Message::Command(c) => finite("command.v_mps/omega_radps", &[c.v_mps, c.omega_radps]),
         Message::Goal(g) => finite("goal.x_m/y_m", &[g.x_m, g.y_m]),
+        Message::Nominal(n) => finite("nominal.v_mps/omega_radps", &[n.v_mps, n.omega_radps]),
         Message::Telemetry(t) => {
             for m in &t.models {
                 finite(
@@ -350,7 +409,7 @@ mod tests {
     }
 
     /// Pinned bytes: a change here is a wire-format change and must bump the version.
-    /// Worked by hand: 09 version, 02 variant Command, 05 "tb3_0", 02 "p1", 07 epoch, 2a seq 42, varints of
+    /// Worked by hand: 0a version, 02 variant Command, 05 "tb3_0", 02 "p1", 07 epoch, 2a seq 42, varints of
     /// 1e9 and 1.15e9 ns, then 0.2 and -1.5 as little-endian f64, 00 release false.
     #[test]
     fn golden_command_bytes() {
@@ -358,7 +417,7 @@ mod tests {
         let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
         assert_eq!(
             hex,
-            "0902057462335f30027031072a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf00"
+            "0a02057462335f30027031072a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf00"
         );
         assert_eq!(decode(&bytes), Ok(command()));
     }
@@ -428,6 +487,11 @@ mod tests {
                     },
                     lidar_fault: (seq % 3 == 0)
                         .then(|| format!("{} of 60 packets refused", seq % 60)),
+                    nominal: (seq % 2 == 0).then_some(Nominal {
+                        v_mps: a / 1e7,
+                        omega_radps: -a / 1e6,
+                        age_ns: stamp_ns / 3,
+                    }),
                 })),
             (
                 id_strategy(),
@@ -480,6 +544,14 @@ mod tests {
                     y_m
                 })
             ),
+            (id_strategy(), any::<u64>(), f.clone(), f.clone()).prop_map(
+                |(robot, seq, v_mps, omega_radps)| Message::Nominal(NominalCommand {
+                    robot,
+                    seq,
+                    v_mps,
+                    omega_radps,
+                })
+            ),
             (
                 id_strategy(),
                 any::<u64>(),
@@ -509,6 +581,10 @@ mod tests {
                         fallback,
                         memory_cells: (scan_seq % 1000) as u32,
                         remembered: vec![[0.5, -0.25]; (scan_seq % 3) as usize],
+                        filter: fallback.then_some(FilterReport {
+                            nominal: [0.2, 0.1],
+                            command: [0.05, 0.4],
+                        }),
                     }
                 )),
             (
@@ -545,6 +621,12 @@ mod tests {
                                 status: 0,
                             }),
                             planning: n % 4 == 0,
+                            filtered: n / 4,
+                            filter_changed: n / 8,
+                            last_filter: (n % 3 == 1).then_some(FilterReport {
+                                nominal: [-0.1, 0.0],
+                                command: [0.0, 0.0],
+                            }),
                         })
                         .collect(),
                     rejected_unattributed: 4,

@@ -307,6 +307,7 @@ pub async fn run_swarm(
             stamp_ns,
             scan: scan.clone(),
             lidar_fault: None,
+            nominal: None,
         });
         (msg::encode(&odom).ok(), msg::encode(&scan).ok())
     };

@@ -129,9 +129,12 @@ impl OpenDriver {
             }
             DriverKind::Ros2 => {
                 let session = robot_router_session(&settings.ros2).await?;
-                let driver =
+                let mut driver =
                     Ros2Driver::open(&session, &settings.ros2, &settings.base, ros2_stats.clone())
                         .await?;
+                if settings.agent.mode == crate::agent::AgentMode::Filter {
+                    driver.take_nominals(&settings.ros2).await?;
+                }
                 ros_session = Some(session);
                 Box::new(driver)
             }

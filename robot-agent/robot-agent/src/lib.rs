@@ -6,7 +6,7 @@
 //! which driver opens on what, [`summary`] what the binary prints when it exits, and
 //! [`record`] what `run --record` writes.
 
-pub use agent_core::{agent, gate};
+pub use agent_core::{agent, gate, nominal};
 pub mod base;
 pub mod drivers;
 pub mod overrides;

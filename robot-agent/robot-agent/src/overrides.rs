@@ -2,6 +2,7 @@
 //! file, every flag left out keeps the file's value (or the default, without a file); the
 //! result is checked as a whole, so a flag cannot slip past a rule the file must keep.
 
+use crate::agent::AgentMode;
 use crate::ros2::graph::Distro;
 use crate::ros2::link::{GraphSettings, Transport};
 use crate::settings::AgentFile;
@@ -21,6 +22,9 @@ pub struct GraphOverrides {
     pub scan_topic: Option<String>,
     pub odom_topic: Option<String>,
     pub cmd_vel_topic: Option<String>,
+    pub cmd_in_topic: Option<String>,
+    /// `stamped_cmd_in`.
+    pub stamped_cmd_in: Option<bool>,
     /// `localisation_topic` (an empty string turns it off).
     pub localisation_topic: Option<String>,
 }
@@ -47,6 +51,10 @@ impl GraphOverrides {
         set(&mut graph.scan_topic, &self.scan_topic);
         set(&mut graph.odom_topic, &self.odom_topic);
         set(&mut graph.cmd_vel_topic, &self.cmd_vel_topic);
+        set(&mut graph.cmd_in_topic, &self.cmd_in_topic);
+        if let Some(stamped) = self.stamped_cmd_in {
+            graph.stamped_cmd_in = Some(stamped);
+        }
         if let Some(topic) = &self.localisation_topic {
             graph.localisation_topic = Some(topic.clone());
         }
@@ -61,6 +69,10 @@ pub struct AgentOverrides {
     pub prefix: Option<String>,
     /// The command hold, ms (top level `hold_ms`).
     pub hold_ms: Option<u64>,
+    /// Goal or filter mode (top level `mode`).
+    pub mode: Option<AgentMode>,
+    /// Filter mode's nominal timeout, ms (top level `nominal_timeout_ms`).
+    pub nominal_timeout_ms: Option<u64>,
     /// `[base] initial_pose`.
     pub initial_pose: Option<Pose2>,
     /// `[base] lidar_mount`.
@@ -84,6 +96,12 @@ impl AgentOverrides {
         }
         if let Some(hold_ms) = self.hold_ms {
             file.agent.hold_ms = hold_ms;
+        }
+        if let Some(mode) = self.mode {
+            file.agent.mode = mode;
+        }
+        if let Some(ms) = self.nominal_timeout_ms {
+            file.agent.nominal_timeout_ms = ms;
         }
         let triple = |p: &Pose2| [p.x_m, p.y_m, p.theta_rad];
         if let Some(p) = &self.initial_pose {

@@ -15,6 +15,7 @@ Run it after a wire version bump (the fuzz test then says "a seed refused"):
 import argparse
 import collections
 import os
+import struct
 import subprocess
 import sys
 import time
@@ -22,6 +23,30 @@ import time
 import zenoh
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+
+# The wire version the frames are written in (proto::msg::PROTOCOL_VERSION), for the nominal
+# commands this script sends itself.
+PROTOCOL_VERSION = 10
+
+
+def varint(n):
+    """postcard's unsigned integer: LEB128."""
+    out = bytearray()
+    while True:
+        byte = n & 0x7F
+        n >>= 7
+        if n:
+            out.append(byte | 0x80)
+        else:
+            out.append(byte)
+            return bytes(out)
+
+
+def nominal_frame(robot, seq, v_mps, omega_radps):
+    """postcard((PROTOCOL_VERSION, Message::Nominal(NominalCommand))): variant 6."""
+    name = robot.encode()
+    return (varint(PROTOCOL_VERSION) + varint(6) + varint(len(name)) + name + varint(seq)
+            + struct.pack("<dd", v_mps, omega_radps))
 
 
 def main():
@@ -39,17 +64,28 @@ def main():
     conf.insert_json5("scouting/multicast/enabled", "false")
     session = zenoh.open(conf)
     frames = collections.defaultdict(list)
-    sub = session.declare_subscriber("capture/**", lambda s: frames[str(s.key_expr).rsplit("/", 1)[-1]].append(bytes(s.payload.to_bytes())))
+    # A second robot runs in filter mode (its scans carry a nominal): its frames are kept as
+    # their own kinds, `filter-scan` and so on.
+    def kind_of(key):
+        parts = str(key).split("/")
+        return ("filter-" if "tb3_1" in parts else "") + parts[-1]
+    sub = session.declare_subscriber("capture/**", lambda s: frames[kind_of(s.key_expr)].append(bytes(s.payload.to_bytes())))
 
     flags = ["--prefix", "capture", "-m", "client", "-e", endpoint, "--no-multicast-scouting"]
     planner = subprocess.Popen([os.path.join(args.bin, "planner-server"), "serve", "--id", "p1", *flags], stderr=subprocess.DEVNULL)
     agent = subprocess.Popen([os.path.join(args.bin, "robot-agent"), "run", "--driver", "sim", "--world", "paper", "--robot", "tb3_0", *flags], stderr=subprocess.DEVNULL)
+    filtered = subprocess.Popen([os.path.join(args.bin, "robot-agent"), "run", "--driver", "sim", "--world", "three", "--robot", "tb3_1", "--agent-mode", "filter", *flags], stderr=subprocess.DEVNULL)
     statuses = []
     try:
         start = time.time()
         goal_set = False
+        seq = 0
         while time.time() - start < args.seconds:
-            time.sleep(2.0)
+            # A teleop's nominal for the filter-mode robot, ten times a second for 2 s.
+            for _ in range(20):
+                seq += 1
+                session.put("capture/tb3_1/nominal", nominal_frame("tb3_1", seq, 0.12, 0.3 * ((seq // 20) % 3 - 1)))
+                time.sleep(0.1)
             if not goal_set and time.time() - start > args.seconds / 3:
                 subprocess.run([os.path.join(args.bin, "planner-server"), "goal", "tb3_0", "0.5", "1.0", *flags], check=True, stdout=subprocess.DEVNULL)
                 goal_set = True
@@ -57,7 +93,7 @@ def main():
                 if reply.ok is not None:
                     statuses.append(bytes(reply.ok.payload.to_bytes()))
     finally:
-        for p in (agent, planner):
+        for p in (filtered, agent, planner):
             p.terminate()
             p.wait(timeout=10)
     sub.undeclare()
@@ -72,13 +108,13 @@ def main():
         n = len(items)
         if n == 0:
             continue
-        many = kind in ("scan", "telemetry")
+        many = kind in ("scan", "telemetry", "filter-scan")
         picks = sorted({0, 1, n // 3, n // 2, 2 * n // 3, n - 1} if many else {0, n // 2, n - 1})
         for j, k in enumerate(picks):
             with open(os.path.join(args.out, f"{kind}-{j}.bin"), "wb") as f:
                 f.write(items[k])
         print(f"{kind}: {n} captured, {len(picks)} kept", file=sys.stderr)
-    missing = {"scan", "odom", "cmd", "goal", "telemetry", "status"} - {k for k, v in frames.items() if v}
+    missing = {"scan", "odom", "cmd", "goal", "telemetry", "status", "filter-scan", "filter-cmd", "filter-nominal"} - {k for k, v in frames.items() if v}
     if missing:
         sys.exit(f"no {', '.join(sorted(missing))} frames captured: did the planner drive the robot?")
 

@@ -163,13 +163,157 @@ pub fn clearance_command(
     let distance_m = dx.hypot(dy);
     let speed_mps = speed_for_distance(distance_m, s);
     let lyapunov = clf(state, speed_mps, goal);
+    let min_h = barrier_rows(state, scene, s, ws);
     let c = body_center(state, s);
+    let keep_out_m = s.keep_out_m();
+    if speed_mps == 0.0 {
+        return SafetyCommand::stopped(StepStatus::AtGoal, 0.0, 0.0, min_h, lyapunov.v);
+    }
+
+    let guidance = guide(
+        &c,
+        &Point2::new(goal[0], goal[1]),
+        scene.all_points,
+        &ws.robots,
+        keep_out_m,
+        ws.previous_heading_rad,
+        &s.guidance,
+        &mut ws.guidance,
+    );
+    ws.previous_heading_rad = Some(guidance.heading_rad);
+    let heading_error = wrap_angle(guidance.heading_rad - state.theta_rad);
+    let omega_ref = s.heading_gain * heading_error;
+    let mode = ws.progress.observe(
+        goal,
+        guidance.way_m.unwrap_or(distance_m),
+        guidance.way_m.is_some(),
+        [state.x_m, state.y_m],
+        scene.now_s,
+        &s.progress,
+    );
+    if mode == Mode::Stuck {
+        let mut stop = SafetyCommand::stopped(StepStatus::Stuck, 0.0, omega_ref, min_h, lyapunov.v);
+        // A decision, not the fallback of a failed solve.
+        stop.fallback = false;
+        return stop;
+    }
+    let (v_ref, v_min) = if mode == Mode::Recover && scene.sees_all_round {
+        // Back off while turning towards the way: the rows hold backwards as forwards.
+        (-s.progress.reverse_speed_mps, -s.progress.reverse_speed_mps)
+    } else {
+        let facing = heading_error.cos().max(0.0);
+        (speed_mps * facing * facing, 0.0)
+    };
+    let weights = (s.v_weight, s.omega_weight);
+    let mut command = solve_rows(
+        state,
+        scene,
+        s,
+        ws,
+        QpReference {
+            v_ref,
+            omega_ref,
+            v_min,
+            weights,
+        },
+    );
+    command.min_h = min_h;
+    command.clf_v = lyapunov.v;
+    command
+}
+
+/// What the QP over the rows of [`barrier_rows`] is to come closest to.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct QpReference {
+    pub v_ref: f64,
+    pub omega_ref: f64,
+    /// The lowest speed allowed, at most 0 (below 0: backing off).
+    pub v_min: f64,
+    /// `(v_weight, omega_weight)` of the cost.
+    pub weights: (f64, f64),
+}
+
+/// Solves the QP over the rows [`barrier_rows`] left in `ws` towards `reference`, checks the
+/// solution against them and over the command's life ([`held_over_life`]), and on failure
+/// stops with the turn rate that leaves the worst row best off. `min_h` and `clf_v` of the
+/// result are the caller's to fill in.
+pub(super) fn solve_rows(
+    state: &Pose2,
+    scene: &Scene<'_>,
+    s: &SafetySettings,
+    ws: &mut ClearanceWorkspace,
+    reference: QpReference,
+) -> SafetyCommand {
+    let problem = &mut ws.problem;
+    problem.v_ref = reference.v_ref;
+    problem.v_min = reference.v_min;
+    problem.omega_ref = reference.omega_ref;
+    problem.v_max = s.cruise_speed_mps;
+    problem.omega_max = s.omega_max_radps;
+    (problem.v_weight, problem.omega_weight) = reference.weights;
+
+    let solution = match s.qp_solver {
+        QpSolver::Exact => solve_vw_exact_in(problem, &mut ws.scratch),
+        QpSolver::Clarabel => ws.clarabel.solve(problem),
+    };
+    let status = match &solution {
+        Ok(u) => {
+            let worst = problem.min_row(u.v_mps, u.omega_radps);
+            if worst < -s.row_tolerance {
+                StepStatus::SolverError("the solver's command breaks a barrier row".into())
+            } else {
+                StepStatus::Solved
+            }
+        }
+        Err(status) => status.clone(),
+    };
+    let omega_ref = reference.omega_ref;
+    match (status, solution) {
+        (StepStatus::Solved, Ok(u)) => {
+            let (u, slowed) = held_over_life((u.v_mps, u.omega_radps), state, scene, s, ws);
+            SafetyCommand {
+                v_mps: u.0,
+                omega_radps: u.1,
+                status: StepStatus::Solved,
+                fallback: false,
+                omega_ref_radps: omega_ref,
+                min_h: f64::INFINITY,
+                clf_v: 0.0,
+                delta: 0.0,
+                slowed,
+            }
+        }
+        (status, _) => {
+            // Stopped, the turn rate that leaves the worst row best off.
+            let problem = &ws.problem;
+            let w = s.omega_max_radps;
+            let mut omega = 0.0;
+            for candidate in [w, -w] {
+                if problem.min_row(0.0, candidate) > problem.min_row(0.0, omega) {
+                    omega = candidate;
+                }
+            }
+            SafetyCommand::stopped(status, omega, omega_ref, f64::INFINITY, 0.0)
+        }
+    }
+}
+
+/// Fills `ws.problem.rows` with one barrier row per obstacle model, noise point and nearby
+/// robot of the fleet at `state` (and `ws`'s pairs and discs of those robots, for the life
+/// check and the guidance); the smallest barrier value, m (+inf with none, NaN when one is).
+pub(super) fn barrier_rows(
+    state: &Pose2,
+    scene: &Scene<'_>,
+    s: &SafetySettings,
+    ws: &mut ClearanceWorkspace,
+) -> f64 {
     let (sin, cos) = state.theta_rad.sin_cos();
     let e = Vector2::new(cos, sin);
     let e_perp = Vector2::new(-sin, cos);
     let o = s.footprint_offset_m;
     let alpha = s.clearance_gain;
     let keep_out_m = s.keep_out_m();
+    let c = body_center(state, s);
 
     ws.robots.clear();
     ws.pairs.clear();
@@ -233,95 +377,7 @@ pub fn clearance_command(
             radius_m: s.footprint_radius_m,
         });
     }
-
-    if speed_mps == 0.0 {
-        return SafetyCommand::stopped(StepStatus::AtGoal, 0.0, 0.0, min_h, lyapunov.v);
-    }
-
-    let guidance = guide(
-        &c,
-        &Point2::new(goal[0], goal[1]),
-        scene.all_points,
-        &ws.robots,
-        keep_out_m,
-        ws.previous_heading_rad,
-        &s.guidance,
-        &mut ws.guidance,
-    );
-    ws.previous_heading_rad = Some(guidance.heading_rad);
-    let heading_error = wrap_angle(guidance.heading_rad - state.theta_rad);
-    let omega_ref = s.heading_gain * heading_error;
-    let mode = ws.progress.observe(
-        goal,
-        guidance.way_m.unwrap_or(distance_m),
-        guidance.way_m.is_some(),
-        [state.x_m, state.y_m],
-        scene.now_s,
-        &s.progress,
-    );
-    if mode == Mode::Stuck {
-        let mut stop = SafetyCommand::stopped(StepStatus::Stuck, 0.0, omega_ref, min_h, lyapunov.v);
-        // A decision, not the fallback of a failed solve.
-        stop.fallback = false;
-        return stop;
-    }
-    if mode == Mode::Recover && scene.sees_all_round {
-        // Back off while turning towards the way: the rows hold backwards as forwards.
-        problem.v_ref = -s.progress.reverse_speed_mps;
-        problem.v_min = -s.progress.reverse_speed_mps;
-    } else {
-        let facing = heading_error.cos().max(0.0);
-        problem.v_ref = speed_mps * facing * facing;
-        problem.v_min = 0.0;
-    }
-    problem.omega_ref = omega_ref;
-    problem.v_max = s.cruise_speed_mps;
-    problem.omega_max = s.omega_max_radps;
-    problem.v_weight = s.v_weight;
-    problem.omega_weight = s.omega_weight;
-
-    let solution = match s.qp_solver {
-        QpSolver::Exact => solve_vw_exact_in(problem, &mut ws.scratch),
-        QpSolver::Clarabel => ws.clarabel.solve(problem),
-    };
-    let status = match &solution {
-        Ok(u) => {
-            let worst = problem.min_row(u.v_mps, u.omega_radps);
-            if worst < -s.row_tolerance {
-                StepStatus::SolverError("the solver's command breaks a barrier row".into())
-            } else {
-                StepStatus::Solved
-            }
-        }
-        Err(status) => status.clone(),
-    };
-    match (status, solution) {
-        (StepStatus::Solved, Ok(u)) => {
-            let (u, slowed) = held_over_life((u.v_mps, u.omega_radps), state, scene, s, ws);
-            SafetyCommand {
-                v_mps: u.0,
-                omega_radps: u.1,
-                status: StepStatus::Solved,
-                fallback: false,
-                omega_ref_radps: omega_ref,
-                min_h,
-                clf_v: lyapunov.v,
-                delta: 0.0,
-                slowed,
-            }
-        }
-        (status, _) => {
-            // Stopped, the turn rate that leaves the worst row best off.
-            let w = s.omega_max_radps;
-            let mut omega = 0.0;
-            for candidate in [w, -w] {
-                if problem.min_row(0.0, candidate) > problem.min_row(0.0, omega) {
-                    omega = candidate;
-                }
-            }
-            SafetyCommand::stopped(status, omega, omega_ref, min_h, lyapunov.v)
-        }
-    }
+    min_h
 }
 
 /// The largest share of `u` (all, a half, a quarter, an eighth, then a stop) under which no

@@ -18,6 +18,7 @@
 
 mod barrier;
 pub mod clearance;
+pub mod filter;
 pub mod guidance;
 pub mod paper;
 pub mod progress;
@@ -27,6 +28,7 @@ pub mod timing;
 
 pub use barrier::{cbf_circle, cbf_ellipse, clf, Barrier, Lyapunov};
 pub use clearance::{clearance_command, ClearanceWorkspace, Neighbour, Scene};
+pub use filter::{filter_command, FilterSettings, Nominal};
 pub use guidance::GuidanceSettings;
 pub use paper::{barrier_for, paper_command};
 pub use progress::{Mode, ProgressSettings, ProgressWatch};
@@ -135,6 +137,8 @@ pub struct SafetySettings {
     /// How commands reach the base and scans are taken: what the clearance controller plans
     /// through ([`timing`]).
     pub timing: TimingSettings,
+    /// The safety filter, for robots that send a nominal command of their own ([`filter`]).
+    pub filter: FilterSettings,
 }
 
 /// Which safety filter plans the command.
@@ -237,6 +241,7 @@ impl Default for SafetySettings {
             guidance: GuidanceSettings::default(),
             progress: ProgressSettings::default(),
             timing: TimingSettings::default(),
+            filter: FilterSettings::default(),
         }
     }
 }
@@ -287,6 +292,7 @@ impl SafetySettings {
         for (field, v) in positive
             .into_iter()
             .chain(self.progress.positive_fields())
+            .chain(self.filter.positive_fields())
             .chain(t.positive_fields())
         {
             proto::positive(field, v).map_err(|e| SafetyError::InvalidSetting {
@@ -486,19 +492,33 @@ pub struct SafetyWorkspace {
     pub clearance: ClearanceWorkspace,
 }
 
-/// One step of the selected controller. The paper's sees only `scene.models`.
+/// What a plan step steers by.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Reference {
+    /// A goal, world frame, m: the selected controller finds the way.
+    Goal([f64; 2]),
+    /// The robot's own nominal command: the safety filter keeps it as close as the barrier
+    /// rows allow ([`filter`]).
+    Nominal(Nominal),
+}
+
+/// One step towards `reference`: to a goal the selected controller (the paper's sees only
+/// `scene.models`); a nominal command through the safety filter, whatever the controller.
 pub fn plan_command(
     state: &Pose2,
-    goal: [f64; 2],
+    reference: Reference,
     scene: &Scene<'_>,
     settings: &SafetySettings,
     workspace: &mut SafetyWorkspace,
 ) -> SafetyCommand {
-    match settings.controller {
-        Controller::Paper => {
+    match (reference, settings.controller) {
+        (Reference::Nominal(nominal), _) => {
+            filter_command(state, nominal, scene, settings, &mut workspace.clearance)
+        }
+        (Reference::Goal(goal), Controller::Paper) => {
             paper_command(state, goal, scene.models, settings, &mut workspace.paper)
         }
-        Controller::Clearance => {
+        (Reference::Goal(goal), Controller::Clearance) => {
             clearance_command(state, goal, scene, settings, &mut workspace.clearance)
         }
     }

@@ -126,7 +126,8 @@ pub fn access_control(keys: &Keys, robots: &[RobotId], tls: bool) -> Value {
             "operator-goals".into(),
             "ingress",
             &["put"],
-            vec![all("goal")],
+            // Goals, and filter mode's nominal commands (a teleop on the operator's side).
+            vec![all("goal"), all("nominal")],
         ),
         grant(
             &mut rules,
@@ -174,7 +175,7 @@ pub fn access_control(keys: &Keys, robots: &[RobotId], tls: bool) -> Value {
                 format!("robot-{r}-receives"),
                 "egress",
                 &["put"],
-                vec![keys.cmd(r), keys.goal(r)],
+                vec![keys.cmd(r), keys.goal(r), keys.nominal(r)],
             ),
             grant(
                 &mut rules,

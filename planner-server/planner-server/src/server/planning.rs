@@ -8,9 +8,9 @@ use super::state::{PlannerState, RobotSlot};
 use fleet_glue::flags::{declare_error, declared_key, TransportError};
 use fleet_glue::lock_unpoisoned;
 use planner_core::planner::{wire_status, PlanStep, RobotPlanner};
-use planner_core::safety::{Neighbour, Odometry, StepStatus};
+use planner_core::safety::{Neighbour, Odometry, Reference, StepStatus};
 use proto::clock::MonotonicClock;
-use proto::msg::{self, Command, Message, Odom, Scan, Telemetry};
+use proto::msg::{self, Command, FilterReport, Message, Nominal, Odom, Scan, Telemetry};
 use proto::RobotId;
 use std::collections::VecDeque;
 use std::sync::atomic::Ordering;
@@ -22,7 +22,10 @@ use zenoh::pubsub::Publisher;
 #[derive(Clone, Copy, Debug)]
 pub struct PlanInputs<'a> {
     pub odometry: &'a Odometry,
-    pub goal: [f64; 2],
+    /// The robot's goal, if it has one (in filter mode it may not).
+    pub goal: Option<[f64; 2]>,
+    /// The robot's nominal command, in filter mode: what was planned towards instead.
+    pub nominal: Option<Nominal>,
     pub neighbours: &'a [Neighbour],
     /// Whether its command goes out (false: past its deadline already).
     pub sent: bool,
@@ -257,15 +260,26 @@ fn plan_scan(
         tracing::info!(robot = %slot.id, "handing the robot over to another planner");
     }
     let goal = lock_unpoisoned(&state.goals).get(&slot.id).copied();
-    // Without a pose or a goal there is nothing to command: the robot's own watchdog keeps
-    // it stopped.
-    let (Some(odom), Some((goal_seq, goal))) = (odom, goal) else {
+    // Without a pose there is nothing to command, nor without a goal in goal mode: the
+    // robot's own watchdog keeps it stopped. In filter mode (the scan carries the robot's
+    // nominal command) the filter answers, goal or none.
+    let Some(odom) = odom else {
         return Planned::Done;
     };
-    if goal_seq != work.goal_seq {
-        work.goal_seq = goal_seq;
-        work.planner.new_goal();
-    }
+    let reference = match (scan.nominal, goal) {
+        (Some(n), _) => Reference::Nominal(planner_core::safety::Nominal {
+            v_mps: n.v_mps,
+            omega_radps: n.omega_radps,
+        }),
+        (None, Some((goal_seq, goal))) => {
+            if goal_seq != work.goal_seq {
+                work.goal_seq = goal_seq;
+                work.planner.new_goal();
+            }
+            Reference::Goal(goal)
+        }
+        (None, None) => return Planned::Done,
+    };
     let neighbours = state.neighbours(&slot.id, &odom.pose, &scan, arrived);
     let planner = &mut work.planner;
     let odometry = Odometry {
@@ -278,15 +292,19 @@ fn plan_scan(
     // the planner itself cannot trust.
     let step = match &scan.lidar_fault {
         Some(reason) => planner.refuse(format!("the robot's driver: {reason}"), clock),
-        None => planner.plan(
+        None => planner.plan_toward(
             &scan.scan,
             &odometry,
-            goal,
+            reference,
             &neighbours,
             scan.stamp_ns,
             clock,
         ),
     };
+    let filter = scan.nominal.map(|n| FilterReport {
+        nominal: [n.v_mps, n.omega_radps],
+        command: [step.command.v_mps, step.command.omega_radps],
+    });
     let waited_ns = u64::try_from((held + arrived.elapsed()).as_nanos()).unwrap_or(u64::MAX);
     // Shown before the command goes out: the lockstep simulation (netsim) takes the plan
     // from its observer when the command arrives. A recording or live view costs the command
@@ -294,7 +312,8 @@ fn plan_scan(
     if let Some(observer) = &state.observer {
         let inputs = PlanInputs {
             odometry: &odometry,
-            goal,
+            goal: goal.map(|g| g.1),
+            nominal: scan.nominal,
             neighbours: &neighbours,
             sent: waited_ns <= deadline_ns,
         };
@@ -337,6 +356,7 @@ fn plan_scan(
             fallback: step.command.fallback,
             memory_cells: u32::try_from(planner.memory().len()).unwrap_or(u32::MAX),
             remembered: planner.remembered_near(&odom.pose, planner.safety().noise_horizon_m),
+            filter,
         };
         if work.telemetry_out.is_none() {
             match declare_publisher(state, state.keys.telemetry(&slot.id), false) {
@@ -365,6 +385,11 @@ fn plan_scan(
     st.at_goal = step.command.status == StepStatus::AtGoal;
     st.stuck = step.command.status == StepStatus::Stuck;
     st.recoveries = work.planner.recoveries();
+    if let Some(f) = filter {
+        st.filtered += 1;
+        st.filter_changed += u64::from(f.changed());
+        st.last_filter = Some(f);
+    }
     st.solve_ns.push(step.plan_ns);
     Planned::Done
 }

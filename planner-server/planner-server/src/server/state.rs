@@ -11,7 +11,7 @@ use fleet_glue::lock_unpoisoned;
 use planner_core::safety::Neighbour;
 use proto::clock::MonotonicClock;
 use proto::keys::Keys;
-use proto::msg::{Odom, Scan};
+use proto::msg::{FilterReport, Odom, Scan};
 use proto::{PlannerId, Pose2, RobotId};
 use std::collections::{BTreeSet, HashMap, VecDeque};
 use std::sync::atomic::{AtomicBool, AtomicU64};
@@ -166,6 +166,11 @@ pub(super) struct RobotState {
     /// The last plan gave up on the goal (status `stuck`), and the recoveries started.
     pub(super) stuck: bool,
     pub(super) recoveries: u64,
+    /// Plan steps on a nominal command (filter mode), those the filter changed, and the
+    /// newest one's nominal and command.
+    pub(super) filtered: u64,
+    pub(super) filter_changed: u64,
+    pub(super) last_filter: Option<FilterReport>,
     pub(super) last_sensor_fault: Option<String>,
     pub(super) solve_ns: SolveWindow,
     pub(super) counters: Counters,

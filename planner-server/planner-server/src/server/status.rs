@@ -84,6 +84,9 @@ impl PlannerState {
                     pose: st.odom.back().map(|o| o.pose),
                     base: st.odom.iter().rev().find_map(|o| o.base),
                     planning: self.owns(&slot.id),
+                    filtered: st.filtered,
+                    filter_changed: st.filter_changed,
+                    last_filter: st.last_filter,
                 }
             })
             .collect();

@@ -210,6 +210,7 @@ fn neighbours_are_aged_from_their_stamps_on_clocks_learned_from_odometry() {
         stamp_ns: ((clock_a + taken_s) * 1e9) as u64,
         scan: LaserScan::default(),
         lidar_fault: None,
+        nominal: None,
     };
     // Taken 70 ms ago.
     let taken_s = since_s() - 0.070;

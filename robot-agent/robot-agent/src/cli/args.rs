@@ -46,6 +46,8 @@ impl DriverArgs {
         AgentOverrides {
             prefix: None,
             hold_ms: None,
+            mode: None,
+            nominal_timeout_ms: None,
             initial_pose: self.initial_pose,
             lidar_mount: self.lidar_mount,
             ros2: self.ros.overrides(),
@@ -112,6 +114,14 @@ pub struct RosArgs {
     ros_odom_topic: Option<String>,
     #[arg(long, value_name = "TOPIC")]
     ros_cmd_vel_topic: Option<String>,
+    /// With --mode filter: the topic of nominal commands (remap Nav2's controller or teleop
+    /// here), of cmd_vel's type unless --ros-cmd-in-type says otherwise [default: cmd_vel_in].
+    #[arg(long, value_name = "TOPIC")]
+    ros_cmd_in: Option<String>,
+    /// The type of --ros-cmd-in: `twist` (geometry_msgs/msg/Twist) or `twist-stamped`
+    /// [default: cmd_vel's: TwistStamped on Jazzy, Twist on Humble].
+    #[arg(long, value_name = "TYPE", value_parser = ["twist", "twist-stamped"])]
+    ros_cmd_in_type: Option<String>,
     /// The robot's localisation (geometry_msgs/msg/PoseWithCovarianceStamped in the map
     /// frame, e.g. Nav2 AMCL's amcl_pose), relative to the namespace: the pose reported is
     /// then the map's, and every robot of the fleet must localise in the same map
@@ -132,6 +142,11 @@ impl RosArgs {
             scan_topic: self.ros_scan_topic.clone(),
             odom_topic: self.ros_odom_topic.clone(),
             cmd_vel_topic: self.ros_cmd_vel_topic.clone(),
+            cmd_in_topic: self.ros_cmd_in.clone(),
+            stamped_cmd_in: self
+                .ros_cmd_in_type
+                .as_deref()
+                .map(|t| t == "twist-stamped"),
             localisation_topic: self.ros_localisation_topic.clone(),
         }
     }

@@ -10,7 +10,7 @@ use fleet_record::RecordOptions;
 use fleet_sim::world::World;
 use proto::clock::MonotonicClock;
 use proto::RobotId;
-use robot_agent::agent::{self, AgentObserver, AgentStats, NoObserver};
+use robot_agent::agent::{self, AgentMode, AgentObserver, AgentStats, NoObserver};
 use robot_agent::drivers::{DriverKind, OpenDriver, SimWorld};
 use robot_agent::overrides::{self, AgentOverrides};
 use robot_agent::record::{AgentRecord, AgentRecorder};
@@ -40,6 +40,16 @@ pub struct RunArgs {
     /// Longest time one command is driven without a fresh one, ms [default: 300].
     #[arg(long)]
     hold_ms: Option<u64>,
+    /// `goal`: the planner steers the robot to its goal. `filter`: a safety filter for
+    /// whatever else drives the robot (Nav2's controller, teleop): nominal commands come on
+    /// the ROS 2 driver's --ros-cmd-in topic or on the robot's `<prefix>/<robot>/nominal`
+    /// key, each scan carries the newest, and the base gets the safe command closest to it
+    /// [default: goal]. (`-m/--mode` is Zenoh's session mode, as in every zenoh tool.)
+    #[arg(long = "agent-mode", value_name = "MODE", value_parser = choice::<AgentMode>())]
+    agent_mode: Option<AgentMode>,
+    /// In filter mode, a nominal older than this is a stop, ms [default: 500].
+    #[arg(long, value_name = "MS")]
+    nominal_timeout_ms: Option<u64>,
     /// Seed of the simulated LiDAR noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -71,6 +81,8 @@ impl RunArgs {
         AgentOverrides {
             prefix: self.prefix.clone(),
             hold_ms: self.hold_ms,
+            mode: self.agent_mode,
+            nominal_timeout_ms: self.nominal_timeout_ms,
             ..self.hardware.overrides()
         }
     }

@@ -94,6 +94,25 @@ fn flags_left_out_override_nothing() {
     ]);
     let o = a.overrides();
     assert_eq!(o.hold_ms, Some(120));
+    assert_eq!((o.mode, o.nominal_timeout_ms), (None, None));
+    let f = run(&[
+        "--agent-mode",
+        "filter",
+        "--nominal-timeout-ms",
+        "250",
+        "--ros-cmd-in",
+        "nav_cmd",
+        "--ros-cmd-in-type",
+        "twist",
+        "-m",
+        "client",
+    ])
+    .overrides();
+    assert_eq!(f.mode, Some(robot_agent::agent::AgentMode::Filter));
+    assert_eq!(f.nominal_timeout_ms, Some(250));
+    assert_eq!(f.ros2.cmd_in_topic.as_deref(), Some("nav_cmd"));
+    assert_eq!(f.ros2.stamped_cmd_in, Some(false));
+    assert!(parse(&["run", "--robot", "r", "--agent-mode", "teleop"]).is_err());
     assert_eq!(o.ros2.namespace.as_deref(), Some("/tb3_1"));
     assert_eq!(o.opencr.as_deref(), Some("/dev/x"));
     assert_eq!((o.prefix, o.lidar), (None, None));

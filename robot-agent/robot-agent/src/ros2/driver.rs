@@ -19,6 +19,7 @@ use super::localisation::{self, Localiser};
 use super::msgs::{self, Twist, TwistStamped};
 use crate::agent::{Driver, DriverError, OdomReading};
 use crate::base::{BaseSettings, CmdVelSchedule, FreshOdometry, LidarMount, VelocityLimits};
+use crate::nominal::DriverNominal;
 use fleet_glue::lock_unpoisoned;
 use proto::lidar::LidarModel;
 use proto::{LaserScan, Pose2};
@@ -42,6 +43,9 @@ pub struct Ros2Stats {
     pub cmd_vel_published: u64,
     /// `cmd_vel` puts that failed.
     pub cmd_vel_failed: u64,
+    /// Filter mode: nominal commands taken from `cmd_in_topic`, and those that did not decode.
+    pub cmd_in_received: u64,
+    pub cmd_in_undecodable: u64,
     /// The last reason a sample was dropped.
     pub last_problem: Option<String>,
 }
@@ -67,6 +71,8 @@ pub struct LocalisationStats {
 struct Inbox {
     scan: Option<LaserScan>,
     odom: Option<OdomReading>,
+    /// Filter mode: the newest nominal command from `cmd_in_topic`, and how many came.
+    nominal: Option<DriverNominal>,
     /// The odometry history and the latest localisation; without a localisation topic it
     /// only places odometry by `initial_pose`.
     localiser: Localiser,
@@ -78,6 +84,7 @@ impl Inbox {
         Self {
             scan: None,
             odom: None,
+            nominal: None,
             localiser: Localiser::new(world_from_odom),
             localisation: LocalisationStats::default(),
         }
@@ -191,6 +198,45 @@ impl Ros2Driver {
             _subscribers: subscribers,
             _node: node,
         })
+    }
+
+    /// Filter mode: subscribes `graph.cmd_in_topic` (Twist or TwistStamped, as
+    /// [`GraphSettings::stamped_cmd_in`] says), whose newest message is then the robot's
+    /// nominal command ([`Driver::nominal`]).
+    pub async fn take_nominals(&mut self, graph: &GraphSettings) -> Result<(), Ros2Error> {
+        let (inbox, stats) = (self.inbox.clone(), self.stats.clone());
+        let on_cmd = move |m: Result<(f64, f64), SampleError>| match m {
+            Ok((v_mps, omega_radps)) => {
+                let mut inbox = lock_unpoisoned(&inbox);
+                let count = inbox.nominal.map_or(1, |n| n.count + 1);
+                inbox.nominal = Some(DriverNominal {
+                    count,
+                    v_mps,
+                    omega_radps,
+                });
+                lock_unpoisoned(&stats).cmd_in_received += 1;
+            }
+            Err(e) => note_problem(&stats, format!("cmd_in: {e}"), |s| {
+                s.cmd_in_undecodable += 1
+            }),
+        };
+        let topic = &graph.cmd_in_topic;
+        let sub = if graph.stamped_cmd_in() {
+            self._node
+                .subscribe::<msgs::TwistStamped, _>(topic, Qos::DEFAULT, move |m| {
+                    on_cmd(m.map(|m| (m.twist.linear.x, m.twist.angular.z)))
+                })
+                .await?
+        } else {
+            self._node
+                .subscribe::<msgs::Twist, _>(topic, Qos::DEFAULT, move |m| {
+                    on_cmd(m.map(|m| (m.linear.x, m.angular.z)))
+                })
+                .await?
+        };
+        self._subscribers.push(sub);
+        tracing::info!(%topic, stamped = graph.stamped_cmd_in(), "filter mode: nominal commands from the graph");
+        Ok(())
     }
 
     /// What the localisation subscription has seen (all zero without one).
@@ -366,6 +412,10 @@ impl Driver for Ros2Driver {
 
     fn scan_ready(&self) -> Option<Arc<tokio::sync::Notify>> {
         Some(self.scan_ready.clone())
+    }
+
+    fn nominal(&self) -> Option<DriverNominal> {
+        lock_unpoisoned(&self.inbox).nominal
     }
 }
 

@@ -80,6 +80,12 @@ pub struct GraphSettings {
     /// Whether `cmd_vel` is `TwistStamped`; by default, as turtlebot3_node's parameters on the
     /// distro set `enable_stamped_cmd_vel` (true on Jazzy, false on Humble).
     pub stamped_cmd_vel: Option<bool>,
+    /// In filter mode (`mode = "filter"`), where the `ros2` driver takes the nominal commands
+    /// from: the output of Nav2's controller or a teleop node remapped here, relative to the
+    /// namespace. Default `cmd_vel_in`.
+    pub cmd_in_topic: String,
+    /// Whether `cmd_in_topic` is `TwistStamped`; by default the same type as `cmd_vel`.
+    pub stamped_cmd_in: Option<bool>,
     /// The LiDAR on the robot (`lds-01`, `lds-02`, `lds-03`), read by the `ros2` driver only.
     /// When set, every scan goes to the planner with the model's rated range window in place
     /// of the one its ROS driver writes (ld08_driver writes 0.0 to 100.0, which hides the
@@ -109,6 +115,8 @@ impl Default for GraphSettings {
             odom_topic: "odom".into(),
             cmd_vel_topic: "cmd_vel".into(),
             stamped_cmd_vel: None,
+            cmd_in_topic: "cmd_vel_in".into(),
+            stamped_cmd_in: None,
             lidar_model: None,
             localisation_topic: None,
         }
@@ -130,9 +138,18 @@ impl GraphSettings {
         self.stamped_cmd_vel.unwrap_or(self.distro == Distro::Jazzy)
     }
 
+    pub fn stamped_cmd_in(&self) -> bool {
+        self.stamped_cmd_in.unwrap_or(self.stamped_cmd_vel())
+    }
+
     /// Checks every name by building every key: a bad namespace or topic is refused at start.
     pub fn validate(&self) -> Result<(), Ros2Error> {
         let cmd_type = if self.stamped_cmd_vel() {
+            super::msgs::TwistStamped::TYPE_NAME
+        } else {
+            super::msgs::Twist::TYPE_NAME
+        };
+        let cmd_in_type = if self.stamped_cmd_in() {
             super::msgs::TwistStamped::TYPE_NAME
         } else {
             super::msgs::Twist::TYPE_NAME
@@ -141,6 +158,7 @@ impl GraphSettings {
             (&self.scan_topic, super::msgs::LaserScan::TYPE_NAME),
             (&self.odom_topic, super::msgs::Odometry::TYPE_NAME),
             (&self.cmd_vel_topic, cmd_type),
+            (&self.cmd_in_topic, cmd_in_type),
         ] {
             self.key(topic, type_name, Direction::Publish)?;
         }

@@ -37,6 +37,8 @@ fn ros2() -> Ros2Stats {
         odom_refused: 17,
         cmd_vel_published: 18,
         cmd_vel_failed: 19,
+        cmd_in_received: 20,
+        cmd_in_undecodable: 21,
         last_problem: None,
     }
 }
