@@ -1,6 +1,6 @@
 //! Figures as SVG, drawn with `plotters`: `demo`'s trajectories and barrier values, `sim
-//! --plot`'s paths, `eval`'s comparison and its thumbnails of failed runs, and `inspect
-//! --plot`'s clusters and models. Pure: data in, an SVG string out; the binary writes it.
+//! --plot`'s paths, `eval`'s comparison and its thumbnails of failed runs, `inspect
+//! --plot`'s clusters and models, and `study table2`'s ratios and grid. Pure: data in, an SVG string out; the binary writes it.
 //!
 //! Every world figure goes through `world_chart`: equal aspect (a metre is as long across
 //! as up), axes in metres with ticks, the world's obstacles in grey, and a legend.
@@ -9,8 +9,10 @@ use crate::eval::EvalReport;
 use crate::inspect::{InspectReport, ModelReport};
 use crate::report::AreaRow;
 use crate::sim::{RobotRun, TraceRow};
+use crate::study::{Knob, Study};
 use fleet_sim::geometry::Shape;
 use fleet_sim::world::World;
+use planner_core::perception::ModelKind;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -1072,4 +1074,256 @@ mod tests {
             assert!(((u / 0.5).powi(2) + (v / 0.2).powi(2) - 1.0).abs() < 1e-9);
         }
     }
+}
+
+/// `study table2`'s `table2.svg`: above, per knob, each ellipse model's path over the
+/// circle's (per cent, the median over the seeds with their range as a bar) against the
+/// knob's value, with the zero line (below it the paper's ordering holds), the paper's
+/// Table 2 (dashed) and the centre value (dotted); below, the 2-D grid over the two most
+/// influential knobs as a heat map, blue where the paper's ellipse is shorter.
+pub fn study_svg(study: &Study) -> Result<String, FigureError> {
+    const FIGURE: &str = "table2.svg";
+    const PANEL_COLS: usize = 4;
+    let models = [ModelKind::EllipsePaper, ModelKind::EllipseMvee];
+    let pc = |r: f64| 100.0 * (r - 1.0);
+    let paper_pc = pc(crate::study::PAPER_RATIO);
+    // One y range for every panel, so that the knobs compare by eye.
+    let (mut lo, mut hi) = (paper_pc.min(0.0), 0.0f64);
+    for knob in Knob::ALL {
+        for (s, _) in study.sweep_of(knob) {
+            for m in models {
+                let r = study.ratio(s, m);
+                for v in [r.min, r.max].into_iter().filter(|v| v.is_finite()) {
+                    (lo, hi) = (lo.min(pc(v)), hi.max(pc(v)));
+                }
+            }
+        }
+    }
+    let pad = 0.05 * (hi - lo).max(1.0);
+    let (lo, hi) = (lo - pad, hi + pad);
+    let rows = Knob::ALL.len().div_ceil(PANEL_COLS);
+    let panel_h_px = 300;
+    let grid_h_px = if study.grid.is_some() { 520 } else { 0 };
+    let mut svg = String::new();
+    {
+        let size = (1600, TITLE_PX + panel_h_px * rows as u32 + grid_h_px);
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE).map_err(fail(FIGURE))?;
+        let root = titled(
+            &root,
+            &format!(
+                "The paper's scene under the paper's controller: ellipse path vs circle path, one knob at a time ({} seed(s); below 0 the ellipse is shorter, as in the paper's Table 2)",
+                study.seeds
+            ),
+            FIGURE,
+        )?;
+        let (top, bottom) = root.split_vertically(panel_h_px * rows as u32);
+        let panels = top.split_evenly((rows, PANEL_COLS));
+        for (k, (area, knob)) in panels.iter().zip(Knob::ALL).enumerate() {
+            let sweep = study.sweep_of(knob);
+            let (x0, x1) = sweep
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(_, v)| {
+                    (a.min(v), b.max(v))
+                });
+            let xpad = 0.05 * (x1 - x0).max(1e-9);
+            let (x0, x1) = (x0 - xpad, x1 + xpad);
+            let area = titled(
+                area,
+                &format!("{} ({})", knob.name(), knob.source()),
+                FIGURE,
+            )?;
+            let mut chart = ChartBuilder::on(&area)
+                .margin(MARGIN_PX)
+                .x_label_area_size(X_LABEL_PX)
+                .y_label_area_size(Y_LABEL_PX)
+                .build_cartesian_2d(x0..x1, lo..hi)
+                .map_err(fail(FIGURE))?;
+            chart
+                .configure_mesh()
+                .x_desc(knob.name())
+                .y_desc("path vs circle [%]")
+                .x_labels(6)
+                .light_line_style(RGBColor(238, 238, 238))
+                .label_style(("sans-serif", 12))
+                .axis_desc_style(("sans-serif", 13))
+                .draw()
+                .map_err(fail(FIGURE))?;
+            let grey = RGBColor(120, 120, 120);
+            chart
+                .draw_series(LineSeries::new(
+                    [(x0, 0.0), (x1, 0.0)],
+                    grey.stroke_width(1),
+                ))
+                .map_err(fail(FIGURE))?
+                .label("equal paths")
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], grey));
+            let paper_style = BLACK.stroke_width(1);
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(x0, paper_pc), (x1, paper_pc)],
+                    5,
+                    4,
+                    paper_style,
+                ))
+                .map_err(fail(FIGURE))?
+                .label(format!("the paper's Table 2 ({paper_pc:+.2}%)"))
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], paper_style));
+            let c = study.centre_of(knob);
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(c, lo), (c, hi)],
+                    2,
+                    3,
+                    grey.stroke_width(1),
+                ))
+                .map_err(fail(FIGURE))?
+                .label("centre (the demo's value)")
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], grey));
+            for (j, model) in models.into_iter().enumerate() {
+                // Coloured as in demo's figures: the circle first, then the paper's ellipse, then ours.
+                let colour = series_colour(j + 1);
+                let style = colour.stroke_width(PATH_STROKE_PX);
+                let points: Vec<(f64, crate::study::Ratio)> = sweep
+                    .iter()
+                    .map(|&(s, v)| (v, study.ratio(s, model)))
+                    .filter(|(_, r)| r.median.is_finite())
+                    .collect();
+                chart
+                    .draw_series(LineSeries::new(
+                        points.iter().map(|(v, r)| (*v, pc(r.median))),
+                        style,
+                    ))
+                    .map_err(fail(FIGURE))?
+                    .label(format!("{model} vs circle-centroid"))
+                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], style));
+                chart
+                    .draw_series(
+                        points
+                            .iter()
+                            .map(|(v, r)| Circle::new((*v, pc(r.median)), 3, colour.filled())),
+                    )
+                    .map_err(fail(FIGURE))?;
+                chart
+                    .draw_series(points.iter().map(|(v, r)| {
+                        PathElement::new([(*v, pc(r.min)), (*v, pc(r.max))], colour.stroke_width(1))
+                    }))
+                    .map_err(fail(FIGURE))?;
+            }
+            if k == 0 {
+                legend(&mut chart, FIGURE)?;
+            }
+        }
+        if let Some((kx, ky)) = study.grid {
+            let halves = bottom.split_evenly((1, 2));
+            for (area, model) in halves.iter().zip(models) {
+                let area = titled(
+                    area,
+                    &format!(
+                        "{model} vs circle over {} and {} [%] (blue: ellipse shorter)",
+                        kx.name(),
+                        ky.name()
+                    ),
+                    FIGURE,
+                )?;
+                heat_map(&area, study, model, (kx, ky))?;
+            }
+        }
+        root.present().map_err(fail(FIGURE))?;
+    }
+    Ok(svg)
+}
+
+/// One heat map of [`study_svg`]: a cell per grid setting, blue where `model`'s path is
+/// shorter than the circle's, red where longer, its per cent written in it.
+fn heat_map(
+    area: &SvgArea<'_>,
+    study: &Study,
+    model: ModelKind,
+    (kx, ky): (Knob, Knob),
+) -> Result<(), FigureError> {
+    const FIGURE: &str = "table2.svg";
+    let cells: Vec<(f64, f64, f64)> = study
+        .settings
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.sweep == crate::study::Sweep::Grid)
+        .map(|(i, s)| (s.knobs[0].1, s.knobs[1].1, study.ratio(i, model).median))
+        .collect();
+    let axis = |pick: fn(&(f64, f64, f64)) -> f64| {
+        let mut v: Vec<f64> = cells.iter().map(pick).collect();
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+        v
+    };
+    let (xs, ys) = (axis(|c| c.0), axis(|c| c.1));
+    let index = |v: &[f64], x: f64| v.iter().position(|&a| a == x).unwrap_or(0) as f64;
+    let worst = cells
+        .iter()
+        .map(|c| (100.0 * (c.2 - 1.0)).abs())
+        .filter(|v| v.is_finite())
+        .fold(1.0, f64::max);
+    let mut chart = ChartBuilder::on(area)
+        .margin(MARGIN_PX)
+        .x_label_area_size(X_LABEL_PX)
+        .y_label_area_size(Y_LABEL_PX)
+        .build_cartesian_2d(-0.5..xs.len() as f64 - 0.5, -0.5..ys.len() as f64 - 0.5)
+        .map_err(fail(FIGURE))?;
+    let label_at = |values: &[f64], x: f64| {
+        let i = x.round();
+        if (x - i).abs() < 1e-6 && i >= 0.0 {
+            values
+                .get(i as usize)
+                .map(|v| format!("{v}"))
+                .unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_labels(xs.len())
+        .y_labels(ys.len())
+        .x_desc(kx.name())
+        .y_desc(ky.name())
+        .x_label_formatter(&|x| label_at(&xs, *x))
+        .y_label_formatter(&|y| label_at(&ys, *y))
+        .label_style(("sans-serif", 12))
+        .axis_desc_style(("sans-serif", 13))
+        .draw()
+        .map_err(fail(FIGURE))?;
+    let colour = |ratio: f64| {
+        if !ratio.is_finite() {
+            return RGBColor(200, 200, 200);
+        }
+        // White at equal paths, full blue (shorter) or red (longer) at the worst cell.
+        let t = ((100.0 * (ratio - 1.0)).abs() / worst).min(1.0);
+        let fade = |full: u8| (255.0 - t * (255.0 - f64::from(full))).round() as u8;
+        if ratio < 1.0 {
+            RGBColor(fade(33), fade(102), fade(172))
+        } else {
+            RGBColor(fade(178), fade(24), fade(43))
+        }
+    };
+    chart
+        .draw_series(cells.iter().map(|&(x, y, r)| {
+            let (i, j) = (index(&xs, x), index(&ys, y));
+            Rectangle::new([(i - 0.5, j - 0.5), (i + 0.5, j + 0.5)], colour(r).filled())
+        }))
+        .map_err(fail(FIGURE))?;
+    let centred = ("sans-serif", 12)
+        .into_font()
+        .color(&BLACK)
+        .pos(Pos::new(HPos::Center, VPos::Center));
+    chart
+        .draw_series(cells.iter().filter(|c| c.2.is_finite()).map(|&(x, y, r)| {
+            Text::new(
+                format!("{:+.1}", 100.0 * (r - 1.0)),
+                (index(&xs, x), index(&ys, y)),
+                centred.clone(),
+            )
+        }))
+        .map_err(fail(FIGURE))?;
+    Ok(())
 }

@@ -23,4 +23,5 @@ pub mod runs;
 pub mod served_model;
 pub mod server;
 pub mod sim;
+pub mod study;
 pub mod transit;

@@ -84,7 +84,8 @@ impl From<sim::RecordedRunError> for RunError {
 pub struct Written(pub Vec<PathBuf>);
 
 impl Written {
-    fn file(&mut self, path: PathBuf, text: &str) -> Result<(), RunError> {
+    /// Writes `text` to `path`, its folder created if missing, and lists the file.
+    pub fn file(&mut self, path: PathBuf, text: &str) -> Result<(), RunError> {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(|source| RunError::Write {
                 path: dir.to_path_buf(),

@@ -13,6 +13,7 @@ mod serve;
 mod shared;
 mod sim;
 mod status;
+mod study;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -72,6 +73,9 @@ pub enum Command {
     /// planner settings or others, and print per robot how many commands differ from the
     /// recorded ones and by how much.
     Replay(replay::ReplayArgs),
+    /// Studies of the paper's results on its scene: `study table2`, when the paper's ellipse
+    /// path is shorter than its circle's (a sweep of what the paper leaves open).
+    Study(study::StudyArgs),
 }
 
 /// Runs `command`.
@@ -87,5 +91,6 @@ pub fn run(command: Command) -> Result<()> {
         Command::Eval(args) => eval::run(args),
         Command::FleetCredentials(args) => fleet_credentials::run(args),
         Command::Replay(args) => replay::run(args),
+        Command::Study(args) => study::run(args),
     }
 }
