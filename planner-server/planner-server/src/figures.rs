@@ -235,9 +235,18 @@ fn legend<'a, 's: 'a>(
     chart: &mut XyChart<'a, 's>,
     figure: &'static str,
 ) -> Result<(), FigureError> {
+    legend_at(chart, SeriesLabelPosition::UpperRight, figure)
+}
+
+/// The legend of `chart` at `position`, over a white veil.
+fn legend_at<'a, 's: 'a>(
+    chart: &mut XyChart<'a, 's>,
+    position: SeriesLabelPosition,
+    figure: &'static str,
+) -> Result<(), FigureError> {
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(position)
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(120, 120, 120))
         .label_font(("sans-serif", 13))
@@ -1210,8 +1219,9 @@ pub fn study_svg(study: &Study) -> Result<String, FigureError> {
                     }))
                     .map_err(fail(FIGURE))?;
             }
+            // In the first panel's empty lower half, out of its curves' way.
             if k == 0 {
-                legend(&mut chart, FIGURE)?;
+                legend_at(&mut chart, SeriesLabelPosition::LowerRight, FIGURE)?;
             }
         }
         if let Some((kx, ky)) = study.grid {
@@ -1220,7 +1230,7 @@ pub fn study_svg(study: &Study) -> Result<String, FigureError> {
                 let area = titled(
                     area,
                     &format!(
-                        "{model} vs circle over {} and {} [%] (blue: ellipse shorter)",
+                        "{model} vs circle over {} and {} [%] (blue: ellipse shorter; red frame, n hit: its runs with contact)",
                         kx.name(),
                         ky.name()
                     ),
@@ -1243,14 +1253,22 @@ fn heat_map(
     (kx, ky): (Knob, Knob),
 ) -> Result<(), FigureError> {
     const FIGURE: &str = "table2.svg";
-    let cells: Vec<(f64, f64, f64)> = study
+    // (x, y, ratio, runs of `model` with contact).
+    let cells: Vec<(f64, f64, f64, usize)> = study
         .settings
         .iter()
         .enumerate()
         .filter(|(_, s)| s.sweep == crate::study::Sweep::Grid)
-        .map(|(i, s)| (s.knobs[0].1, s.knobs[1].1, study.ratio(i, model).median))
+        .map(|(i, s)| {
+            (
+                s.knobs[0].1,
+                s.knobs[1].1,
+                study.ratio(i, model).median,
+                study.contacts(i, model),
+            )
+        })
         .collect();
-    let axis = |pick: fn(&(f64, f64, f64)) -> f64| {
+    let axis = |pick: fn(&(f64, f64, f64, usize)) -> f64| {
         let mut v: Vec<f64> = cells.iter().map(pick).collect();
         v.sort_by(f64::total_cmp);
         v.dedup();
@@ -1258,11 +1276,14 @@ fn heat_map(
     };
     let (xs, ys) = (axis(|c| c.0), axis(|c| c.1));
     let index = |v: &[f64], x: f64| v.iter().position(|&a| a == x).unwrap_or(0) as f64;
+    // Full colour at 10% or more: a few runs that circle for minutes (c2 = 0.25) must not
+    // wash out the rest.
     let worst = cells
         .iter()
         .map(|c| (100.0 * (c.2 - 1.0)).abs())
         .filter(|v| v.is_finite())
-        .fold(1.0, f64::max);
+        .fold(1.0, f64::max)
+        .min(10.0);
     let mut chart = ChartBuilder::on(area)
         .margin(MARGIN_PX)
         .x_label_area_size(X_LABEL_PX)
@@ -1307,9 +1328,25 @@ fn heat_map(
         }
     };
     chart
-        .draw_series(cells.iter().map(|&(x, y, r)| {
+        .draw_series(cells.iter().map(|&(x, y, r, hits)| {
             let (i, j) = (index(&xs, x), index(&ys, y));
-            Rectangle::new([(i - 0.5, j - 0.5), (i + 0.5, j + 0.5)], colour(r).filled())
+            // A cell with a contact compares nothing: grey, whatever its ratio.
+            let fill = if hits > 0 {
+                colour(f64::NAN)
+            } else {
+                colour(r)
+            };
+            Rectangle::new([(i - 0.5, j - 0.5), (i + 0.5, j + 0.5)], fill.filled())
+        }))
+        .map_err(fail(FIGURE))?;
+    // A cell where the ellipse touched an obstacle is framed in the contact colour.
+    chart
+        .draw_series(cells.iter().filter(|c| c.3 > 0).map(|&(x, y, _, _)| {
+            let (i, j) = (index(&xs, x), index(&ys, y));
+            Rectangle::new(
+                [(i - 0.46, j - 0.46), (i + 0.46, j + 0.46)],
+                CONTACT_COLOUR.stroke_width(3),
+            )
         }))
         .map_err(fail(FIGURE))?;
     let centred = ("sans-serif", 12)
@@ -1317,12 +1354,18 @@ fn heat_map(
         .color(&BLACK)
         .pos(Pos::new(HPos::Center, VPos::Center));
     chart
-        .draw_series(cells.iter().filter(|c| c.2.is_finite()).map(|&(x, y, r)| {
-            Text::new(
-                format!("{:+.1}", 100.0 * (r - 1.0)),
-                (index(&xs, x), index(&ys, y)),
-                centred.clone(),
-            )
+        .draw_series(cells.iter().map(|&(x, y, r, hits)| {
+            let ratio = if r.is_finite() {
+                format!("{:+.1}", 100.0 * (r - 1.0))
+            } else {
+                "-".into()
+            };
+            let text = if hits > 0 {
+                format!("{ratio}, {hits} hit")
+            } else {
+                ratio
+            };
+            Text::new(text, (index(&xs, x), index(&ys, y)), centred.clone())
         }))
         .map_err(fail(FIGURE))?;
     Ok(())

@@ -15,7 +15,7 @@
 
 use crate::eval::EvalConfig;
 use crate::figures;
-use crate::report;
+use crate::report::{self, AreaRow};
 use crate::runs::{RunError, Written, PAPER_MODELS};
 use crate::sim::{self, RobotRun, SimConfig};
 use fleet_sim::world::World;
@@ -252,20 +252,6 @@ impl Setting {
         (world, config)
     }
 
-    /// The knobs moved, as the tables name them (`centre`, `c2 = 4`).
-    pub fn knobs_label(&self) -> String {
-        if self.knobs.is_empty()
-            || self.sweep == Sweep::OneAtATime && self.knobs[0].0 == Knob::ClfRate
-        {
-            return "centre".into();
-        }
-        self.knobs
-            .iter()
-            .map(|(k, v)| format!("{} = {v}", k.name()))
-            .collect::<Vec<_>>()
-            .join(", ")
-    }
-
     /// The scene's obstacles, as the tables name them (`all`, `none`, `1`, `1+3`).
     pub fn obstacles_label(&self) -> String {
         match &self.obstacles {
@@ -351,8 +337,9 @@ pub struct Study {
     pub obstacles: usize,
     /// d_safe at the centre, m.
     pub d_safe_m: f64,
-    /// Tables 3 and 4 at the centre (Markdown, [`report::area_table`]).
-    pub areas_md: String,
+    /// Every model fitted to the largest cluster of each obstacle at the centre
+    /// ([`report::area_rows`]).
+    pub areas: Vec<AreaRow>,
 }
 
 impl Study {
@@ -421,6 +408,33 @@ impl Study {
             .collect()
     }
 
+    /// Whether the paper's ordering holds at setting `s` for `model`: its median path shorter
+    /// than the circle's, over more than half of the seeds (both reached the goal), and no
+    /// run of either touched an obstacle (a shorter path into the obstacle is no result).
+    pub fn holds(&self, s: usize, model: ModelKind) -> bool {
+        let r = self.ratio(s, model);
+        r.median < 1.0
+            && 2 * r.seeds > r.runs
+            && self.contacts(s, model) == 0
+            && self.contacts(s, ModelKind::CircleCentroid) == 0
+    }
+
+    /// Setting `s`'s knobs as the tables name them: `centre` when all are at the centre's
+    /// values, else `c2 = 4`.
+    pub fn setting_label(&self, s: usize) -> String {
+        let moved: Vec<String> = self.settings[s]
+            .knobs
+            .iter()
+            .filter(|&&(k, v)| (v - self.centre_of(k)).abs() >= 1e-12)
+            .map(|(k, v)| format!("{} = {v}", k.name()))
+            .collect();
+        if moved.is_empty() {
+            "centre".into()
+        } else {
+            moved.join(", ")
+        }
+    }
+
     /// The knob's value at the centre.
     pub fn centre_of(&self, knob: Knob) -> f64 {
         self.centre
@@ -460,6 +474,10 @@ impl Study {
         })
     }
 }
+
+/// Longest simulated time of a study run, s: at 0.05 m/s the paper's 2.1 m path and the slow
+/// approach to the goal take about a minute, which the demo's 60 s cut short.
+pub const STUDY_MAX_TIME_S: f64 = 180.0;
 
 /// The setting the obstacle-by-obstacle runs are repeated at besides the centre: a stiffer
 /// CBF gain, under which the whole scene shows the paper's ordering.
@@ -638,6 +656,10 @@ pub fn table2(
     options: &StudyOptions,
     progress: &(dyn Fn(&str) + Sync),
 ) -> Result<Study, RunError> {
+    let base = &SimConfig {
+        max_time_s: STUDY_MAX_TIME_S,
+        ..*base
+    };
     let centre: Vec<(Knob, f64)> = Knob::ALL.iter().map(|&k| (k, k.get(world, base))).collect();
     let tell = |stage: &'static str| {
         move |done: usize, total: usize| {
@@ -684,7 +706,7 @@ pub fn table2(
         grid: None,
         obstacles: n,
         d_safe_m,
-        areas_md: String::new(),
+        areas: Vec::new(),
     };
     // The areas (Tables 3 and 4) of the centre: every model fitted to the largest cluster of
     // each obstacle the circle's seed-0 run saw.
@@ -701,12 +723,7 @@ pub fn table2(
     };
     let centre_runs = sim::run(world, &centre_config, &NoClock)?;
     if let Some(run) = centre_runs.first() {
-        let rows = report::area_rows(world, run, &PAPER_MODELS, &base.perception.fit);
-        study.areas_md = format!(
-            "Without d_safe (the paper's Table 3):\n\n{}\nWith d_safe = {d_safe_m:.3} m (Table 4):\n\n{}",
-            report::area_table(&rows, 0.0),
-            report::area_table(&rows, d_safe_m)
-        );
+        study.areas = report::area_rows(world, run, &PAPER_MODELS, &base.perception.fit);
     }
     // The grid: the two knobs that move the paper ellipse's ratio most.
     let mut ranked: Vec<(Knob, f64)> = Knob::ALL.iter().map(|&k| (k, study.spread(k))).collect();
@@ -802,11 +819,6 @@ fn percent(r: &Ratio) -> String {
     }
 }
 
-/// Where the paper's ordering holds: the ellipse's median path shorter than the circle's.
-pub fn holds(r: &Ratio) -> bool {
-    r.median < 1.0
-}
-
 /// `table2.md`: the centre against the paper's Table 2, the one-at-a-time sweeps, the grid
 /// and what each obstacle costs.
 pub fn markdown(study: &Study) -> String {
@@ -855,7 +867,11 @@ pub fn markdown(study: &Study) -> String {
                 study.median_path_m(s, ModelKind::CircleCentroid),
                 study.median_path_m(s, ModelKind::EllipsePaper),
                 percent(&paper),
-                if holds(&paper) { "yes" } else { "no" },
+                if study.holds(s, ModelKind::EllipsePaper) {
+                    "yes"
+                } else {
+                    "no"
+                },
                 percent(&study.ratio(s, ModelKind::EllipseMvee)),
                 study.reached(s, ModelKind::CircleCentroid),
                 study.reached(s, ModelKind::EllipsePaper),
@@ -870,7 +886,7 @@ pub fn markdown(study: &Study) -> String {
     if let Some((kx, ky)) = study.grid {
         let _ = write!(
             out,
-            "## Grid: {} across, {} down (ellipse-paper vs circle)\n\nThe two knobs that move the ratio most. Cells where the paper's ordering holds are in bold.\n\n| {} \\\\ {} |",
+            "## Grid: {} across, {} down (ellipse-paper vs circle)\n\nThe two knobs that move the ratio most. Cells where the paper's ordering holds (shorter, no contact) are in bold; contacts: runs of the paper's ellipse that touched an obstacle, of the seeds.\n\n| {} \\\\ {} |",
             kx.name(),
             ky.name(),
             ky.name(),
@@ -906,7 +922,13 @@ pub fn markdown(study: &Study) -> String {
                 max: r.median,
                 ..r
             });
-            if holds(&r) {
+            let hits = study.contacts(i, ModelKind::EllipsePaper);
+            let text = if hits > 0 {
+                format!("{text} ({hits} contacts)")
+            } else {
+                text
+            };
+            if study.holds(i, ModelKind::EllipsePaper) {
                 let _ = write!(out, " **{text}** |");
             } else {
                 let _ = write!(out, " {text} |");
@@ -965,7 +987,7 @@ pub fn markdown(study: &Study) -> String {
             let _ = write!(
                 out,
                 "| {} | {} | {} | {:.4} | {} |",
-                study.settings[s].knobs_label(),
+                study.setting_label(s),
                 study.settings[s].obstacles_label(),
                 model.name(),
                 study.median_path_m(s, model),
@@ -986,11 +1008,41 @@ pub fn markdown(study: &Study) -> String {
             out.push('\n');
         }
     }
+    let d = study.d_safe_m;
     let _ = write!(
         out,
-        "\n## The models' areas at the centre\n\nEvery model fitted to the largest cluster of each obstacle that the circle's seed-0 run saw ([`report::area_rows`]).\n\n{}",
-        study.areas_md
+        "\n## The models' areas at the centre\n\nEvery model fitted to the largest cluster of each obstacle that the circle's seed-0 run saw ([`report::area_rows`]).\n\nWithout d_safe (the paper's Table 3):\n\n{}\nWith d_safe = {d:.3} m (Table 4):\n\n{}\n{}",
+        report::area_table(&study.areas, 0.0),
+        report::area_table(&study.areas, d),
+        reach_table(study)
     );
+    out
+}
+
+/// How far each model's barrier reaches at the centre's speed: eqs. (9) and (12) are
+/// `h = q(p + v u) - v^2 u'Mu` for the inflated model's quadratic form `q(x) = x'Mx - 1` and
+/// the heading `u` (exact: `q` is quadratic), so `h >= 0` keeps the point one second ahead
+/// outside the model scaled by `sqrt(1 + v^2 u'Mu)` on both axes. Heading at the short side
+/// (`u'Mu = 1 / (b + d_safe)^2`), the scale is largest, and a thin model's long axis grows by
+/// it too.
+fn reach_table(study: &Study) -> String {
+    let d = study.d_safe_m;
+    let v = study.centre_of(Knob::SpeedMps);
+    let mut out = format!(
+        "### How far each barrier reaches at v = {v} m/s\n\nEqs. (9) and (12) are h = q(p + v u) - v^2 u'Mu, with q(x) = x'Mx - 1 the model inflated by d_safe and u the heading (exact, q being quadratic): h >= 0 keeps the point 1 s ahead outside the inflated model scaled by sqrt(1 + v^2 u'Mu) on both axes. Heading at the model's short side, u'Mu = 1/(b + d_safe)^2 and the scale is largest. Long axis: a + d_safe, m; scale: that factor; reach: their product, how far along its long axis the barrier keeps the look-ahead point, m.\n\n| obstacle | model | a + d_safe (m) | b + d_safe (m) | scale | reach along the long axis (m) |\n|---|---|---|---|---|---|\n"
+    );
+    for row in &study.areas {
+        for (kind, e, _) in &row.models {
+            let (a, b) = (e.a_m + d, e.b_m + d);
+            let scale = (1.0 + (v / b).powi(2)).sqrt();
+            let _ = writeln!(
+                out,
+                "| {} | {kind} | {a:.3} | {b:.3} | {scale:.2} | {:.3} |",
+                row.obstacle + 1,
+                a * scale
+            );
+        }
+    }
     out
 }
 
@@ -1004,14 +1056,18 @@ pub fn summary(study: &Study) -> String {
             "centre (the demo's values): ellipse-paper vs circle {} (paper {:+.2}%): the paper's ordering {}",
             percent(&r),
             100.0 * (PAPER_RATIO - 1.0),
-            if holds(&r) { "holds" } else { "does not hold" }
+            if study.holds(c, ModelKind::EllipsePaper) {
+                "holds"
+            } else {
+                "does not hold"
+            }
         );
     }
     for knob in Knob::ALL {
         let holding: Vec<String> = study
             .sweep_of(knob)
             .iter()
-            .filter(|&&(s, _)| holds(&study.ratio(s, ModelKind::EllipsePaper)))
+            .filter(|&&(s, _)| study.holds(s, ModelKind::EllipsePaper))
             .map(|&(s, v)| {
                 format!(
                     "{v} ({})",
@@ -1035,7 +1091,7 @@ pub fn summary(study: &Study) -> String {
         for (i, s) in study.settings.iter().enumerate() {
             if s.sweep == Sweep::Grid {
                 n += 1;
-                held += usize::from(holds(&study.ratio(i, ModelKind::EllipsePaper)));
+                held += usize::from(study.holds(i, ModelKind::EllipsePaper));
             }
         }
         let _ = writeln!(
