@@ -1004,87 +1004,6 @@ pub fn inspect_svg(report: &InspectReport, title: &str) -> Result<String, Figure
     Ok(svg)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn equal_aspect_keeps_the_centre_and_makes_a_metre_as_long_both_ways() {
-        let b = Bounds {
-            x0_m: 0.0,
-            x1_m: 4.0,
-            y0_m: 0.0,
-            y1_m: 1.0,
-        }
-        .with_aspect(400.0, 400.0);
-        assert!((b.width_m() - 4.0).abs() < 1e-12 && (b.height_m() - 4.0).abs() < 1e-12);
-        assert!((b.y0_m + b.y1_m - 1.0).abs() < 1e-12, "centre kept: {b:?}");
-    }
-
-    fn row(t: f64, x: f64, clearance_m: f64) -> TraceRow {
-        TraceRow {
-            t,
-            x,
-            y: 0.0,
-            theta: 0.0,
-            v: 0.1,
-            omega: 0.0,
-            omega_ref: 0.0,
-            min_h: 1.0,
-            clf_v: 1.0,
-            status: "solved",
-            fallback: false,
-            clusters: 0,
-            clearance_m,
-            odom_x: x,
-            odom_y: 0.0,
-            odom_theta: 0.0,
-        }
-    }
-
-    #[test]
-    fn a_contact_is_marked_where_the_clearance_first_reached_zero() {
-        let mut run = RobotRun::new("tb3_0".into());
-        run.trace = vec![row(0.0, 0.0, 0.5), row(0.2, 0.4, 0.0), row(0.4, 0.4, 0.0)];
-        run.summary.collided = true;
-        assert_eq!(ending_of(&run), Ending::Contact([0.4, 0.0]));
-        run.summary.collided = false;
-        assert_eq!(ending_of(&run), Ending::Stopped([0.4, 0.0]));
-        run.summary.reached = true;
-        assert_eq!(ending_of(&run), Ending::Reached);
-    }
-
-    #[test]
-    fn a_run_without_a_step_is_counted_but_not_drawn() {
-        let world = World::from_toml(
-            std::path::Path::new("w.toml"),
-            "name = \"w\"\n[[robots]]\nid = \"tb3_0\"\nstart = [0.0, 0.0, 0.0]\ngoal = [1.0, 0.0]\n",
-        )
-        .expect("valid world");
-        let mut run = RobotRun::new("tb3_0".into());
-        run.summary.collided = true;
-        let path = RobotPath::of_run(&world, 0, &run, "tb3_0".into());
-        assert!(matches!(path.ending, Ending::Contact(at) if at[0].is_nan()));
-        let svg = paths_svg(&world, &[path], "w").expect("drawn");
-        assert!(svg.contains("contact (1)"));
-        let red = format!("fill=\"{}\"", svg_colour(CONTACT_COLOUR));
-        assert_eq!(svg.matches(&red).count(), 1, "the legend's triangle only");
-    }
-
-    #[test]
-    fn an_ellipse_outline_is_closed_and_on_the_ellipse() {
-        let o = ellipse_outline([1.0, 2.0], 0.5, 0.2, 0.3);
-        assert_eq!(o.len(), OUTLINE_SEGMENTS + 1);
-        assert_eq!(o.first(), o.last());
-        let (s, c) = 0.3f64.sin_cos();
-        for (x, y) in o {
-            let (dx, dy) = (x - 1.0, y - 2.0);
-            let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
-            assert!(((u / 0.5).powi(2) + (v / 0.2).powi(2) - 1.0).abs() < 1e-9);
-        }
-    }
-}
-
 /// `study table2`'s `table2.svg`: above, per knob, each ellipse model's path over the
 /// circle's (per cent, the median over the seeds with their range as a bar) against the
 /// knob's value, with the zero line (below it the paper's ordering holds), the paper's
@@ -1369,4 +1288,85 @@ fn heat_map(
         }))
         .map_err(fail(FIGURE))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn equal_aspect_keeps_the_centre_and_makes_a_metre_as_long_both_ways() {
+        let b = Bounds {
+            x0_m: 0.0,
+            x1_m: 4.0,
+            y0_m: 0.0,
+            y1_m: 1.0,
+        }
+        .with_aspect(400.0, 400.0);
+        assert!((b.width_m() - 4.0).abs() < 1e-12 && (b.height_m() - 4.0).abs() < 1e-12);
+        assert!((b.y0_m + b.y1_m - 1.0).abs() < 1e-12, "centre kept: {b:?}");
+    }
+
+    fn row(t: f64, x: f64, clearance_m: f64) -> TraceRow {
+        TraceRow {
+            t,
+            x,
+            y: 0.0,
+            theta: 0.0,
+            v: 0.1,
+            omega: 0.0,
+            omega_ref: 0.0,
+            min_h: 1.0,
+            clf_v: 1.0,
+            status: "solved",
+            fallback: false,
+            clusters: 0,
+            clearance_m,
+            odom_x: x,
+            odom_y: 0.0,
+            odom_theta: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_contact_is_marked_where_the_clearance_first_reached_zero() {
+        let mut run = RobotRun::new("tb3_0".into());
+        run.trace = vec![row(0.0, 0.0, 0.5), row(0.2, 0.4, 0.0), row(0.4, 0.4, 0.0)];
+        run.summary.collided = true;
+        assert_eq!(ending_of(&run), Ending::Contact([0.4, 0.0]));
+        run.summary.collided = false;
+        assert_eq!(ending_of(&run), Ending::Stopped([0.4, 0.0]));
+        run.summary.reached = true;
+        assert_eq!(ending_of(&run), Ending::Reached);
+    }
+
+    #[test]
+    fn a_run_without_a_step_is_counted_but_not_drawn() {
+        let world = World::from_toml(
+            std::path::Path::new("w.toml"),
+            "name = \"w\"\n[[robots]]\nid = \"tb3_0\"\nstart = [0.0, 0.0, 0.0]\ngoal = [1.0, 0.0]\n",
+        )
+        .expect("valid world");
+        let mut run = RobotRun::new("tb3_0".into());
+        run.summary.collided = true;
+        let path = RobotPath::of_run(&world, 0, &run, "tb3_0".into());
+        assert!(matches!(path.ending, Ending::Contact(at) if at[0].is_nan()));
+        let svg = paths_svg(&world, &[path], "w").expect("drawn");
+        assert!(svg.contains("contact (1)"));
+        let red = format!("fill=\"{}\"", svg_colour(CONTACT_COLOUR));
+        assert_eq!(svg.matches(&red).count(), 1, "the legend's triangle only");
+    }
+
+    #[test]
+    fn an_ellipse_outline_is_closed_and_on_the_ellipse() {
+        let o = ellipse_outline([1.0, 2.0], 0.5, 0.2, 0.3);
+        assert_eq!(o.len(), OUTLINE_SEGMENTS + 1);
+        assert_eq!(o.first(), o.last());
+        let (s, c) = 0.3f64.sin_cos();
+        for (x, y) in o {
+            let (dx, dy) = (x - 1.0, y - 2.0);
+            let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+            assert!(((u / 0.5).powi(2) + (v / 0.2).powi(2) - 1.0).abs() < 1e-9);
+        }
+    }
 }
