@@ -1019,27 +1019,40 @@ pub fn markdown(study: &Study) -> String {
     out
 }
 
-/// How far each model's barrier reaches at the centre's speed: eqs. (9) and (12) are
-/// `h = q(p + v u) - v^2 u'Mu` for the inflated model's quadratic form `q(x) = x'Mx - 1` and
-/// the heading `u` (exact: `q` is quadratic), so `h >= 0` keeps the point one second ahead
-/// outside the model scaled by `sqrt(1 + v^2 u'Mu)` on both axes. Heading at the short side
-/// (`u'Mu = 1 / (b + d_safe)^2`), the scale is largest, and a thin model's long axis grows by
-/// it too.
+/// How far each model's barrier reaches at the centre's speed and CBF gain. Eqs. (9) and
+/// (12) are `h = q(p + v u) - v^2 u'Mu` for the inflated model's quadratic form
+/// `q(x) = x'Mx - 1` and the heading `u` (exact: `q` is quadratic), so every level set of `h`
+/// is the model scaled by one factor on both axes. Two such factors, heading at the model's
+/// short side (semi-axis `B = b + d_safe`):
+///
+/// - `h = 0`: the point one second ahead kept outside the model scaled by
+///   `sqrt(1 + v^2 / B^2)`;
+/// - where turning starts: head-on, `h_dot = -c2 h` first binds (the look-ahead left out) at
+///   `y = L + sqrt(L^2 + B^2)` from the centre, `L = v / c2`: the model scaled by `y / B`.
+///
+/// Both grow as `B` shrinks, and they stretch the long axis as much: a thin model's barrier
+/// reaches farther along its long axis than its area suggests.
 fn reach_table(study: &Study) -> String {
     let d = study.d_safe_m;
     let v = study.centre_of(Knob::SpeedMps);
+    let c2 = study.centre_of(Knob::CbfGain);
+    let l = v / c2;
     let mut out = format!(
-        "### How far each barrier reaches at v = {v} m/s\n\nEqs. (9) and (12) are h = q(p + v u) - v^2 u'Mu, with q(x) = x'Mx - 1 the model inflated by d_safe and u the heading (exact, q being quadratic): h >= 0 keeps the point 1 s ahead outside the inflated model scaled by sqrt(1 + v^2 u'Mu) on both axes. Heading at the model's short side, u'Mu = 1/(b + d_safe)^2 and the scale is largest. Long axis: a + d_safe, m; scale: that factor; reach: their product, how far along its long axis the barrier keeps the look-ahead point, m.\n\n| obstacle | model | a + d_safe (m) | b + d_safe (m) | scale | reach along the long axis (m) |\n|---|---|---|---|---|---|\n"
+        "### How far each barrier reaches at v = {v} m/s, c2 = {c2}\n\n\
+         Eqs. (9) and (12) are h = q(p + v u) - v^2 u'Mu, with q(x) = x'Mx - 1 the model inflated by d_safe and u the heading (exact, q being quadratic): every level set of h is the inflated model scaled by one factor on both axes. Heading at the model's short side (B = b + d_safe): h = 0 keeps the point 1 s ahead outside the model scaled by sqrt(1 + v^2/B^2) (look-ahead); and the barrier starts to turn the robot (h_dot = -c2 h binds, head-on, look-ahead left out) at L + sqrt(L^2 + B^2) from the centre, L = v/c2 = {l:.3} m, the model scaled by that over B (turn start). Reach: a + d_safe times the factor, how far along its long axis the barrier acts, m.\n\n\
+         | obstacle | model | a + d_safe (m) | b + d_safe (m) | look-ahead scale | reach at h = 0 (m) | turn-start scale | reach where turning starts (m) |\n|---|---|---|---|---|---|---|---|\n"
     );
     for row in &study.areas {
         for (kind, e, _) in &row.models {
             let (a, b) = (e.a_m + d, e.b_m + d);
-            let scale = (1.0 + (v / b).powi(2)).sqrt();
+            let ahead = (1.0 + (v / b).powi(2)).sqrt();
+            let turn = (l + (l * l + b * b).sqrt()) / b;
             let _ = writeln!(
                 out,
-                "| {} | {kind} | {a:.3} | {b:.3} | {scale:.2} | {:.3} |",
+                "| {} | {kind} | {a:.3} | {b:.3} | {ahead:.2} | {:.3} | {turn:.2} | {:.3} |",
                 row.obstacle + 1,
-                a * scale
+                a * ahead,
+                a * turn
             );
         }
     }
