@@ -226,28 +226,13 @@ impl Setting {
             knob.set(value, &mut world, &mut config);
         }
         if let Some(keep) = &self.obstacles {
-            let pick = |k: &usize| keep.contains(k);
-            world.obstacles = world
-                .obstacles
-                .iter()
-                .enumerate()
-                .filter(|(k, _)| pick(k))
-                .map(|(_, o)| o.clone())
-                .collect();
-            world.shapes = world
-                .shapes
-                .iter()
-                .enumerate()
-                .filter(|(k, _)| pick(k))
-                .map(|(_, o)| o.clone())
-                .collect();
-            world.materials = world
-                .materials
-                .iter()
-                .enumerate()
-                .filter(|(k, _)| pick(k))
-                .map(|(_, o)| *o)
-                .collect();
+            // The obstacles, their shapes and their materials go index for index.
+            fn kept<T: Clone>(items: &[T], keep: &[usize]) -> Vec<T> {
+                keep.iter().filter_map(|&k| items.get(k).cloned()).collect()
+            }
+            world.obstacles = kept(&world.obstacles, keep);
+            world.shapes = kept(&world.shapes, keep);
+            world.materials = kept(&world.materials, keep);
         }
         (world, config)
     }

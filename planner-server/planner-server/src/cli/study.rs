@@ -19,7 +19,9 @@ pub struct StudyArgs {
 
 #[derive(Subcommand, Debug)]
 enum Study {
-    /// The paper's Table 2 explained: runs the paper's scene under the paper's controller
+    /// The paper's Table 2 explained: when its ellipse's path is shorter than its circle's.
+    ///
+    /// Runs the paper's scene under the paper's controller
     /// with the circle baseline (circle-centroid), the paper's ellipse (eq. 7) and the
     /// minimum-area ellipse while moving, one at a time, every setting the paper leaves open
     /// or states loosely (c1, c2, the heading gain, d_safe's margin, DBSCAN's eps and
@@ -43,7 +45,7 @@ struct Table2Args {
     /// Two values per setting, a 2x2 grid, one seed: a check that it runs.
     #[arg(long)]
     quick: bool,
-    /// LiDAR noise seeds per setting [default: 5, or 1 with --quick].
+    /// LiDAR noise seeds per setting [default: 10, or 1 with --quick].
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     seeds: Option<u64>,
 }
