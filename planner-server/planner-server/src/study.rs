@@ -1117,3 +1117,51 @@ pub fn table2_into(
     written.file(out.join("table2.svg"), &figures::study_svg(&study)?)?;
     Ok((study, written))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper() -> World {
+        World::open(Path::new("paper")).expect("the built-in paper world")
+    }
+
+    #[test]
+    fn every_knob_reads_back_what_it_sets_and_leaves_the_others_alone() {
+        let (world, base) = (paper(), SimConfig::default());
+        for knob in Knob::ALL {
+            for value in knob.values(false) {
+                let setting = Setting {
+                    sweep: Sweep::OneAtATime,
+                    knobs: vec![(knob, value)],
+                    obstacles: None,
+                };
+                let (w, c) = setting.apply(&world, &base);
+                assert!((knob.get(&w, &c) - value).abs() < 1e-9, "{knob:?} {value}");
+                for other in Knob::ALL.into_iter().filter(|k| *k != knob) {
+                    let (before, after) = (other.get(&world, &base), other.get(&w, &c));
+                    assert!((before - after).abs() < 1e-12, "{knob:?} moved {other:?}");
+                }
+                c.perception.validate().expect("valid perception");
+                sim::safety_for(&w, &c).validate().expect("valid safety");
+            }
+        }
+    }
+
+    #[test]
+    fn an_obstacle_scene_keeps_its_obstacles_shapes_and_materials_index_for_index() {
+        let world = paper();
+        let setting = Setting {
+            sweep: Sweep::Obstacles,
+            knobs: Vec::new(),
+            obstacles: Some(vec![1]),
+        };
+        let (w, _) = setting.apply(&world, &SimConfig::default());
+        assert_eq!(w.obstacles, vec![world.obstacles[1].clone()]);
+        assert_eq!(w.shapes, vec![world.shapes[1].clone()]);
+        assert_eq!(w.materials.len(), 1);
+        assert_eq!(setting.obstacles_label(), "2");
+        // Named by its index in the full scene: obstacle 2's centre (paper.toml) finds 1.
+        assert_eq!(nearest_obstacle(&world, &w, [-0.52, 0.70]), Some(1));
+    }
+}
