@@ -31,6 +31,23 @@
 //! 0.133 * sqrt(2) = 0.1881 m; the wheels (0.1812 m from that centre) and the cameras stay
 //! inside it.
 
+use crate::Pose2;
+
+/// Where the Waffle and the Waffle Pi carry their LiDAR (`base_scan`) in the base frame: 6.4 cm
+/// behind the wheel axis, facing forward (`scan_joint` origin `-0.064 0 0.122` in
+/// `turtlebot3_description/urdf/turtlebot3_waffle.urdf` and `turtlebot3_waffle_pi.urdf`). The
+/// Burger's is [`crate::burger::ROBOT_FROM_SENSOR`].
+pub const ROBOT_FROM_SENSOR: Pose2 = Pose2::new(-0.064, 0.0, 0.0);
+
+/// The published limits of the Waffle and the Waffle Pi, 0.26 m/s and 1.82 rad/s: the
+/// e-manual's specifications (ROBOTIS-GIT/emanual `docs/en/platform/turtlebot3/specifications.md`)
+/// and `turtlebot3_teleop` (`WAFFLE_MAX_LIN_VEL`, `WAFFLE_MAX_ANG_VEL`). The ROS 2 firmware
+/// clamps a little higher (OpenCR `turtlebot3_ros2/src/turtlebot3/turtlebot3.cpp`: 77 rpm wheels
+/// of radius 0.033 m, about 0.266 m/s, over a turning radius of 0.1435 m, about 1.854 rad/s);
+/// the published figures are the ones the Burger's limits follow too.
+pub const MAX_LINEAR_MPS: f64 = 0.26;
+pub const MAX_ANGULAR_RADPS: f64 = 1.82;
+
 /// The TurtleBot3 Waffle's outline in its base frame (x forward from the wheel axis, y to the
 /// left), metres, counter-clockwise from the camera's front right corner: body box, wheels,
 /// and the R200 camera on the front.

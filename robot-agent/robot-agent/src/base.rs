@@ -3,9 +3,70 @@
 //! the `[base]` table of `agent.toml`. Pure.
 
 use crate::agent::OdomReading;
-use proto::{burger, wrap_angle, LaserScan, Pose2};
+use proto::choice::Choice;
+use proto::{burger, waffle, wrap_angle, LaserScan, Pose2};
 use serde::Deserialize;
 use std::f64::consts::TAU;
+
+/// The TurtleBot3 a hardware driver drives: the defaults of `[base]`'s velocity limits and
+/// LiDAR mount. Explicit `lidar_mount`, `max_linear_mps` and `max_angular_radps` win over it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RobotModel {
+    /// 0.22 m/s, 2.84 rad/s, LiDAR 3.2 cm behind the wheel axis.
+    #[default]
+    Burger,
+    /// 0.26 m/s, 1.82 rad/s, LiDAR 6.4 cm behind the wheel axis.
+    Waffle,
+    /// As the Waffle: the same base, limits and LiDAR; another camera.
+    WafflePi,
+}
+
+/// The names settings files (serde's `kebab-case`) and `--model` use; the default first.
+impl Choice for RobotModel {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
+        (
+            RobotModel::Burger,
+            "burger",
+            "TurtleBot3 Burger: 0.22 m/s, 2.84 rad/s, LiDAR at (-0.032, 0)",
+        ),
+        (
+            RobotModel::Waffle,
+            "waffle",
+            "TurtleBot3 Waffle: 0.26 m/s, 1.82 rad/s, LiDAR at (-0.064, 0)",
+        ),
+        (
+            RobotModel::WafflePi,
+            "waffle-pi",
+            "TurtleBot3 Waffle Pi: as the Waffle",
+        ),
+    ];
+}
+
+impl std::fmt::Display for RobotModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.choice_name())
+    }
+}
+
+impl RobotModel {
+    /// The model's published velocity limits (ROBOTIS e-manual, `turtlebot3_teleop`).
+    pub fn limits(self) -> VelocityLimits {
+        match self {
+            RobotModel::Burger => VelocityLimits::BURGER,
+            RobotModel::Waffle | RobotModel::WafflePi => VelocityLimits::WAFFLE,
+        }
+    }
+
+    /// Where the model carries its LiDAR: `base_scan` of its URDF.
+    pub fn lidar_mount(self) -> LidarMount {
+        let robot_from_sensor = match self {
+            RobotModel::Burger => burger::ROBOT_FROM_SENSOR,
+            RobotModel::Waffle | RobotModel::WafflePi => waffle::ROBOT_FROM_SENSOR,
+        };
+        LidarMount { robot_from_sensor }
+    }
+}
 
 /// Where the LiDAR sits on the robot: the pose of its frame in the robot's (`base_footprint`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,6 +135,12 @@ impl VelocityLimits {
     pub const BURGER: VelocityLimits = VelocityLimits {
         max_linear_mps: burger::MAX_LINEAR_MPS,
         max_angular_radps: burger::MAX_ANGULAR_RADPS,
+    };
+
+    /// The TurtleBot3 Waffle's and Waffle Pi's published limits (the same sources).
+    pub const WAFFLE: VelocityLimits = VelocityLimits {
+        max_linear_mps: waffle::MAX_LINEAR_MPS,
+        max_angular_radps: waffle::MAX_ANGULAR_RADPS,
     };
 
     /// `(v, omega)` within the limits; a non-finite input is a stop.
@@ -180,21 +247,25 @@ impl FreshOdometry {
 }
 
 /// The `[base]` table of `agent.toml`: the robot base a hardware driver drives. Every field
-/// has a default, the TurtleBot3 Burger's.
+/// has a default: the limits and the mount are `model`'s (the Burger's by default) unless
+/// written.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BaseSettings {
+    /// The TurtleBot3 model: the defaults of `lidar_mount`, `max_linear_mps` and
+    /// `max_angular_radps`. Default the Burger.
+    pub model: RobotModel,
     /// Where the robot's odometry frame sits in the fleet's world frame, `[x_m, y_m,
     /// theta_rad]`: the robot's pose in the world when its odometry read zero (a TurtleBot3's
     /// odometry starts at zero wherever it is switched on). Default the origin.
     pub initial_pose: [f64; 3],
-    /// The LiDAR's pose in the robot frame, `[x_m, y_m, yaw_rad]`. Default the Burger's
-    /// `base_scan`, `[-0.032, 0.0, 0.0]`.
-    pub lidar_mount: [f64; 3],
-    /// Commands are clamped to these before they go to the base. Defaults 0.22 m/s and 2.84
-    /// rad/s, the Burger's.
-    pub max_linear_mps: f64,
-    pub max_angular_radps: f64,
+    /// The LiDAR's pose in the robot frame, `[x_m, y_m, yaw_rad]`. Unset: `model`'s
+    /// `base_scan` (the Burger's `[-0.032, 0.0, 0.0]`).
+    pub lidar_mount: Option<[f64; 3]>,
+    /// Commands are clamped to these before they go to the base. Unset: `model`'s (the
+    /// Burger's 0.22 m/s and 2.84 rad/s).
+    pub max_linear_mps: Option<f64>,
+    pub max_angular_radps: Option<f64>,
     /// After a stop, the zero command is sent again every `stop_repeat_period_ms` for
     /// `stop_repeat_s`. Defaults 1 s and 100 ms.
     pub stop_repeat_s: f64,
@@ -206,12 +277,12 @@ pub struct BaseSettings {
 
 impl Default for BaseSettings {
     fn default() -> Self {
-        let m = burger::ROBOT_FROM_SENSOR;
         Self {
+            model: RobotModel::default(),
             initial_pose: [0.0; 3],
-            lidar_mount: [m.x_m, m.y_m, m.theta_rad],
-            max_linear_mps: VelocityLimits::BURGER.max_linear_mps,
-            max_angular_radps: VelocityLimits::BURGER.max_angular_radps,
+            lidar_mount: None,
+            max_linear_mps: None,
+            max_angular_radps: None,
             stop_repeat_s: 1.0,
             stop_repeat_period_ms: 100,
             max_odom_age_ms: 500,
@@ -230,17 +301,19 @@ pub struct BaseSettingError {
 impl BaseSettings {
     pub fn validate(&self) -> Result<(), BaseSettingError> {
         let bad = |field, reason: String| Err(BaseSettingError { field, reason });
+        let mount = self.mount().robot_from_sensor;
         for (field, v) in [
             ("initial_pose", self.initial_pose),
-            ("lidar_mount", self.lidar_mount),
+            ("lidar_mount", [mount.x_m, mount.y_m, mount.theta_rad]),
         ] {
             if !v.iter().all(|x| x.is_finite()) {
                 return bad(field, format!("{v:?} is not three finite numbers"));
             }
         }
+        let limits = self.limits();
         for (field, v) in [
-            ("max_linear_mps", self.max_linear_mps),
-            ("max_angular_radps", self.max_angular_radps),
+            ("max_linear_mps", limits.max_linear_mps),
+            ("max_angular_radps", limits.max_angular_radps),
         ] {
             if let Err(e) = proto::positive(field, v) {
                 return bad(field, format!("must be a positive number, got {}", e.value));
@@ -268,17 +341,22 @@ impl BaseSettings {
         Pose2::new(x, y, t)
     }
 
+    /// The LiDAR's mount: `lidar_mount` if written, else `model`'s.
     pub fn mount(&self) -> LidarMount {
-        let [x, y, t] = self.lidar_mount;
-        LidarMount {
-            robot_from_sensor: Pose2::new(x, y, t),
+        match self.lidar_mount {
+            Some([x, y, t]) => LidarMount {
+                robot_from_sensor: Pose2::new(x, y, t),
+            },
+            None => self.model.lidar_mount(),
         }
     }
 
+    /// The velocity limits: each one written, else `model`'s.
     pub fn limits(&self) -> VelocityLimits {
+        let preset = self.model.limits();
         VelocityLimits {
-            max_linear_mps: self.max_linear_mps,
-            max_angular_radps: self.max_angular_radps,
+            max_linear_mps: self.max_linear_mps.unwrap_or(preset.max_linear_mps),
+            max_angular_radps: self.max_angular_radps.unwrap_or(preset.max_angular_radps),
         }
     }
 
@@ -345,9 +423,68 @@ mod tests {
         };
         assert_eq!(s.validate().expect_err("refused").field, "initial_pose");
         let s = BaseSettings {
-            max_linear_mps: 0.0,
+            max_linear_mps: Some(0.0),
             ..Default::default()
         };
         assert_eq!(s.validate().expect_err("refused").field, "max_linear_mps");
+        let s = BaseSettings {
+            model: RobotModel::Waffle,
+            lidar_mount: Some([f64::INFINITY, 0.0, 0.0]),
+            ..Default::default()
+        };
+        assert_eq!(s.validate().expect_err("refused").field, "lidar_mount");
+    }
+
+    fn base(text: &str) -> BaseSettings {
+        toml::from_str(text).expect("parses")
+    }
+
+    #[test]
+    fn the_model_gives_the_limits_and_the_mount_unless_they_are_written() {
+        let burger = BaseSettings::default();
+        assert_eq!(burger.model, RobotModel::Burger);
+        assert_eq!(burger.limits(), VelocityLimits::BURGER);
+        assert_eq!(burger.limits().clamp(0.5, -5.0), (0.22, -2.84));
+        assert_eq!(burger.mount(), LidarMount::default());
+        for name in ["waffle", "waffle-pi"] {
+            let w = base(&format!("model = \"{name}\"\n"));
+            assert_eq!(w.model.to_string(), name);
+            assert_eq!(w.limits().clamp(0.5, -5.0), (0.26, -1.82), "{name}");
+            assert_eq!(
+                w.mount().robot_from_sensor,
+                Pose2::new(-0.064, 0.0, 0.0),
+                "{name}"
+            );
+            assert!(w.validate().is_ok());
+        }
+        // A key written wins over the preset, and only that key.
+        let w = base("model = \"waffle\"\nmax_linear_mps = 0.1\nlidar_mount = [0.0, 0.0, 1.5]\n");
+        assert_eq!(w.limits().max_linear_mps, 0.1);
+        assert_eq!(w.limits().max_angular_radps, 1.82);
+        assert_eq!(w.mount().robot_from_sensor, Pose2::new(0.0, 0.0, 1.5));
+        // The same keys under the Burger's preset.
+        let b = base("max_angular_radps = 1.0\n");
+        assert_eq!(
+            b.limits(),
+            VelocityLimits {
+                max_linear_mps: 0.22,
+                max_angular_radps: 1.0
+            }
+        );
+        let e = toml::from_str::<BaseSettings>("model = \"waffle_pi\"\n").expect_err("refused");
+        assert!(e.to_string().contains("waffle_pi"), "{e}");
+    }
+
+    /// The settings file and `--model` spell a model alike.
+    #[test]
+    fn model_names_are_the_settings_files() {
+        use serde::de::value::{Error as DeError, StrDeserializer};
+        use serde::de::IntoDeserializer;
+        for &(model, name, _) in RobotModel::CHOICES {
+            let d: StrDeserializer<'_, DeError> = name.into_deserializer();
+            assert_eq!(RobotModel::deserialize(d), Ok(model), "{name}");
+            assert_eq!(RobotModel::from_choice_name(name), Some(model));
+        }
+        assert_eq!(RobotModel::CHOICES[0].0, RobotModel::default());
     }
 }

@@ -2,6 +2,7 @@
 //! file, every flag left out keeps the file's value (or the default, without a file); the
 //! result is checked as a whole, so a flag cannot slip past a rule the file must keep.
 
+use crate::base::RobotModel;
 use crate::ros2::graph::Distro;
 use crate::ros2::link::{GraphSettings, Transport};
 use crate::settings::AgentFile;
@@ -61,6 +62,8 @@ pub struct AgentOverrides {
     pub prefix: Option<String>,
     /// The command hold, ms (top level `hold_ms`).
     pub hold_ms: Option<u64>,
+    /// `[base] model`.
+    pub model: Option<RobotModel>,
     /// `[base] initial_pose`.
     pub initial_pose: Option<Pose2>,
     /// `[base] lidar_mount`.
@@ -85,12 +88,15 @@ impl AgentOverrides {
         if let Some(hold_ms) = self.hold_ms {
             file.agent.hold_ms = hold_ms;
         }
+        if let Some(model) = self.model {
+            file.base.model = model;
+        }
         let triple = |p: &Pose2| [p.x_m, p.y_m, p.theta_rad];
         if let Some(p) = &self.initial_pose {
             file.base.initial_pose = triple(p);
         }
         if let Some(p) = &self.lidar_mount {
-            file.base.lidar_mount = triple(p);
+            file.base.lidar_mount = Some(triple(p));
         }
         file.ros2 = self.ros2.apply(file.ros2);
         if let Some(p) = &self.opencr {
@@ -199,6 +205,32 @@ mod tests {
         // One LiDAR for whichever driver runs.
         assert_eq!(s.tb3.lidar_model, LidarModel::Lds03);
         assert_eq!(s.ros2.lidar_model, Some(LidarModel::Lds03));
+    }
+
+    #[test]
+    fn model_sets_the_presets_and_written_keys_win() {
+        use crate::base::{RobotModel, VelocityLimits};
+        let waffle = AgentOverrides {
+            model: Some(RobotModel::WafflePi),
+            ..Default::default()
+        };
+        let s = agent_file(None, &waffle).expect("valid");
+        assert_eq!(s.base.limits(), VelocityLimits::WAFFLE);
+        assert_eq!(
+            s.base.mount().robot_from_sensor,
+            Pose2::new(-0.064, 0.0, 0.0)
+        );
+        // The file's own limit stays; --lidar-mount replaces the preset's mount.
+        let f = file("[base]\nmodel = \"burger\"\nmax_linear_mps = 0.15\n");
+        let flags = AgentOverrides {
+            lidar_mount: Some(Pose2::new(0.01, 0.0, 0.0)),
+            ..waffle
+        };
+        let s = agent_file(Some(f.path()), &flags).expect("valid");
+        assert_eq!(s.base.model, RobotModel::WafflePi);
+        assert_eq!(s.base.limits().max_linear_mps, 0.15);
+        assert_eq!(s.base.limits().max_angular_radps, 1.82);
+        assert_eq!(s.base.mount().robot_from_sensor, Pose2::new(0.01, 0.0, 0.0));
     }
 
     #[test]

@@ -272,7 +272,7 @@ pub fn segment_distance_m(p: Vec2, a: Vec2, b: Vec2) -> f64 {
 /// behind the wheel axis (`scan_joint` at x = -0.064 in `turtlebot3_waffle.urdf` and
 /// `turtlebot3_waffle_pi.urdf`, ROBOTIS-GIT/turtlebot3). The Burger's is
 /// [`proto::burger::ROBOT_FROM_SENSOR`].
-pub const WAFFLE_ROBOT_FROM_SENSOR: Pose2 = Pose2::new(-0.064, 0.0, 0.0);
+pub const WAFFLE_ROBOT_FROM_SENSOR: Pose2 = waffle::ROBOT_FROM_SENSOR;
 
 /// Heights above the floor, metres, from the collision geometry of ROBOTIS-GIT/turtlebot3's
 /// `turtlebot3_description/urdf/turtlebot3_{burger,waffle,waffle_pi}.urdf` (main, ROS 2):

@@ -7,6 +7,7 @@ use fleet_glue::choice::choice;
 use fleet_glue::flags::parse_pose;
 use proto::lidar::LidarModel;
 use proto::Pose2;
+use robot_agent::base::RobotModel;
 use robot_agent::overrides::{AgentOverrides, GraphOverrides};
 use robot_agent::ros2::graph::Distro;
 use robot_agent::ros2::link::Transport;
@@ -20,13 +21,18 @@ pub struct DriverArgs {
     /// Agent settings (TOML, see deploy/agent.toml); flags override them.
     #[arg(long, value_name = "FILE.toml")]
     settings: Option<PathBuf>,
+    /// ros2 and tb3 drivers: the TurtleBot3 model, `burger`, `waffle` or `waffle-pi`: the
+    /// defaults of the velocity limits and the LiDAR mount ([base] keys written win)
+    /// [default: burger].
+    #[arg(long, value_name = "MODEL", value_parser = choice::<RobotModel>(), hide_possible_values = true)]
+    model: Option<RobotModel>,
     /// ros2 and tb3 drivers: where the robot's odometry frame sits in the fleet's world frame, i.e.
     /// the robot's world pose when its odometry read zero, `X,Y,THETA` (m, m, rad)
     /// [default: 0,0,0].
     #[arg(long, value_name = "X,Y,THETA", value_parser = parse_pose, allow_hyphen_values = true)]
     initial_pose: Option<Pose2>,
     /// ros2 and tb3 drivers: the LiDAR's pose on the robot, `X,Y,YAW` (m, m, rad) [default: the
-    /// Burger's base_scan, -0.032,0,0].
+    /// model's base_scan: the Burger's -0.032,0,0, the Waffles' -0.064,0,0].
     #[arg(long, value_name = "X,Y,YAW", value_parser = parse_pose, allow_hyphen_values = true)]
     lidar_mount: Option<Pose2>,
     #[command(flatten)]
@@ -46,6 +52,7 @@ impl DriverArgs {
         AgentOverrides {
             prefix: None,
             hold_ms: None,
+            model: self.model,
             initial_pose: self.initial_pose,
             lidar_mount: self.lidar_mount,
             ros2: self.ros.overrides(),

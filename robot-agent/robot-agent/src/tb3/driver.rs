@@ -39,6 +39,10 @@ pub enum Tb3Error {
     },
     #[error("starting the {0} thread: {1}")]
     Thread(&'static str, std::io::Error),
+    /// The driver's odometry is the Burger's (its wheel radius and separation): a Waffle's
+    /// pose would turn at 0.160/0.287 of the true rate.
+    #[error("[base] model = \"{0}\": the tb3 driver computes the Burger's odometry only; drive a {0} with --driver ros2 (turtlebot3_node knows its wheels)")]
+    NotBurger(crate::base::RobotModel),
 }
 
 /// What the driver has seen, cumulative; the exit summary's `tb3` object.
@@ -187,6 +191,9 @@ impl Tb3Driver {
         base: &BaseSettings,
         stats: Arc<Mutex<Tb3Stats>>,
     ) -> Result<Self, Tb3Error> {
+        if base.model != crate::base::RobotModel::Burger {
+            return Err(Tb3Error::NotBurger(base.model));
+        }
         let port = open_port(
             "the OpenCR",
             &settings.opencr,
@@ -705,5 +712,36 @@ fn lidar_loop<L: Read + Write>(
     }
     if let Err(e) = lidar.stop() {
         tracing::warn!(error = %e, "the LiDAR's stop command was not sent");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::base::RobotModel;
+
+    /// A Waffle is refused before any port is opened: the ports named here do not exist.
+    #[test]
+    fn a_waffle_is_refused_before_the_ports_are_opened() {
+        let settings = Tb3Settings {
+            opencr: "/nonexistent/opencr".into(),
+            ..Default::default()
+        };
+        for model in [RobotModel::Waffle, RobotModel::WafflePi] {
+            let base = BaseSettings {
+                model,
+                ..Default::default()
+            };
+            let Err(err) = Tb3Driver::open(&settings, &base, Arc::default()) else {
+                panic!("{model} accepted");
+            };
+            assert!(matches!(err, Tb3Error::NotBurger(m) if m == model), "{err}");
+            assert!(err.to_string().contains("--driver ros2"), "{err}");
+        }
+        // The Burger gets as far as the port.
+        let Err(err) = Tb3Driver::open(&settings, &BaseSettings::default(), Arc::default()) else {
+            panic!("a port that does not exist opened");
+        };
+        assert!(matches!(err, Tb3Error::Open { .. }), "{err}");
     }
 }
