@@ -32,7 +32,8 @@ pub struct ZenohArgs {
     /// Zenoh mode [default: peer, or what --config says].
     #[arg(short = 'm', long = "mode", value_enum)]
     pub mode: Option<Mode>,
-    /// Endpoint to connect to, e.g. tcp/192.168.1.10:7447 (repeatable).
+    /// Endpoint to connect to, e.g. tcp/192.168.1.10:7447 (repeatable) [default: the
+    /// FLEET_ROUTER variable's endpoints (comma-separated), else what --config says].
     #[arg(short = 'e', long = "connect", value_name = "ENDPOINT")]
     pub connect: Vec<String>,
     /// Endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable).
@@ -104,6 +105,28 @@ impl ZenohArgs {
             no_multicast_scouting: true,
             config: None,
         }
+    }
+
+    /// These flags with `FLEET_ROUTER`'s endpoints ([`crate::env::FLEET_ROUTER`], whose value
+    /// is `fleet_router`) as the `--connect` endpoints when none was given: `-e` wins over the
+    /// variable, and the variable over the `--config` file's `connect/endpoints`. A bad value
+    /// is refused even when `-e` is given: it is a mistake in the machine's setup either way.
+    pub fn with_fleet_router(
+        mut self,
+        fleet_router: Option<&std::ffi::OsStr>,
+    ) -> Result<Self, crate::env::EnvError> {
+        let endpoints = crate::env::fleet_router(fleet_router)?;
+        if self.connect.is_empty() {
+            self.connect = endpoints;
+        }
+        Ok(self)
+    }
+
+    /// [`ZenohArgs::with_fleet_router`] with this process's `FLEET_ROUTER`: what a binary
+    /// calls once, on the flags it parsed.
+    pub fn with_environment(self) -> Result<Self, crate::env::EnvError> {
+        let value = crate::env::var(crate::env::FLEET_ROUTER);
+        self.with_fleet_router(value.as_deref())
     }
 
     /// The zenoh configuration these flags describe.
@@ -316,6 +339,58 @@ mod tests {
                 .get_json("scouting/multicast/enabled")
                 .expect("scouting"),
             "false"
+        );
+    }
+
+    /// `-e` over FLEET_ROUTER over the `--config` file's endpoints.
+    #[test]
+    fn fleet_router_connects_where_no_flag_says_and_over_the_file() {
+        let file = tempfile::Builder::new()
+            .suffix(".json5")
+            .tempfile()
+            .expect("temp file");
+        std::fs::write(
+            file.path(),
+            r#"{ mode: "client", connect: { endpoints: ["tcp/192.168.1.10:7447"] } }"#,
+        )
+        .expect("written");
+        let from_file = ZenohArgs {
+            config: Some(file.path().to_path_buf()),
+            ..Default::default()
+        };
+        let endpoints = |args: &ZenohArgs| {
+            args.to_config()
+                .expect("valid")
+                .get_json("connect/endpoints")
+                .expect("connect")
+        };
+        let env = Some(std::ffi::OsStr::new("tcp/10.0.0.5:7447,tcp/10.0.0.6:7447"));
+        // Unset: the file decides.
+        let unset = from_file.clone().with_fleet_router(None).expect("unset");
+        assert_eq!(unset, from_file);
+        assert!(endpoints(&unset).contains("192.168.1.10"));
+        // Set: the variable's endpoints replace the file's.
+        let set = from_file.clone().with_fleet_router(env).expect("valid");
+        let got = endpoints(&set);
+        assert!(
+            got.contains("10.0.0.5") && got.contains("10.0.0.6") && !got.contains("192.168"),
+            "{got}"
+        );
+        // -e given: the flag wins.
+        let flag = ZenohArgs {
+            connect: vec!["tcp/127.0.0.1:7447".into()],
+            ..from_file.clone()
+        };
+        let got = flag.clone().with_fleet_router(env).expect("valid");
+        assert_eq!(got.connect, flag.connect);
+        // A bad value is refused, flag or not.
+        let e = flag
+            .with_fleet_router(Some(std::ffi::OsStr::new("10.0.0.5")))
+            .expect_err("refused");
+        assert!(
+            e.to_string()
+                .starts_with("environment variable FLEET_ROUTER="),
+            "{e}"
         );
     }
 

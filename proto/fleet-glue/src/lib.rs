@@ -1,8 +1,10 @@
 //! What every fleet process shares, in one place: the Zenoh session flags and the one way a
-//! session is opened from them ([`flags`]), transport errors, Ctrl-C and SIGTERM, logging,
+//! session is opened from them ([`flags`]), the environment variables ([`env`]), transport
+//! errors, Ctrl-C and SIGTERM, logging,
 //! settings files, a poison-proof mutex lock, and the planners' status query ([`status`]).
 
 pub mod choice;
+pub mod env;
 pub mod flags;
 pub mod link;
 pub mod status;

@@ -1,15 +1,66 @@
-//! How command-line flags override `agent.toml`: every flag given replaces its key of the
-//! file, every flag left out keeps the file's value (or the default, without a file); the
-//! result is checked as a whole, so a flag cannot slip past a rule the file must keep.
+//! How command-line flags and the environment override `agent.toml`: every flag given replaces
+//! its key of the file, a variable ([`AgentEnvironment`]) fills a key whose flag was left out,
+//! and every key with neither keeps the file's value (or the default, without a file): flag,
+//! then environment, then file, then default. The result is checked as a whole, so neither can
+//! slip past a rule the file must keep.
 
 use crate::base::RobotModel;
 use crate::ros2::graph::Distro;
 use crate::ros2::link::{GraphSettings, Transport};
 use crate::settings::AgentFile;
 use anyhow::Result;
+use fleet_glue::env::{self, EnvError};
 use proto::lidar::LidarModel;
 use proto::Pose2;
+use std::ffi::OsStr;
 use std::path::Path;
+
+/// The robot's ROS 2 domain, as every ROS 2 process on the robot reads it: `[ros2] domain`
+/// when `--ros-domain` is not given.
+pub const ROS_DOMAIN_ID: &str = "ROS_DOMAIN_ID";
+
+/// The variables the agent reads, parsed. Each fills its key where the flag was not given,
+/// over the settings file.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct AgentEnvironment {
+    /// `ROS_DOMAIN_ID`, for `[ros2] domain`.
+    pub ros_domain_id: Option<u32>,
+}
+
+impl AgentEnvironment {
+    /// The variables from their values (`None`: unset). Unset, empty or blank is unset, as
+    /// ROS 2 reads `ROS_DOMAIN_ID`; anything but a whole number is refused.
+    pub fn parse(ros_domain_id: Option<&OsStr>) -> Result<Self, EnvError> {
+        let ros_domain_id = match env::text(ROS_DOMAIN_ID, ros_domain_id)? {
+            None => None,
+            Some(text) => Some(text.parse::<u32>().map_err(|e| EnvError {
+                name: ROS_DOMAIN_ID,
+                value: text.to_string(),
+                reason: format!(
+                    "is not a ROS domain id ({e}): a whole number, the robot's ROS_DOMAIN_ID (0 by default)"
+                ),
+            })?),
+        };
+        Ok(Self { ros_domain_id })
+    }
+
+    /// The variables of this process.
+    pub fn from_process() -> Result<Self, EnvError> {
+        Self::parse(env::var(ROS_DOMAIN_ID).as_deref())
+    }
+
+    /// `flags` with the keys they leave out filled from these variables.
+    pub fn under_graph(&self, mut flags: GraphOverrides) -> GraphOverrides {
+        flags.domain = flags.domain.or(self.ros_domain_id);
+        flags
+    }
+
+    /// [`AgentEnvironment::under_graph`] for the whole file's flags.
+    pub fn under(&self, mut flags: AgentOverrides) -> AgentOverrides {
+        flags.ros2 = self.under_graph(flags.ros2);
+        flags
+    }
+}
 
 /// Flags over the `[ros2]` table: each `Some` replaces its key.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -231,6 +282,52 @@ mod tests {
         assert_eq!(s.base.limits().max_linear_mps, 0.15);
         assert_eq!(s.base.limits().max_angular_radps, 1.82);
         assert_eq!(s.base.mount().robot_from_sensor, Pose2::new(0.01, 0.0, 0.0));
+    }
+
+    #[test]
+    fn ros_domain_id_comes_after_the_flag_and_before_the_file() {
+        let os = |s: &'static str| Some(OsStr::new(s));
+        let env = AgentEnvironment::parse(os("30")).expect("valid");
+        assert_eq!(env.ros_domain_id, Some(30));
+        // FILE writes domain = 3: the variable wins over it...
+        let f = file(FILE);
+        let s = agent_file(Some(f.path()), &env.under(AgentOverrides::default())).expect("valid");
+        assert_eq!(s.ros2.domain, 30);
+        // ...and --ros-domain over the variable.
+        let flag = AgentOverrides {
+            ros2: GraphOverrides {
+                domain: Some(7),
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let s = agent_file(Some(f.path()), &env.under(flag)).expect("valid");
+        assert_eq!(s.ros2.domain, 7);
+        // Unset, empty or blank: the file's.
+        for value in [None, os(""), os(" ")] {
+            let env = AgentEnvironment::parse(value).expect("unset");
+            assert_eq!(env, AgentEnvironment::default());
+            let s =
+                agent_file(Some(f.path()), &env.under(AgentOverrides::default())).expect("valid");
+            assert_eq!(s.ros2.domain, 3, "{value:?}");
+        }
+        // tb3-sim's graph takes it the same way.
+        let g =
+            tb3_sim_graph(None, &env.under_graph(GraphOverrides::default()), None).expect("valid");
+        assert_eq!(g.domain, 30);
+    }
+
+    #[test]
+    fn a_bad_ros_domain_id_is_refused_naming_it() {
+        for value in ["thirty", "-1", "1.5", "99999999999"] {
+            let e = AgentEnvironment::parse(Some(OsStr::new(value))).expect_err(value);
+            let text = e.to_string();
+            assert!(
+                text.starts_with(&format!("environment variable ROS_DOMAIN_ID=\"{value}\"")),
+                "{text}"
+            );
+            assert!(text.contains("not a ROS domain id"), "{text}");
+        }
     }
 
     #[test]

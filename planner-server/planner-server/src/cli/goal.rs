@@ -42,9 +42,11 @@ pub fn run(args: GoalArgs) -> Result<()> {
     );
     let timeout = positive_s("--timeout", args.timeout)?;
     let keys = Keys::new(&args.prefix)?;
+    // -e, then FLEET_ROUTER, then --config.
+    let zenoh = args.zenoh.clone().with_environment()?;
     let goal = operator_goal::at(robot.clone(), [args.x, args.y], SystemTime::now());
     runs::runtime()?.block_on(async {
-        let session = args.zenoh.open().await?;
+        let session = zenoh.open().await?;
         let confirmed = server::send_goal(&session, &keys, &goal, timeout).await;
         let _ = session.close().await;
         if confirmed? {

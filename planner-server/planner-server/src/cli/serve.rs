@@ -50,6 +50,8 @@ pub struct ServeArgs {
 }
 
 pub fn run(args: ServeArgs) -> Result<()> {
+    // -e, then FLEET_ROUTER, then --config: checked before anything else starts.
+    let zenoh = args.zenoh.clone().with_environment()?;
     let mut settings: ServerSettings = fleet_glue::settings_file(args.settings.as_deref())?;
     if let Some(prefix) = args.prefix {
         settings.prefix = prefix;
@@ -102,8 +104,7 @@ pub fn run(args: ServeArgs) -> Result<()> {
     runs::runtime()?.block_on(async {
         // Without --config, the planner starts from the settings for links that carry a
         // fleet (`deploy/zenoh/router.json5` sets the same).
-        let session = args
-            .zenoh
+        let session = zenoh
             .open_with(fleet_glue::flags::BUSY_LINK_DEFAULTS)
             .await?;
         server::serve(session.clone(), settings, observer, shutdown_signal()).await?;

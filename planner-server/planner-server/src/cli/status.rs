@@ -27,8 +27,10 @@ pub struct StatusArgs {
 pub fn run(args: StatusArgs) -> Result<()> {
     let timeout = positive_s("--timeout", args.timeout)?;
     let keys = Keys::new(&args.prefix)?;
+    // -e, then FLEET_ROUTER, then --config.
+    let zenoh = args.zenoh.clone().with_environment()?;
     let statuses = runs::runtime()?.block_on(async {
-        let session = args.zenoh.open().await?;
+        let session = zenoh.open().await?;
         let out = server::query_status_until_answered(&session, &keys, timeout).await;
         let _ = session.close().await;
         out

@@ -103,7 +103,8 @@ pub struct RosArgs {
         hide_possible_values = true
     )]
     ros_transport: Option<Transport>,
-    /// ROS_DOMAIN_ID [default: 0].
+    /// The robot's ROS 2 domain [default: the ROS_DOMAIN_ID variable, else [ros2] domain of
+    /// --settings, else 0].
     #[arg(long, value_name = "N")]
     ros_domain: Option<u32>,
     /// The robot's ROS namespace, e.g. /tb3_1 [default: none].

@@ -12,7 +12,7 @@ use proto::clock::MonotonicClock;
 use proto::RobotId;
 use robot_agent::agent::{self, AgentObserver, AgentStats, NoObserver};
 use robot_agent::drivers::{DriverKind, OpenDriver, SimWorld};
-use robot_agent::overrides::{self, AgentOverrides};
+use robot_agent::overrides::{self, AgentEnvironment, AgentOverrides};
 use robot_agent::record::{AgentRecord, AgentRecorder};
 use robot_agent::summary::RunSummary;
 use std::path::PathBuf;
@@ -77,12 +77,18 @@ impl RunArgs {
 }
 
 pub fn run(args: RunArgs) -> Result<()> {
-    let settings = overrides::agent_file(args.hardware.settings(), &args.overrides())?;
+    // Flag, then environment (ROS_DOMAIN_ID, FLEET_ROUTER), then file, then default.
+    let environment = AgentEnvironment::from_process()?;
+    let settings = overrides::agent_file(
+        args.hardware.settings(),
+        &environment.under(args.overrides()),
+    )?;
+    let zenoh = args.zenoh.clone().with_environment()?;
     let robot =
         RobotId::new(args.robot.clone()).with_context(|| format!("--robot `{}`", args.robot))?;
     // A robot's credentials let it use only its own keys: under another robot's, every frame
     // would be dropped at the router without a word.
-    if let Some(user) = args.zenoh.user()? {
+    if let Some(user) = zenoh.user()? {
         anyhow::ensure!(
             user == robot.as_str(),
             "--config authenticates as `{user}` but --robot is `{robot}`: the router would drop all of this robot's traffic; use robot-{robot}.json5"
@@ -127,7 +133,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             }
         };
         let mut driver = OpenDriver::open(args.driver, &settings, &robot, sim, args.seed).await?;
-        let session = args.zenoh.open().await?;
+        let session = zenoh.open().await?;
         let stats = Arc::new(Mutex::new(AgentStats::default()));
         let clock = MonotonicClock::starting_now();
         let observer: &dyn AgentObserver = match &recorder {

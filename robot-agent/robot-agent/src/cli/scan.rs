@@ -108,7 +108,11 @@ fn from_driver(args: &ScanArgs) -> Result<(LaserScan, Pose2)> {
         "--timeout-s must be a positive number of seconds, got {}",
         args.timeout_s
     );
-    let settings = overrides::agent_file(args.hardware.settings(), &args.hardware.overrides())?;
+    let environment = overrides::AgentEnvironment::from_process()?;
+    let settings = overrides::agent_file(
+        args.hardware.settings(),
+        &environment.under(args.hardware.overrides()),
+    )?;
     let name = args.robot.clone().unwrap_or_else(|| "robot".into());
     let robot = RobotId::new(name.clone()).with_context(|| format!("--robot `{name}`"))?;
     let runtime = tokio::runtime::Builder::new_multi_thread()

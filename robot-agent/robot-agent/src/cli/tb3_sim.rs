@@ -47,9 +47,11 @@ pub struct Tb3SimArgs {
 }
 
 pub fn run(args: Tb3SimArgs) -> Result<()> {
+    // The simulated robot's ROS domain as the agent reads it: --ros-domain, ROS_DOMAIN_ID, file.
+    let environment = overrides::AgentEnvironment::from_process()?;
     let graph = overrides::tb3_sim_graph(
         args.settings.as_deref(),
-        &args.ros.overrides(),
+        &environment.under_graph(args.ros.overrides()),
         args.ros_listen.as_deref(),
     )?;
     let robot =
