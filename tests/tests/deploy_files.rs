@@ -1,10 +1,12 @@
-//! The files in deploy/ say what the code does: the example settings are the defaults, and
-//! the Zenoh configs load and connect.
+//! The files in deploy/ say what the code does: the example settings are the defaults, the
+//! Zenoh configs load and connect, and the systemd units keep retrying as user `fleet`, in
+//! order after the robot's ROS side, with the paths the README installs to.
 
 use fleet_glue::flags::open_on_free_loopback_port;
 use fleet_glue::flags::ZenohArgs;
 use planner_server::server::ServerSettings;
 use robot_agent::settings::AgentFile;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -86,4 +88,344 @@ async fn the_zenoh_configs_load_and_connect() {
     for s in [a, b, router] {
         s.close().await.expect("closes");
     }
+}
+
+/// One systemd unit file: its sections' keys, each with every value it was given, in order.
+struct Unit {
+    name: String,
+    sections: BTreeMap<String, BTreeMap<String, Vec<String>>>,
+}
+
+impl Unit {
+    fn read(name: &str) -> Unit {
+        let text = std::fs::read_to_string(deploy(&format!("systemd/{name}")))
+            .unwrap_or_else(|e| panic!("deploy/systemd/{name}: {e}"));
+        let mut sections: BTreeMap<String, BTreeMap<String, Vec<String>>> = BTreeMap::new();
+        let mut section = None;
+        for (i, line) in text.lines().enumerate() {
+            let line = line.trim();
+            if line.is_empty() || line.starts_with('#') || line.starts_with(';') {
+                continue;
+            }
+            if let Some(head) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+                section = Some(head.to_string());
+                continue;
+            }
+            let (key, value) = line
+                .split_once('=')
+                .unwrap_or_else(|| panic!("{name} line {}: not key=value: {line}", i + 1));
+            assert!(
+                !value.ends_with('\\'),
+                "{name}: continued lines are not read here"
+            );
+            let section = section
+                .clone()
+                .unwrap_or_else(|| panic!("{name} line {}: a key before any section", i + 1));
+            sections
+                .entry(section)
+                .or_default()
+                .entry(key.trim().to_string())
+                .or_default()
+                .push(value.trim().to_string());
+        }
+        Unit {
+            name: name.to_string(),
+            sections,
+        }
+    }
+
+    /// Every value of `key` in `section`.
+    fn all(&self, section: &str, key: &str) -> Vec<String> {
+        self.sections
+            .get(section)
+            .and_then(|s| s.get(key))
+            .cloned()
+            .unwrap_or_default()
+    }
+
+    /// The one value of `key` in `section`.
+    fn one(&self, section: &str, key: &str) -> String {
+        match self.all(section, key).as_slice() {
+            [v] => v.clone(),
+            other => panic!(
+                "{}: [{section}] {key} given {} times",
+                self.name,
+                other.len()
+            ),
+        }
+    }
+
+    /// The units a list-valued key names, every assignment split on blanks.
+    fn names(&self, section: &str, key: &str) -> BTreeSet<String> {
+        self.all(section, key)
+            .iter()
+            .flat_map(|v| v.split_whitespace().map(str::to_string))
+            .collect()
+    }
+
+    /// ExecStart's program and arguments.
+    fn exec_start(&self) -> Vec<String> {
+        self.one("Service", "ExecStart")
+            .split_whitespace()
+            .map(str::to_string)
+            .collect()
+    }
+}
+
+const FLEET_UNITS: [&str; 3] = [
+    "robot-agent.service",
+    "planner-server.service",
+    "zenohd.service",
+];
+const ROS_UNITS: [&str; 2] = ["rmw-zenohd.service", "turtlebot3-bringup.service"];
+
+fn readme() -> String {
+    std::fs::read_to_string(deploy("../README.md")).expect("README.md")
+}
+
+/// Where the README's `install` commands put files: `install SRC... DIR/` puts each SRC's
+/// file name in DIR, `install SRC DEST` puts it at DEST. Options and their values are skipped;
+/// `install -d` (folders) is left out.
+fn readme_install_paths(readme: &str) -> BTreeSet<String> {
+    let mut out = BTreeSet::new();
+    for line in readme.lines() {
+        let Some(at) = line.find("sudo install ") else {
+            continue;
+        };
+        let words: Vec<&str> = line[at + "sudo install ".len()..]
+            .split('#')
+            .next()
+            .unwrap_or_default()
+            .split_whitespace()
+            .take_while(|w| !w.starts_with('`') && *w != "&&")
+            .collect();
+        if words.contains(&"-d") {
+            continue;
+        }
+        let mut operands = Vec::new();
+        let mut i = 0;
+        while i < words.len() {
+            match words[i] {
+                "-m" | "-o" | "-g" => i += 2,
+                w if w.starts_with('-') => i += 1,
+                w => {
+                    operands.push(w);
+                    i += 1;
+                }
+            }
+        }
+        let Some((dest, sources)) = operands.split_last() else {
+            continue;
+        };
+        if let Some(dir) = dest.strip_suffix('/') {
+            for source in sources {
+                let file = source.rsplit('/').next().unwrap_or(source);
+                out.insert(format!("{dir}/{file}"));
+            }
+        } else {
+            out.insert(dest.to_string());
+        }
+    }
+    out
+}
+
+#[test]
+fn the_readme_installs_each_binary_in_one_place() {
+    let paths = readme_install_paths(&readme());
+    for binary in ["planner-server", "robot-agent", "zenohd"] {
+        let places: Vec<&String> = paths
+            .iter()
+            .filter(|p| p.rsplit('/').next() == Some(binary))
+            .collect();
+        assert_eq!(
+            places,
+            vec![&format!("/usr/local/bin/{binary}")],
+            "README installs {binary} at {places:?}"
+        );
+    }
+    // The parser reads the forms the README uses.
+    let sample = "sudo install a/planner-server b/robot-agent /usr/local/bin/\n\
+        ssh pi sudo install -m 755 /tmp/robot-agent /opt/x/robot-agent\n\
+        sudo install -d -o fleet /etc/fleet/zenoh\n\
+        sudo install -o fleet -g fleet -m 600 s/robot-tb3_0.json5 /etc/fleet/zenoh/client.json5   # robot";
+    let got: Vec<String> = readme_install_paths(sample).into_iter().collect();
+    assert_eq!(
+        got,
+        [
+            "/etc/fleet/zenoh/client.json5",
+            "/opt/x/robot-agent",
+            "/usr/local/bin/planner-server",
+            "/usr/local/bin/robot-agent",
+        ]
+    );
+}
+
+/// Every unit retries for ever, as a named user, needs no other unit to start, and starts at
+/// boot.
+#[test]
+fn every_unit_keeps_retrying_as_a_named_user() {
+    let shipped: BTreeSet<String> = std::fs::read_dir(deploy("systemd"))
+        .expect("deploy/systemd")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".service"))
+        .collect();
+    let expected: BTreeSet<String> = FLEET_UNITS
+        .iter()
+        .chain(&ROS_UNITS)
+        .map(|s| s.to_string())
+        .collect();
+    assert_eq!(shipped, expected, "the units deploy/systemd ships");
+    let readme = readme();
+    for name in &shipped {
+        let unit = Unit::read(name);
+        assert!(
+            readme.contains(name.as_str()),
+            "README does not name {name}"
+        );
+        assert_eq!(
+            unit.one("Unit", "StartLimitIntervalSec"),
+            "0",
+            "{name}: systemd stops restarting after StartLimitBurst quick exits"
+        );
+        assert!(
+            unit.all("Service", "StartLimitIntervalSec").is_empty(),
+            "{name}: StartLimitIntervalSec belongs in [Unit]"
+        );
+        assert_eq!(unit.one("Service", "Restart"), "always", "{name}");
+        let restart_s: f64 = unit
+            .one("Service", "RestartSec")
+            .parse()
+            .unwrap_or_else(|e| panic!("{name}: RestartSec in whole seconds: {e}"));
+        assert!(
+            (1.0..=10.0).contains(&restart_s),
+            "{name}: RestartSec {restart_s}"
+        );
+        let user = unit.one("Service", "User");
+        assert!(!user.is_empty() && user != "root", "{name}: User={user}");
+        for dynamic in unit.all("Service", "DynamicUser") {
+            assert_eq!(
+                dynamic, "no",
+                "{name}: a dynamic user cannot own the credential files"
+            );
+        }
+        for hard in ["Requires", "Requisite", "BindsTo", "PartOf"] {
+            assert!(
+                unit.all("Unit", hard).is_empty(),
+                "{name}: {hard}= makes a missing or failed unit stop this one; use Wants="
+            );
+        }
+        assert_eq!(
+            unit.one("Install", "WantedBy"),
+            "multi-user.target",
+            "{name}"
+        );
+        // Every unit it orders after or pulls in is a target or one of the shipped units.
+        for other in unit
+            .names("Unit", "After")
+            .union(&unit.names("Unit", "Wants"))
+        {
+            assert!(
+                other.ends_with(".target") || shipped.contains(other),
+                "{name}: {other} is neither a target nor a unit of deploy/systemd"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_fleet_units_run_as_fleet_with_the_readmes_paths() {
+    let installed = readme_install_paths(&readme());
+    let sysusers = std::fs::read_to_string(deploy("systemd/fleet.sysusers.conf"))
+        .expect("fleet.sysusers.conf");
+    assert!(
+        sysusers
+            .lines()
+            .any(|l| l.split_whitespace().take(2).eq(["u", "fleet"])),
+        "fleet.sysusers.conf makes no user fleet"
+    );
+    for name in FLEET_UNITS {
+        let unit = Unit::read(name);
+        assert_eq!(unit.one("Service", "User"), "fleet", "{name}");
+        assert_eq!(unit.one("Service", "Group"), "fleet", "{name}");
+        let exec = unit.exec_start();
+        let program = exec[0].trim_start_matches(['-', '@', '+', '!', ':']);
+        assert!(
+            installed.contains(program),
+            "{name}: ExecStart runs {program}, which the README does not install (it installs {installed:?})"
+        );
+        assert_eq!(
+            Some(name.trim_end_matches(".service")),
+            program.rsplit('/').next(),
+            "{name}"
+        );
+        // Every file it reads from /etc/fleet is a deploy/ file the README copies there.
+        let files: Vec<&String> = exec
+            .iter()
+            .filter(|a| a.starts_with("/etc/fleet/"))
+            .collect();
+        assert!(!files.is_empty(), "{name}: reads nothing from /etc/fleet");
+        for file in files {
+            let shipped = deploy(file.trim_start_matches("/etc/fleet/"));
+            assert!(
+                shipped.is_file(),
+                "{name}: {file} is not a file of deploy/ ({})",
+                shipped.display()
+            );
+        }
+    }
+    assert!(
+        readme()
+            .contains("sudo cp -r deploy/planner.toml deploy/agent.toml deploy/zenoh /etc/fleet/"),
+        "README no longer copies deploy/'s files to /etc/fleet"
+    );
+}
+
+#[test]
+fn the_agent_starts_after_the_robots_ros_side_without_needing_it() {
+    let agent = Unit::read("robot-agent.service");
+    for needed in [
+        "network-online.target",
+        "rmw-zenohd.service",
+        "turtlebot3-bringup.service",
+    ] {
+        assert!(
+            agent.names("Unit", "After").contains(needed),
+            "robot-agent: not After={needed}"
+        );
+        assert!(
+            agent.names("Unit", "Wants").contains(needed),
+            "robot-agent: not Wants={needed}"
+        );
+    }
+    assert!(agent
+        .names("Service", "SupplementaryGroups")
+        .contains("dialout"));
+    assert_eq!(
+        agent.one("Service", "EnvironmentFile"),
+        "/etc/fleet/robot.env"
+    );
+    let bringup = Unit::read("turtlebot3-bringup.service");
+    assert!(bringup
+        .names("Unit", "After")
+        .contains("rmw-zenohd.service"));
+    let exec = bringup.one("Service", "ExecStart");
+    assert!(
+        exec.contains("ros2 launch turtlebot3_bringup robot.launch.py"),
+        "{exec}"
+    );
+    let router = Unit::read("rmw-zenohd.service").one("Service", "ExecStart");
+    assert!(
+        router.contains("ros2 run rmw_zenoh_cpp rmw_zenohd"),
+        "{router}"
+    );
+    // The README runs the same commands by hand.
+    let readme = readme();
+    for command in [
+        "ros2 run rmw_zenoh_cpp rmw_zenohd",
+        "ros2 launch turtlebot3_bringup robot.launch.py",
+    ] {
+        assert!(readme.contains(command), "README: {command}");
+    }
+    let planner = Unit::read("planner-server.service");
+    assert!(planner.names("Unit", "After").contains("zenohd.service"));
 }
