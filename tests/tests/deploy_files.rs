@@ -429,3 +429,20 @@ fn the_agent_starts_after_the_robots_ros_side_without_needing_it() {
     let planner = Unit::read("planner-server.service");
     assert!(planner.names("Unit", "After").contains("zenohd.service"));
 }
+
+/// The zenohd the README installs is the zenoh release the binaries are built on.
+#[test]
+fn the_readme_installs_the_zenohd_of_the_lock_file() {
+    let lock = std::fs::read_to_string(deploy("../Cargo.lock")).expect("Cargo.lock");
+    let version = lock
+        .split("[[package]]")
+        .find(|p| p.contains("\nname = \"zenoh\"\n"))
+        .and_then(|p| p.lines().find_map(|l| l.strip_prefix("version = ")))
+        .map(|v| v.trim_matches('"').to_string())
+        .expect("zenoh in Cargo.lock");
+    let install = format!("cargo install zenohd --version {version} --locked");
+    assert!(
+        readme().contains(&install),
+        "README should install zenohd {version}: `{install}`"
+    );
+}
