@@ -446,3 +446,41 @@ fn the_readme_installs_the_zenohd_of_the_lock_file() {
         "README should install zenohd {version}: `{install}`"
     );
 }
+
+/// The README's `/etc/fleet/robot.env`, read as systemd reads an environment file (a whole
+/// line is the value: no trailing comments), gives values the agent takes.
+#[test]
+fn the_readmes_robot_env_is_taken_by_the_agent() {
+    let readme = readme();
+    let at = readme
+        .find("ROBOT_ID=tb3_0\n")
+        .expect("README shows a robot.env");
+    let block = &readme[at..at + readme[at..].find("```").expect("its code block ends")];
+    let vars: BTreeMap<&str, &str> = block
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+        .map(|l| {
+            l.split_once('=')
+                .unwrap_or_else(|| panic!("not KEY=VALUE: {l}"))
+        })
+        .collect();
+    for key in ["ROBOT_ID", "DRIVER", "ROS_DOMAIN_ID", "FLEET_ROUTER"] {
+        assert!(vars.contains_key(key), "README's robot.env has no {key}");
+    }
+    let env = robot_agent::overrides::AgentEnvironment::parse(
+        vars.get("ROS_DOMAIN_ID").map(std::ffi::OsStr::new),
+    )
+    .expect("ROS_DOMAIN_ID");
+    assert_eq!(env.ros_domain_id, Some(0));
+    let routers = fleet_glue::env::fleet_router(vars.get("FLEET_ROUTER").map(std::ffi::OsStr::new))
+        .expect("FLEET_ROUTER");
+    assert_eq!(routers.len(), 1);
+    // What a trailing comment would have done.
+    assert!(
+        robot_agent::overrides::AgentEnvironment::parse(Some(std::ffi::OsStr::new(
+            "0   # the domain"
+        )))
+        .is_err()
+    );
+}
