@@ -349,12 +349,19 @@ pub struct AgentSummary {
     pub latency_p99_ms: f64,
     pub latency_max_ms: f64,
     pub latency_samples: usize,
+    /// Filter mode: the nominal commands taken, refused and sent stale, and a nominal's
+    /// arrival to the base being given its answer, for applied answers, ms.
+    pub nominal: NominalStats,
+    pub nominal_latency_p50_ms: f64,
+    pub nominal_latency_p99_ms: f64,
 }
 
 impl AgentStats {
     /// The exit summary of robot `robot`.
     pub fn summary(&self, robot: &RobotId) -> AgentSummary {
         let (p50, p99, max) = self.latency_p50_p99_max_ns();
+        let (nominal_p50, nominal_p99, _) =
+            proto::stats::p50_p99_max(self.nominal_latencies_ns.iter().copied());
         AgentSummary {
             robot: robot.to_string(),
             scans_published: self.scans_published,
@@ -366,6 +373,9 @@ impl AgentStats {
             latency_p99_ms: p99 as f64 * 1e-6,
             latency_max_ms: max as f64 * 1e-6,
             latency_samples: self.latencies_ns.len(),
+            nominal: self.nominal,
+            nominal_latency_p50_ms: nominal_p50 as f64 * 1e-6,
+            nominal_latency_p99_ms: nominal_p99 as f64 * 1e-6,
         }
     }
 

@@ -23,6 +23,9 @@ fn agent() -> AgentSummary {
         latency_p99_ms: 5.678,
         latency_max_ms: 9.999,
         latency_samples: 90,
+        nominal: Default::default(),
+        nominal_latency_p50_ms: 0.0,
+        nominal_latency_p99_ms: 0.0,
     }
 }
 
