@@ -205,7 +205,7 @@ pub fn clearance_command(
         (speed_mps * facing * facing, 0.0)
     };
     let weights = (s.v_weight, s.omega_weight);
-    let mut command = solve_rows(
+    solve_rows(
         state,
         scene,
         s,
@@ -216,10 +216,8 @@ pub fn clearance_command(
             v_min,
             weights,
         },
-    );
-    command.min_h = min_h;
-    command.clf_v = lyapunov.v;
-    command
+        (min_h, lyapunov.v),
+    )
 }
 
 /// What the QP over the rows of [`barrier_rows`] is to come closest to.
@@ -235,14 +233,15 @@ pub(super) struct QpReference {
 
 /// Solves the QP over the rows [`barrier_rows`] left in `ws` towards `reference`, checks the
 /// solution against them and over the command's life ([`held_over_life`]), and on failure
-/// stops with the turn rate that leaves the worst row best off. `min_h` and `clf_v` of the
-/// result are the caller's to fill in.
+/// stops with the turn rate that leaves the worst row best off. `(min_h, clf_v)`, the
+/// barrier and CLF values the caller found, go into the command as they are.
 pub(super) fn solve_rows(
     state: &Pose2,
     scene: &Scene<'_>,
     s: &SafetySettings,
     ws: &mut ClearanceWorkspace,
     reference: QpReference,
+    (min_h, clf_v): (f64, f64),
 ) -> SafetyCommand {
     let problem = &mut ws.problem;
     problem.v_ref = reference.v_ref;
@@ -277,8 +276,8 @@ pub(super) fn solve_rows(
                 status: StepStatus::Solved,
                 fallback: false,
                 omega_ref_radps: omega_ref,
-                min_h: f64::INFINITY,
-                clf_v: 0.0,
+                min_h,
+                clf_v,
                 delta: 0.0,
                 slowed,
             }
@@ -293,7 +292,7 @@ pub(super) fn solve_rows(
                     omega = candidate;
                 }
             }
-            SafetyCommand::stopped(status, omega, omega_ref, f64::INFINITY, 0.0)
+            SafetyCommand::stopped(status, omega, omega_ref, min_h, clf_v)
         }
     }
 }

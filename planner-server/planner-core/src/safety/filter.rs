@@ -90,7 +90,7 @@ pub fn filter_command(
     } else {
         0.0
     };
-    let mut command = solve_rows(
+    solve_rows(
         state,
         scene,
         s,
@@ -101,9 +101,9 @@ pub fn filter_command(
             v_min,
             weights: (f.v_weight, f.omega_weight),
         },
-    );
-    command.min_h = min_h;
-    command
+        // No goal: no CLF.
+        (min_h, 0.0),
+    )
 }
 
 #[cfg(test)]
