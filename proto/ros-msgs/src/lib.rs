@@ -10,6 +10,7 @@ macro_rules! fields {
 }
 
 pub mod cdr;
+pub mod diagnostics;
 pub mod msgs;
 pub mod schema;
 pub mod viz;

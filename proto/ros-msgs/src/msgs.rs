@@ -59,6 +59,30 @@ impl Header {
     }
 }
 
+/// `std_msgs/msg/Empty`. Its `.msg` has no fields, but an IDL struct cannot be empty, so
+/// rosidl gives it one `uint8 structure_needs_at_least_one_member`, and that byte is on the
+/// wire: the body is one byte, 0 (as rosbags writes it; golden case `empty`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Empty {
+    /// Written as 0 by ROS; kept as read, so that decoding and re-encoding gives the same bytes.
+    pub structure_needs_at_least_one_member: u8,
+}
+
+impl CdrMessage for Empty {
+    const TYPE_NAME: &'static str = "std_msgs/msg/Empty";
+
+    fn write(&self, w: &mut CdrWriter) {
+        w.write_u8(self.structure_needs_at_least_one_member);
+    }
+
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        Ok(Self {
+            structure_needs_at_least_one_member: r
+                .read_u8("structure_needs_at_least_one_member")?,
+        })
+    }
+}
+
 /// `sensor_msgs/msg/LaserScan`. Angles in radians, counter-clockwise from the frame's x axis;
 /// ranges in metres, with drivers marking "no echo" as 0.0 (LDS-01) or NaN (LDS-02).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -429,12 +453,14 @@ impl CdrMessage for PoseWithCovarianceStamped {
     }
 }
 
+/// The codec's tests; the strategies and checks marked `pub(crate)` serve the other modules'
+/// tests too.
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    fn header() -> impl Strategy<Value = Header> {
+    pub(crate) fn header() -> impl Strategy<Value = Header> {
         (any::<i32>(), any::<u32>(), "[a-z_/0-9]{0,20}").prop_map(|(sec, nanosec, frame_id)| {
             Header {
                 stamp: Time { sec, nanosec },
@@ -448,7 +474,7 @@ mod tests {
         any::<u32>().prop_map(f32::from_bits)
     }
 
-    fn f64_bits() -> impl Strategy<Value = f64> {
+    pub(crate) fn f64_bits() -> impl Strategy<Value = f64> {
         any::<u64>().prop_map(f64::from_bits)
     }
 
@@ -542,7 +568,7 @@ mod tests {
 
     /// Decodes `bytes`, re-encodes, and expects the same bytes: a bit-exact round trip that
     /// holds for NaN payloads too, which `PartialEq` cannot show.
-    fn assert_round_trip<M: CdrMessage>(bytes: &[u8]) -> Result<(), TestCaseError> {
+    pub(crate) fn assert_round_trip<M: CdrMessage>(bytes: &[u8]) -> Result<(), TestCaseError> {
         let decoded = M::decode(bytes);
         prop_assert!(decoded.is_ok(), "{:?}", decoded.err());
         if let Ok(msg) = decoded {
@@ -553,7 +579,9 @@ mod tests {
 
     /// Every strict prefix of a valid payload is refused: each byte of these messages belongs
     /// to a field, so no cut can look complete. Cuts are tried at every length.
-    fn assert_prefixes_refused<M: CdrMessage>(bytes: &[u8]) -> Result<(), TestCaseError> {
+    pub(crate) fn assert_prefixes_refused<M: CdrMessage>(
+        bytes: &[u8],
+    ) -> Result<(), TestCaseError> {
         for cut in 0..bytes.len() {
             let prefix = bytes.get(..cut).unwrap_or_default();
             prop_assert!(
@@ -588,6 +616,14 @@ mod tests {
         }
 
         #[test]
+        fn empties_round_trip(byte in any::<u8>()) {
+            let bytes = Empty { structure_needs_at_least_one_member: byte }.encode();
+            prop_assert_eq!(&bytes, &[0, 1, 0, 0, byte]);
+            assert_round_trip::<Empty>(&bytes)?;
+            assert_prefixes_refused::<Empty>(&bytes)?;
+        }
+
+        #[test]
         fn twists_round_trip(t in twist(), ts in twist_stamped()) {
             let bytes = t.encode();
             assert_round_trip::<Twist>(&bytes)?;
@@ -610,6 +646,7 @@ mod tests {
             let _ = Twist::decode(&bytes);
             let _ = TwistStamped::decode(&bytes);
             let _ = PoseWithCovarianceStamped::decode(&bytes);
+            let _ = Empty::decode(&bytes);
         }
 
         /// A valid scan with one byte changed and cut anywhere never panics the decoder.
@@ -658,5 +695,29 @@ mod tests {
         );
         long.truncate(bytes.len() + 3);
         assert!(Odometry::decode(&long).is_ok());
+    }
+
+    /// Empty's one byte is required (rosbags refuses a bare header too), and a writer's
+    /// padding to a multiple of 4 after it is allowed.
+    #[test]
+    fn empty_needs_its_byte() {
+        assert_eq!(Empty::default().encode(), [0, 1, 0, 0, 0]);
+        assert_eq!(
+            Empty::decode(&[0, 1, 0, 0]),
+            Err(CdrError::Truncated {
+                field: "structure_needs_at_least_one_member",
+                offset: 0,
+                needed: 1,
+                available: 0,
+            })
+        );
+        assert_eq!(
+            Empty::decode(&[0, 1, 0, 3, 0, 0, 0, 0]),
+            Ok(Empty::default())
+        );
+        assert_eq!(
+            Empty::decode(&[0, 1, 0, 0, 0, 0, 0, 0, 0]),
+            Err(CdrError::TrailingBytes { count: 4 })
+        );
     }
 }

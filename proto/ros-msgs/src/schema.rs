@@ -15,6 +15,8 @@ pub fn definition(type_name: &str) -> Option<&'static str> {
         "builtin_interfaces/msg/Time" => "int32 sec\nuint32 nanosec\n",
         "builtin_interfaces/msg/Duration" => "int32 sec\nuint32 nanosec\n",
         "std_msgs/msg/Header" => "builtin_interfaces/Time stamp\nstring frame_id\n",
+        // No fields: the one byte on the wire is the IDL's, not the .msg's (see msgs::Empty).
+        "std_msgs/msg/Empty" => "",
         "std_msgs/msg/ColorRGBA" => "float32 r\nfloat32 g\nfloat32 b\nfloat32 a\n",
         "geometry_msgs/msg/Vector3" => "float64 x\nfloat64 y\nfloat64 z\n",
         "geometry_msgs/msg/Point" => "float64 x\nfloat64 y\nfloat64 z\n",
@@ -76,6 +78,15 @@ pub fn definition(type_name: &str) -> Option<&'static str> {
             "string text\nstring mesh_resource\nvisualization_msgs/MeshFile mesh_file\n",
             "bool mesh_use_embedded_materials\n",
         ),
+        "diagnostic_msgs/msg/KeyValue" => "string key\nstring value\n",
+        "diagnostic_msgs/msg/DiagnosticStatus" => concat!(
+            "byte OK=0\nbyte WARN=1\nbyte ERROR=2\nbyte STALE=3\n",
+            "byte level\nstring name\nstring message\nstring hardware_id\n",
+            "diagnostic_msgs/KeyValue[] values\n",
+        ),
+        "diagnostic_msgs/msg/DiagnosticArray" => {
+            "std_msgs/Header header\ndiagnostic_msgs/DiagnosticStatus[] status\n"
+        }
         _ => return None,
     })
 }
@@ -124,7 +135,7 @@ pub fn ros2msg(type_name: &str) -> Option<String> {
 mod tests {
     use super::*;
     use crate::cdr::CdrMessage;
-    use crate::{msgs, viz};
+    use crate::{diagnostics, msgs, viz};
 
     /// Every message with a codec has a complete schema.
     #[test]
@@ -135,9 +146,12 @@ mod tests {
             msgs::Twist::TYPE_NAME,
             msgs::TwistStamped::TYPE_NAME,
             msgs::PoseWithCovarianceStamped::TYPE_NAME,
+            msgs::Empty::TYPE_NAME,
             viz::MarkerArray::TYPE_NAME,
             viz::Path::TYPE_NAME,
+            viz::PoseStamped::TYPE_NAME,
             viz::TfMessage::TYPE_NAME,
+            diagnostics::DiagnosticArray::TYPE_NAME,
         ] {
             let schema = ros2msg(name).unwrap_or_else(|| panic!("{name} has a schema"));
             // Each dependency once.

@@ -1,6 +1,7 @@
 //! The messages a recording adds to what the robot exchanges: markers for the obstacle models
 //! and the other robots (`visualization_msgs`), the planned way (`nav_msgs/msg/Path`) and the
-//! frames (`tf2_msgs/msg/TFMessage`). Field order as in ROS 2 Humble and Jazzy (the same for
+//! frames (`tf2_msgs/msg/TFMessage`); and a goal pose (`geometry_msgs/msg/PoseStamped`, as
+//! RViz's "2D Goal Pose" sends it). Field order as in ROS 2 Humble and Jazzy (the same for
 //! these types). Every top-level type implements [`CdrMessage`].
 
 use crate::cdr::{CdrError, CdrMessage, CdrReader, CdrWriter};
@@ -280,6 +281,38 @@ impl CdrMessage for MarkerArray {
     }
 }
 
+/// A `geometry_msgs/msg/PoseStamped`: header, then pose. One codec for the message and for
+/// the elements of `Path.poses`.
+fn write_pose_stamped(w: &mut CdrWriter, p: &PoseStamped) {
+    p.header.write(w);
+    write_pose(w, &p.pose);
+}
+
+/// A `geometry_msgs/msg/PoseStamped`, the pose's seven fields named as for [`read_pose`].
+fn read_pose_stamped(
+    r: &mut CdrReader<'_>,
+    pose: [&'static str; 7],
+) -> Result<PoseStamped, CdrError> {
+    Ok(PoseStamped {
+        header: Header::read(r)?,
+        pose: read_pose(r, pose)?,
+    })
+}
+
+impl CdrMessage for PoseStamped {
+    const TYPE_NAME: &'static str = "geometry_msgs/msg/PoseStamped";
+
+    fn write(&self, w: &mut CdrWriter) {
+        write_pose_stamped(w, self);
+    }
+
+    fn read(r: &mut CdrReader<'_>) -> Result<Self, CdrError> {
+        let [px, py, pz] = fields!("pose.position": x, y, z);
+        let [qx, qy, qz, qw] = fields!("pose.orientation": x, y, z, w);
+        read_pose_stamped(r, [px, py, pz, qx, qy, qz, qw])
+    }
+}
+
 impl CdrMessage for Path {
     const TYPE_NAME: &'static str = "nav_msgs/msg/Path";
 
@@ -287,8 +320,7 @@ impl CdrMessage for Path {
         self.header.write(w);
         w.write_len(self.poses.len());
         for p in &self.poses {
-            p.header.write(w);
-            write_pose(w, &p.pose);
+            write_pose_stamped(w, p);
         }
     }
 
@@ -297,13 +329,8 @@ impl CdrMessage for Path {
         // A stamped pose: 8 bytes of stamp, a string of at least 5 bytes, 56 of pose.
         let n = r.read_len("poses", 69)?;
         let poses = (0..n)
-            .map(|_| {
-                Ok(PoseStamped {
-                    header: Header::read(r)?,
-                    pose: read_pose(r, ["poses.pose"; 7])?,
-                })
-            })
-            .collect::<Result<_, CdrError>>()?;
+            .map(|_| read_pose_stamped(r, ["poses.pose"; 7]))
+            .collect::<Result<_, _>>()?;
         Ok(Self { header, poses })
     }
 }
@@ -356,7 +383,91 @@ impl CdrMessage for TfMessage {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::msgs::tests::{
+        assert_prefixes_refused, assert_round_trip, f64_bits, header as any_header,
+    };
     use crate::msgs::{Quaternion, Time};
+    use proptest::prelude::*;
+
+    fn pose_stamped() -> impl Strategy<Value = PoseStamped> {
+        (any_header(), proptest::collection::vec(f64_bits(), 7)).prop_map(|(header, p)| {
+            PoseStamped {
+                header,
+                pose: Pose {
+                    position: Point {
+                        x: p[0],
+                        y: p[1],
+                        z: p[2],
+                    },
+                    orientation: Quaternion {
+                        x: p[3],
+                        y: p[4],
+                        z: p[5],
+                        w: p[6],
+                    },
+                },
+            }
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn poses_stamped_round_trip(pose in pose_stamped()) {
+            let bytes = pose.encode();
+            assert_round_trip::<PoseStamped>(&bytes)?;
+            assert_prefixes_refused::<PoseStamped>(&bytes)?;
+        }
+
+        /// A stamped pose is a path's element: a one-pose path is the path's header and count,
+        /// then the pose's bytes.
+        #[test]
+        fn a_pose_stamped_is_a_path_element(pose in pose_stamped()) {
+            let path = Path {
+                header: header("world"),
+                poses: vec![pose.clone()],
+            }
+            .encode();
+            // The path's header (8 + 4 + 6 bytes, 2 pad) and the count: 24 body bytes, a
+            // multiple of 8, so the element's f64s are padded as in the message alone.
+            prop_assert_eq!(&path[4 + 24..], &pose.encode()[4..]);
+        }
+
+        /// Arbitrary bytes, with and without a valid header, never panic the decoder.
+        #[test]
+        fn random_bytes_never_panic(
+            valid_header in any::<bool>(),
+            body in proptest::collection::vec(any::<u8>(), 0..200),
+        ) {
+            let mut bytes = if valid_header { vec![0, 1, 0, 0] } else { Vec::new() };
+            bytes.extend_from_slice(&body);
+            let _ = PoseStamped::decode(&bytes);
+        }
+    }
+
+    #[test]
+    fn pose_stamped_errors_name_the_field() {
+        let bytes = PoseStamped {
+            header: header("map"),
+            pose: Pose::planar(1.0, 2.0, 0.5),
+        }
+        .encode();
+        // 4 header, 16 up to the pose ("map" + NUL needs no padding), 6 f64 before w.
+        assert_eq!(bytes.len(), 4 + 16 + 56);
+        for (cut, want) in [
+            (4 + 6, "header.stamp.nanosec"),
+            (4 + 14, "header.frame_id"),
+            (4 + 16 + 3, "pose.position.x"),
+            (4 + 16 + 2 * 8, "pose.position.z"),
+            (4 + 16 + 6 * 8 + 7, "pose.orientation.w"),
+        ] {
+            match PoseStamped::decode(&bytes[..cut]) {
+                Err(CdrError::Truncated { field, .. } | CdrError::AbsurdLength { field, .. }) => {
+                    assert_eq!(field, want, "{cut}-byte prefix");
+                }
+                other => panic!("{cut}-byte prefix: {other:?}"),
+            }
+        }
+    }
 
     fn header(frame: &str) -> Header {
         Header {
