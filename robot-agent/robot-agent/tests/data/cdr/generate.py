@@ -163,14 +163,15 @@ def float_text(value):
 
 
 def to_json(value):
-    """Field values as JSON: integers and strings as themselves, floats through float_text."""
+    """Field values as JSON: integers and strings as themselves, floats through float_text,
+    messages as objects and sequences as arrays."""
     if hasattr(value, "__msgtype__"):
-        return {
-            name: to_json(getattr(value, name))
-            for name in value.__dataclass_fields__
-            if name != "__msgtype__"
-        }
-    if isinstance(value, np.ndarray):
+        # The fields as the type's definition lists them: rosbags' dataclasses also hold
+        # `__msgtype__` and the type's constants (DiagnosticStatus.OK, ...) as fields.
+        _, fields = TS.fielddefs[value.__msgtype__]
+        return {name: to_json(getattr(value, name)) for name, _ in fields}
+    if isinstance(value, (list, np.ndarray)):
+        # Sequences of messages are lists, of numbers numpy arrays.
         return [to_json(v) for v in value]
     if isinstance(value, (float, np.floating)):
         return float_text(value)
