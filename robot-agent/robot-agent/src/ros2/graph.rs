@@ -77,12 +77,14 @@ impl fmt::Display for Distro {
     }
 }
 
-/// The RIHS01 type hashes of the five message types the agent speaks.
+/// The RIHS01 type hashes of the nine message types the agent speaks or a ROS 2 user sees next
+/// to it (/tf, /tf_static, a goal pose, /diagnostics, `std_msgs/msg/Empty`).
 ///
 /// Values from the reference's table (rosbags 0.11.9, `hash_rihs01`, `Stores.ROS2_JAZZY`); the
 /// test `jazzy_table_matches_rosbags` checks them against `tests/data/cdr/type_hashes.json`,
-/// which `tests/data/cdr/generate.py` writes, and `type_hashes_localisation.json`, which
-/// `generate_localisation.py` there writes.
+/// which `tests/data/cdr/generate.py` writes, `type_hashes_localisation.json`, which
+/// `generate_localisation.py` there writes, and `type_hashes_ros_user.json`, which
+/// `generate_ros_user.py` there writes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TypeHashes {
     /// `sensor_msgs/msg/LaserScan`.
@@ -95,6 +97,14 @@ pub struct TypeHashes {
     pub twist_stamped: &'static str,
     /// `geometry_msgs/msg/PoseWithCovarianceStamped` (AMCL's `amcl_pose`).
     pub pose_with_covariance_stamped: &'static str,
+    /// `geometry_msgs/msg/PoseStamped` (RViz's "2D Goal Pose").
+    pub pose_stamped: &'static str,
+    /// `tf2_msgs/msg/TFMessage` (/tf and /tf_static).
+    pub tf_message: &'static str,
+    /// `diagnostic_msgs/msg/DiagnosticArray` (/diagnostics).
+    pub diagnostic_array: &'static str,
+    /// `std_msgs/msg/Empty`.
+    pub empty: &'static str,
 }
 
 impl TypeHashes {
@@ -106,10 +116,14 @@ impl TypeHashes {
         twist_stamped: "RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64",
         pose_with_covariance_stamped:
             "RIHS01_26432f9803e43727d3c8f668d1fdb3c630f548af631e2f4e31382371bfea3b6e",
+        pose_stamped: "RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8",
+        tf_message: "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087",
+        diagnostic_array: "RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e",
+        empty: "RIHS01_20b625256f32d5dbc0d04fee44f43c41e51c70d3502f84b4a08e7a9c26a96312",
     };
 
     /// Every `(ROS type name, hash)` pair in the table.
-    pub fn entries(&self) -> [(&'static str, &'static str); 5] {
+    pub fn entries(&self) -> [(&'static str, &'static str); 9] {
         [
             ("sensor_msgs/msg/LaserScan", self.laser_scan),
             ("nav_msgs/msg/Odometry", self.odometry),
@@ -119,6 +133,10 @@ impl TypeHashes {
                 "geometry_msgs/msg/PoseWithCovarianceStamped",
                 self.pose_with_covariance_stamped,
             ),
+            ("geometry_msgs/msg/PoseStamped", self.pose_stamped),
+            ("tf2_msgs/msg/TFMessage", self.tf_message),
+            ("diagnostic_msgs/msg/DiagnosticArray", self.diagnostic_array),
+            ("std_msgs/msg/Empty", self.empty),
         ]
     }
 
@@ -527,12 +545,17 @@ mod tests {
     }
 
     /// The table is the same as what rosbags computes (tests/data/cdr/type_hashes.json, made
-    /// by generate.py, and type_hashes_localisation.json, made by generate_localisation.py),
-    /// and every entry is `RIHS01_` plus 64 lowercase hex digits.
+    /// by generate.py, type_hashes_localisation.json, made by generate_localisation.py, and
+    /// type_hashes_ros_user.json, made by generate_ros_user.py), and every entry is `RIHS01_`
+    /// plus 64 lowercase hex digits.
     #[test]
     fn jazzy_table_matches_rosbags() {
         let mut hashes = serde_json::Map::new();
-        for file in ["type_hashes.json", "type_hashes_localisation.json"] {
+        for file in [
+            "type_hashes.json",
+            "type_hashes_localisation.json",
+            "type_hashes_ros_user.json",
+        ] {
             let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
                 .join("tests/data/cdr")
                 .join(file);
@@ -541,7 +564,7 @@ mod tests {
             assert_eq!(doc["store"], "ROS2_JAZZY", "{file}");
             hashes.extend(doc["hashes"].as_object().expect("a hashes object").clone());
         }
-        assert_eq!(hashes.len(), 5, "one hash per type the agent speaks");
+        assert_eq!(hashes.len(), 9, "one hash per type in the table");
         for (name, hash) in TypeHashes::JAZZY.entries() {
             assert_eq!(hashes[name], hash, "{name}");
             let digits = hash.strip_prefix("RIHS01_").expect("RIHS01 prefix");
