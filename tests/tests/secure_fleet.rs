@@ -552,8 +552,7 @@ async fn the_fleet_drives_on_its_generated_files(link: Link, planner_is_router: 
         let goal = Goal {
             robot: RobotId::new(ids[i]).expect("id"),
             seq: 1,
-            x_m: r.goal[0],
-            y_m: r.goal[1],
+            target: Some(proto::msg::GoalTarget::at(r.goal[0], r.goal[1])),
         };
         let confirmed = within(
             Duration::from_secs(20),

@@ -427,10 +427,19 @@ impl RobotPlanner {
         start_ns: u64,
         clock: &dyn Clock,
     ) -> PlanStep {
-        if let Reference::Goal(goal) = reference {
-            if !(goal[0].is_finite() && goal[1].is_finite()) {
-                return self.fault(format!("the goal {goal:?} is not finite"), start_ns, clock);
+        let goal_finite = match reference {
+            Reference::Goal(goal) => goal.iter().all(|v| v.is_finite()),
+            Reference::Pose { xy_m, theta_rad } => {
+                xy_m.iter().all(|v| v.is_finite()) && theta_rad.is_finite()
             }
+            Reference::Nominal(_) => true,
+        };
+        if !goal_finite {
+            return self.fault(
+                format!("the goal {reference:?} is not finite"),
+                start_ns,
+                clock,
+            );
         }
         let robot = Point2::new(world_from_robot.x_m, world_from_robot.y_m);
         let horizon2 = self.safety.noise_horizon_m * self.safety.noise_horizon_m;
@@ -464,7 +473,9 @@ impl RobotPlanner {
         self.models.clear();
         self.models.extend(percept.obstacle_models().copied());
         let (state, motion) = match (reference, self.safety.controller) {
-            (Reference::Goal(_), Controller::Paper) => (*world_from_robot, Motion::AT_REST),
+            (Reference::Goal(_) | Reference::Pose { .. }, Controller::Paper) => {
+                (*world_from_robot, Motion::AT_REST)
+            }
             _ => Motion::ahead(world_from_robot, velocity, &self.safety.timing),
         };
         let scene = Scene {

@@ -31,7 +31,7 @@ use planner_core::planner::{PlanStep, RobotPlanner};
 use planner_core::safety::StepStatus;
 use proto::clock::MonotonicClock;
 use proto::keys::Keys;
-use proto::msg::{self, Goal, Message, Odom, Scan};
+use proto::msg::{self, Goal, GoalTarget, Message, Odom, Scan};
 use proto::{Pose2, RobotId};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -278,8 +278,7 @@ impl LockstepLink {
         let goal = Message::Goal(Goal {
             robot: self.id.clone(),
             seq: 0,
-            x_m: self.goal[0],
-            y_m: self.goal[1],
+            target: Some(GoalTarget::at(self.goal[0], self.goal[1])),
         });
         publish(&self.link.goal, &goal).await;
     }

@@ -13,8 +13,12 @@
 //! of a seq ahead of its clock keeps only its clock as the mark to beat: the operator's
 //! next goal applies, whatever the frame before it claimed. It also refuses a goal outside
 //! the robot's world (farther than `max_goal_range_m` from the frame's origin).
+//!
+//! A cancel is a goal without a target: it outranks the goals before it as any goal does, and
+//! is held (and put in status) with its seq, so that a goal older than it, announced again by
+//! an agent or taken from another planner's status, does not come back.
 
-use proto::msg::Goal;
+use proto::msg::{Goal, GoalTarget};
 use proto::RobotId;
 use std::time::SystemTime;
 
@@ -22,11 +26,12 @@ use std::time::SystemTime;
 /// fleet's machines agree within seconds (NTP); a forged or corrupted seq is years ahead.
 pub const FUTURE_SEQ_NS: u64 = 60_000_000_000;
 
-/// A goal as a planner holds it: its mark (the seq a newer goal must pass) and where.
+/// A goal as a planner holds it: its mark (the seq a newer goal must pass) and where
+/// (`None`: cancelled).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HeldGoal {
     pub seq: u64,
-    pub xy_m: [f64; 2],
+    pub target: Option<GoalTarget>,
 }
 
 /// What a planner does with a goal it is sent.
@@ -50,9 +55,12 @@ pub fn admit(
     now_ns: u64,
     max_goal_range_m: f64,
 ) -> GoalAdmission {
-    let xy_m = [goal.x_m, goal.y_m];
-    if !(xy_m.iter().all(|v| v.is_finite()) && goal.x_m.hypot(goal.y_m) <= max_goal_range_m) {
-        return GoalAdmission::Refused("a goal outside the robot's world (max_goal_range_m)");
+    if let Some(t) = goal.target {
+        let finite =
+            t.x_m.is_finite() && t.y_m.is_finite() && t.theta_rad.is_none_or(f64::is_finite);
+        if !(finite && t.x_m.hypot(t.y_m) <= max_goal_range_m) {
+            return GoalAdmission::Refused("a goal outside the robot's world (max_goal_range_m)");
+        }
     }
     if goal.seq > now_ns.saturating_add(FUTURE_SEQ_NS) {
         return GoalAdmission::Refused("a goal whose seq is ahead of the wall clock");
@@ -64,10 +72,10 @@ pub fn admit(
     // after it, from a clock that agrees with this one, outranks it.
     let kept = HeldGoal {
         seq: goal.seq.min(now_ns),
-        xy_m,
+        target: goal.target,
     };
     match held {
-        Some(h) if h.xy_m == xy_m => GoalAdmission::Again(kept),
+        Some(h) if h.target == goal.target => GoalAdmission::Again(kept),
         _ => GoalAdmission::New(kept),
     }
 }
@@ -78,13 +86,13 @@ pub fn seq_at(wall_clock: SystemTime) -> u64 {
     proto::clock::unix_ns(wall_clock)
 }
 
-/// The goal an operator sends at `wall_clock` for `robot` to drive to `xy_m` (world frame).
-pub fn at(robot: RobotId, xy_m: [f64; 2], wall_clock: SystemTime) -> Goal {
+/// The goal an operator sends at `wall_clock` for `robot` to drive to `target` (world
+/// frame), or, with `None`, the cancel of whatever goal it has.
+pub fn at(robot: RobotId, target: Option<GoalTarget>, wall_clock: SystemTime) -> Goal {
     Goal {
         robot,
         seq: seq_at(wall_clock),
-        x_m: xy_m[0],
-        y_m: xy_m[1],
+        target,
     }
 }
 
@@ -109,22 +117,25 @@ mod tests {
         Goal {
             robot: RobotId::new("r").expect("id"),
             seq,
-            x_m,
-            y_m,
+            target: Some(GoalTarget::at(x_m, y_m)),
+        }
+    }
+
+    fn held(seq: u64, x_m: f64, y_m: f64) -> HeldGoal {
+        HeldGoal {
+            seq,
+            target: Some(GoalTarget::at(x_m, y_m)),
         }
     }
 
     /// Issue 31: a mutated frame set seq to about 9.2e18 and locked the operator out.
     #[test]
     fn a_forged_seq_never_outranks_the_operators_next_goal() {
-        let held = HeldGoal {
-            seq: NOW - 5_000_000_000,
-            xy_m: [1.0, 1.0],
-        };
+        let going = held(NOW - 5_000_000_000, 1.0, 1.0);
         // Far ahead: refused outright, and the held goal stays.
         assert!(matches!(
             admit(
-                Some(&held),
+                Some(&going),
                 &goal(9_200_000_000_000_000_000, 2.0, 2.0),
                 NOW,
                 RANGE_M
@@ -133,7 +144,7 @@ mod tests {
         ));
         // Ahead, but within what clocks may disagree by: taken, with the clock as its mark.
         let GoalAdmission::New(forged) = admit(
-            Some(&held),
+            Some(&going),
             &goal(NOW + 50_000_000_000, 2.0, 2.0),
             NOW,
             RANGE_M,
@@ -145,10 +156,7 @@ mod tests {
         let next = goal(NOW + 1_000_000_000, 3.0, 1.0);
         assert_eq!(
             admit(Some(&forged), &next, NOW + 1_000_000_000, RANGE_M),
-            GoalAdmission::New(HeldGoal {
-                seq: NOW + 1_000_000_000,
-                xy_m: [3.0, 1.0]
-            })
+            GoalAdmission::New(held(NOW + 1_000_000_000, 3.0, 1.0))
         );
     }
 
@@ -176,20 +184,14 @@ mod tests {
 
     #[test]
     fn older_goals_are_not_kept_and_the_same_goal_again_moves_only_its_mark() {
-        let held = HeldGoal {
-            seq: NOW - 10,
-            xy_m: [1.0, 2.0],
-        };
+        let going = held(NOW - 10, 1.0, 2.0);
         assert_eq!(
-            admit(Some(&held), &goal(NOW - 10, 5.0, 5.0), NOW, RANGE_M),
+            admit(Some(&going), &goal(NOW - 10, 5.0, 5.0), NOW, RANGE_M),
             GoalAdmission::Older
         );
         assert_eq!(
-            admit(Some(&held), &goal(NOW - 5, 1.0, 2.0), NOW, RANGE_M),
-            GoalAdmission::Again(HeldGoal {
-                seq: NOW - 5,
-                xy_m: [1.0, 2.0]
-            })
+            admit(Some(&going), &goal(NOW - 5, 1.0, 2.0), NOW, RANGE_M),
+            GoalAdmission::Again(held(NOW - 5, 1.0, 2.0))
         );
         // A robot's starting goal (seq 0) is taken when nothing is held.
         assert!(matches!(
@@ -201,8 +203,60 @@ mod tests {
     #[test]
     fn an_operators_goal_outranks_a_robots_starting_goal() {
         let robot = RobotId::new("tb3_0").expect("id");
-        let goal = at(robot.clone(), [1.0, -2.0], SystemTime::now());
+        let goal = at(
+            robot.clone(),
+            Some(GoalTarget::at(1.0, -2.0)),
+            SystemTime::now(),
+        );
         assert!(goal.seq > 0);
-        assert_eq!((goal.robot, goal.x_m, goal.y_m), (robot, 1.0, -2.0));
+        assert_eq!(
+            (goal.robot, goal.target),
+            (robot, Some(GoalTarget::at(1.0, -2.0)))
+        );
+    }
+
+    #[test]
+    fn a_cancel_outranks_older_goals_and_a_later_goal_outranks_it() {
+        let going = held(NOW - 10, 1.0, 2.0);
+        let cancel = Goal {
+            target: None,
+            ..goal(NOW - 5, 0.0, 0.0)
+        };
+        let GoalAdmission::New(cancelled) = admit(Some(&going), &cancel, NOW, RANGE_M) else {
+            panic!("a newer cancel is taken");
+        };
+        assert_eq!(cancelled.target, None);
+        // The goal it cancelled, announced again by its agent with its old seq: old.
+        assert_eq!(
+            admit(Some(&cancelled), &goal(NOW - 10, 1.0, 2.0), NOW, RANGE_M),
+            GoalAdmission::Older
+        );
+        assert!(matches!(
+            admit(Some(&cancelled), &goal(NOW, 1.0, 2.0), NOW, RANGE_M),
+            GoalAdmission::New(_)
+        ));
+        // A heading makes another goal of the same point.
+        let turned = Goal {
+            target: Some(GoalTarget {
+                theta_rad: Some(1.0),
+                ..GoalTarget::at(1.0, 2.0)
+            }),
+            ..goal(NOW, 0.0, 0.0)
+        };
+        assert!(matches!(
+            admit(Some(&going), &turned, NOW, RANGE_M),
+            GoalAdmission::New(_)
+        ));
+        let bad_heading = Goal {
+            target: Some(GoalTarget {
+                theta_rad: Some(f64::NAN),
+                ..GoalTarget::at(1.0, 2.0)
+            }),
+            ..goal(NOW, 0.0, 0.0)
+        };
+        assert!(matches!(
+            admit(None, &bad_heading, NOW, RANGE_M),
+            GoalAdmission::Refused(_)
+        ));
     }
 }

@@ -401,12 +401,12 @@ impl PlanRecorder {
             qp_ns: r.step.qp_ns,
             sent: r.sent,
             goal: match r.reference {
-                Reference::Goal(g) => Some(g),
+                Reference::Goal(g) | Reference::Pose { xy_m: g, .. } => Some(g),
                 Reference::Nominal(_) => None,
             },
             nominal: match r.reference {
                 Reference::Nominal(n) => Some([n.v_mps, n.omega_radps]),
-                Reference::Goal(_) => None,
+                Reference::Goal(_) | Reference::Pose { .. } => None,
             },
             scan_angle_min_rad: r.scan.angle_min_rad,
             scan_angle_increment_rad: r.scan.angle_increment_rad,

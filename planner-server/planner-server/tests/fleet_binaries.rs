@@ -248,8 +248,7 @@ fn forged_goals_and_stamps_do_not_take_a_robot_from_its_operator() {
             &Message::Goal(Goal {
                 robot: robot.clone(),
                 seq: far + i,
-                x_m: 3.4e10,
-                y_m: 1.7e-316,
+                target: Some(proto::msg::GoalTarget::at(3.4e10, 1.7e-316)),
             }),
         );
         // A plausible place, a seq from the future.
@@ -258,8 +257,7 @@ fn forged_goals_and_stamps_do_not_take_a_robot_from_its_operator() {
             &Message::Goal(Goal {
                 robot: robot.clone(),
                 seq: far + i,
-                x_m: -1.0,
-                y_m: 0.0,
+                target: Some(proto::msg::GoalTarget::at(-1.0, 0.0)),
             }),
         );
         let mut scan = real.clone();

@@ -11,7 +11,7 @@ use fleet_sim::sim::Simulator;
 use fleet_sim::world::World;
 use proto::clock::Clock;
 use proto::keys::Keys;
-use proto::msg::{self, BaseReport, Command, Goal, Message, Odom, Scan};
+use proto::msg::{self, BaseReport, Command, Goal, GoalTarget, Message, Odom, Scan};
 use proto::{LaserScan, PlannerId, Pose2, RobotId};
 use serde::Deserialize;
 use std::collections::VecDeque;
@@ -83,6 +83,21 @@ pub trait Driver: Send {
     fn nominal(&self) -> Option<DriverNominal> {
         None
     }
+    /// The newest goal the driver's own side was given (the ROS 2 driver's `goal_pose`,
+    /// already in the fleet's frame), or a cancel; `None` when it has had none. Asked at
+    /// every loop turn: a new `count` is a new goal, which outranks every goal before it.
+    fn goal(&self) -> Option<DriverGoal> {
+        None
+    }
+}
+
+/// A goal from the driver's own side ([`Driver::goal`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DriverGoal {
+    /// Goals the driver has taken so far: a new count, a new goal.
+    pub count: u64,
+    /// `None`: a cancel.
+    pub target: Option<GoalTarget>,
 }
 
 /// A robot of a simulated world that may be shared with other robots' drivers: whichever
@@ -422,7 +437,8 @@ impl LogLimiter {
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct HeldGoal {
     seq: u64,
-    xy: [f64; 2],
+    /// `None`: cancelled.
+    target: Option<GoalTarget>,
 }
 
 type Inbox = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
@@ -647,7 +663,12 @@ pub async fn run_agent_observed(
         done: false,
     };
     let driver = &mut *guard.driver;
-    let mut held_goal = goal.map(|xy| HeldGoal { seq: 0, xy });
+    let mut held_goal = goal.map(|[x_m, y_m]| HeldGoal {
+        seq: 0,
+        target: Some(GoalTarget::at(x_m, y_m)),
+    });
+    // The count of the driver's newest goal taken.
+    let mut driver_goals: Option<u64> = None;
     let mut reject_log = LogLimiter::new(settings.reject_log_interval_s);
     let (mut scan_seq, mut odom_seq) = (0u64, 0u64);
     let odom_period_ns = (1e9 / settings.odom_rate_hz) as u64;
@@ -756,12 +777,13 @@ pub async fn run_agent_observed(
             sample = goal_sub.recv_async() => {
                 let Ok(sample) = sample else { break };
                 match msg::decode(&sample.payload().to_bytes()) {
-                    Ok(Message::Goal(g)) if g.robot == robot && g.x_m.is_finite() && g.y_m.is_finite() => {
+                    // Decoded frames are finite (`msg::decode`).
+                    Ok(Message::Goal(g)) if g.robot == robot => {
                         if held_goal.is_none_or(|h| g.seq > h.seq) {
-                            tracing::info!(%robot, x_m = g.x_m, y_m = g.y_m, seq = g.seq, "new goal");
+                            tracing::info!(%robot, target = ?g.target, seq = g.seq, "new goal");
                             let seq = g.seq.min(proto::clock::unix_ns(std::time::SystemTime::now()));
-                            held_goal = Some(HeldGoal { seq, xy: [g.x_m, g.y_m] });
-                            lock_unpoisoned(&stats).goal = Some([g.x_m, g.y_m]);
+                            held_goal = Some(HeldGoal { seq, target: g.target });
+                            lock_unpoisoned(&stats).goal = g.target.map(|t| t.xy());
                         }
                     }
                     Ok(Message::Goal(_)) => {}
@@ -776,6 +798,18 @@ pub async fn run_agent_observed(
             let now_ns = clock.now_ns();
             let scan = driver.advance(now_ns)?;
             let odom = driver.odometry();
+            if let Some(g) = driver.goal().filter(|g| Some(g.count) != driver_goals) {
+                driver_goals = Some(g.count);
+                // An operator's goal, from the robot's side: the wall clock outranks the goals
+                // before it, as `planner-server goal`'s does; announced at once.
+                let seq = proto::clock::unix_ns(std::time::SystemTime::now());
+                tracing::info!(%robot, target = ?g.target, seq, "goal from the driver");
+                held_goal = Some(HeldGoal {
+                    seq,
+                    target: g.target,
+                });
+                next_goal_ns = 0;
+            }
             if let Some(n) = driver
                 .nominal()
                 .filter(|n| Some(n.count) != driver_nominals)
@@ -841,8 +875,7 @@ pub async fn run_agent_observed(
                 let frame = Message::Goal(Goal {
                     robot: robot.clone(),
                     seq: g.seq,
-                    x_m: g.xy[0],
-                    y_m: g.xy[1],
+                    target: g.target,
                 });
                 publish(goal_pub, &frame).await;
                 next_goal_ns = now_ns + goal_period_ns;
@@ -867,7 +900,7 @@ pub async fn run_agent_observed(
             st.scans_published = scan_seq;
             st.odom_published = odom_seq;
             st.velocity = (v, omega);
-            st.goal = held_goal.map(|g| g.xy);
+            st.goal = held_goal.and_then(|g| g.target).map(|t| t.xy());
             st.nominal = nominals.stats();
         }
     }

@@ -78,6 +78,10 @@ impl Keys {
     pub fn nominal(&self, robot: &RobotId) -> String {
         self.robot_key(robot, "nominal")
     }
+    /// Where a robot's planner says what became of its goal ([`crate::msg::GoalEvent`]).
+    pub fn goal_event(&self, robot: &RobotId) -> String {
+        self.robot_key(robot, "goal_event")
+    }
     pub fn alive(&self, robot: &RobotId) -> String {
         self.robot_key(robot, "alive")
     }

@@ -10,7 +10,7 @@ use crate::{LaserScan, Pose2, RobotId};
 use serde::{Deserialize, Serialize};
 
 /// Bumped on any change to the encoding of any message.
-pub const PROTOCOL_VERSION: u16 = 10;
+pub const PROTOCOL_VERSION: u16 = 11;
 
 /// The largest frame accepted: a 4096-beam scan is about 16 KiB.
 pub const MAX_FRAME_BYTES: usize = 256 * 1024;
@@ -120,13 +120,80 @@ pub struct Command {
     pub release: bool,
 }
 
-/// Where an operator wants a robot to go.
+/// Where an operator wants a robot to go, or that it go nowhere.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Goal {
     pub robot: RobotId,
+    /// Orders goals from every source: the newest wins ([`Goal`]s of a lower seq are old).
     pub seq: u64,
+    /// `None`: a cancel. The robot stops and holds no goal until one of a later seq comes.
+    pub target: Option<GoalTarget>,
+}
+
+/// A goal's place, world frame.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GoalTarget {
     pub x_m: f64,
     pub y_m: f64,
+    /// The heading to turn to on arrival, rad; `None`: any heading will do.
+    pub theta_rad: Option<f64>,
+}
+
+impl GoalTarget {
+    /// A goal at a point, any heading.
+    pub fn at(x_m: f64, y_m: f64) -> Self {
+        Self {
+            x_m,
+            y_m,
+            theta_rad: None,
+        }
+    }
+
+    pub fn xy(&self) -> [f64; 2] {
+        [self.x_m, self.y_m]
+    }
+
+    fn is_finite(&self) -> bool {
+        self.x_m.is_finite() && self.y_m.is_finite() && self.theta_rad.is_none_or(f64::is_finite)
+    }
+}
+
+/// What became of a robot's goal, as its planner saw it: published once, on the robot's
+/// `goal_event` key, when it happens.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GoalEvent {
+    pub robot: RobotId,
+    pub planner: crate::PlannerId,
+    /// The goal's seq as the planner holds it (its own clock's, when the goal's was ahead).
+    pub seq: u64,
+    /// The goal it is about (`None` for a cancel).
+    pub target: Option<GoalTarget>,
+    pub kind: GoalEventKind,
+    /// The robot's pose when it happened, world frame.
+    pub pose: Pose2,
+}
+
+/// The ends a goal can come to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GoalEventKind {
+    /// At the goal (and turned to its heading, if it has one).
+    Reached,
+    /// No progress, recoveries included: the robot gave up on it.
+    Stuck,
+    /// A cancel took it: the robot stopped.
+    Cancelled,
+}
+
+impl GoalEventKind {
+    /// `reached`, `stuck` or `cancelled`.
+    pub fn name(self) -> &'static str {
+        match self {
+            GoalEventKind::Reached => "reached",
+            GoalEventKind::Stuck => "stuck",
+            GoalEventKind::Cancelled => "cancelled",
+        }
+    }
 }
 
 /// One obstacle model as the planner used it.
@@ -221,7 +288,9 @@ pub struct RobotStatus {
     /// Why the newest such scan was refused, if any was.
     pub last_sensor_fault: Option<String>,
     pub goal: Option<[f64; 2]>,
-    /// The goal's seq (0 without one): a planner joining the fleet takes goals from the
+    /// The goal's heading on arrival, rad, when it has one.
+    pub goal_theta_rad: Option<f64>,
+    /// The goal's seq (0 without one; a cancel's seq after a cancel): a planner joining the fleet takes goals from the
     /// others' status, newest seq first.
     pub goal_seq: u64,
     /// The last plan found the robot at its goal.
@@ -263,6 +332,7 @@ pub enum Message {
     Telemetry(Telemetry),
     Status(Status),
     Nominal(NominalCommand),
+    GoalEvent(GoalEvent),
 }
 
 /// Why bytes are not a message.
@@ -360,7 +430,20 @@ fn check_finite(message: &Message) -> Result<(), DecodeError> {
             }
         }
         Message::Command(c) => finite("command.v_mps/omega_radps", &[c.v_mps, c.omega_radps]),
-        Message::Goal(g) => finite("goal.x_m/y_m", &[g.x_m, g.y_m]),
+        Message::Goal(g) => match g.target {
+            Some(t) if !t.is_finite() => Err(DecodeError::NonFinite("goal.target")),
+            _ => Ok(()),
+        },
+        Message::GoalEvent(e) => {
+            finite(
+                "goal_event.pose",
+                &[e.pose.x_m, e.pose.y_m, e.pose.theta_rad],
+            )?;
+            match e.target {
+                Some(t) if !t.is_finite() => Err(DecodeError::NonFinite("goal_event.target")),
+                _ => Ok(()),
+            }
+        }
         Message::Nominal(n) => finite("nominal.v_mps/omega_radps", &[n.v_mps, n.omega_radps]),
         Message::Telemetry(t) => {
             for m in &t.models {
@@ -375,6 +458,9 @@ fn check_finite(message: &Message) -> Result<(), DecodeError> {
             for r in &st.robots {
                 if let Some(g) = r.goal {
                     finite("status.goal", &g)?;
+                }
+                if let Some(theta) = r.goal_theta_rad {
+                    finite("status.goal_theta_rad", &[theta])?;
                 }
                 if let Some(p) = r.pose {
                     finite("status.pose", &[p.x_m, p.y_m, p.theta_rad])?;
@@ -409,7 +495,7 @@ mod tests {
     }
 
     /// Pinned bytes: a change here is a wire-format change and must bump the version.
-    /// Worked by hand: 0a version, 02 variant Command, 05 "tb3_0", 02 "p1", 07 epoch, 2a seq 42, varints of
+    /// Worked by hand: 0b version, 02 variant Command, 05 "tb3_0", 02 "p1", 07 epoch, 2a seq 42, varints of
     /// 1e9 and 1.15e9 ns, then 0.2 and -1.5 as little-endian f64, 00 release false.
     #[test]
     fn golden_command_bytes() {
@@ -417,7 +503,7 @@ mod tests {
         let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
         assert_eq!(
             hex,
-            "0a02057462335f30027031072a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf00"
+            "0b02057462335f30027031072a8094ebdc0380b7aea4049a9999999999c93f000000000000f8bf00"
         );
         assert_eq!(decode(&bytes), Ok(command()));
     }
@@ -445,14 +531,21 @@ mod tests {
             decode(&good[..good.len() - 1]),
             Err(DecodeError::Malformed(_))
         ));
-        let nan = Message::Goal(Goal {
-            robot: id("a"),
-            seq: 1,
-            x_m: f64::NAN,
-            y_m: 0.0,
-        });
-        let bytes = encode(&nan).expect("NaN encodes");
-        assert_eq!(decode(&bytes), Err(DecodeError::NonFinite("goal.x_m/y_m")));
+        for target in [
+            GoalTarget::at(f64::NAN, 0.0),
+            GoalTarget {
+                theta_rad: Some(f64::INFINITY),
+                ..GoalTarget::at(1.0, 2.0)
+            },
+        ] {
+            let nan = Message::Goal(Goal {
+                robot: id("a"),
+                seq: 1,
+                target: Some(target),
+            });
+            let bytes = encode(&nan).expect("NaN encodes");
+            assert_eq!(decode(&bytes), Err(DecodeError::NonFinite("goal.target")));
+        }
         // A robot id that would break key expressions is refused on decode.
         let mut bad_id = good.clone();
         bad_id[3] = b'*';
@@ -540,8 +633,25 @@ mod tests {
                 |(robot, seq, x_m, y_m)| Message::Goal(Goal {
                     robot,
                     seq,
-                    x_m,
-                    y_m
+                    target: (seq % 3 != 0).then_some(GoalTarget {
+                        x_m,
+                        y_m,
+                        theta_rad: (seq % 2 == 0).then_some(x_m / 1e6),
+                    }),
+                })
+            ),
+            (id_strategy(), any::<u64>(), f.clone(), f.clone()).prop_map(
+                |(robot, seq, x_m, y_m)| Message::GoalEvent(GoalEvent {
+                    planner: crate::PlannerId::new(robot.as_str()).expect("same rules"),
+                    robot,
+                    seq,
+                    target: (seq % 3 != 0).then_some(GoalTarget::at(x_m, y_m)),
+                    kind: [
+                        GoalEventKind::Reached,
+                        GoalEventKind::Stuck,
+                        GoalEventKind::Cancelled
+                    ][(seq % 3) as usize],
+                    pose: Pose2::new(y_m, x_m, 0.5),
                 })
             ),
             (id_strategy(), any::<u64>(), f.clone(), f.clone()).prop_map(
@@ -611,6 +721,7 @@ mod tests {
                             sensor_faults: n % 7,
                             last_sensor_fault: None,
                             goal: (n % 2 == 0).then_some([n as f64 * 1e-3, -1.5]),
+                            goal_theta_rad: (n % 4 == 0).then_some(0.25),
                             goal_seq: n / 9,
                             at_goal: n % 2 == 1,
                             stuck: n % 3 == 1,

@@ -6,7 +6,7 @@ use fleet_glue::status::query_status;
 use fleet_glue::{declare_error, declared_key, lock_unpoisoned, TransportError, ZenohArgs};
 use proto::clock::{Clock, MonotonicClock};
 use proto::keys::Keys;
-use proto::msg::{self, Goal, Message, Odom, Scan};
+use proto::msg::{self, Goal, GoalTarget, Message, Odom, Scan};
 use proto::stats::quantile_sorted;
 use proto::{LaserScan, Pose2, RobotId};
 use serde::Serialize;
@@ -285,8 +285,10 @@ pub async fn run_swarm(
             robot: ids[n].clone(),
             seq: 0,
             // Ahead, beyond the goal tolerance: every scan gets a moving command.
-            x_m: poses[n].x_m + settings.goal_ahead_m,
-            y_m: poses[n].y_m,
+            target: Some(GoalTarget::at(
+                poses[n].x_m + settings.goal_ahead_m,
+                poses[n].y_m,
+            )),
         })
     };
     let frame_of = |n: usize, seq: u64, stamp_ns: u64| {

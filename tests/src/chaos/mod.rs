@@ -718,8 +718,11 @@ pub async fn run(opts: &ChaosOptions) -> Result<ChaosReport, String> {
                     ));
                     r.confirmed = false;
                 }
-                let goal =
-                    planner_server::operator_goal::at(r.id.clone(), target, SystemTime::now());
+                let goal = planner_server::operator_goal::at(
+                    r.id.clone(),
+                    Some(proto::msg::GoalTarget::at(target[0], target[1])),
+                    SystemTime::now(),
+                );
                 if let Ok(bytes) = msg::encode(&Message::Goal(goal)) {
                     let _ = operator.put(keys.goal(&r.id), bytes).await;
                 }

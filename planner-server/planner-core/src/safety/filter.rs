@@ -21,8 +21,8 @@
 //!   goes is the nominal's business, how close it comes to things is the filter's.
 
 use super::clearance::{barrier_rows, solve_rows, ClearanceWorkspace, QpReference, Scene};
-use super::{SafetyCommand, SafetySettings};
-use proto::Pose2;
+use super::{SafetyCommand, SafetySettings, StepStatus};
+use proto::{wrap_angle, Pose2};
 
 /// Settings of the safety filter (`[safety.filter]`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -104,6 +104,30 @@ pub fn filter_command(
         // No goal: no CLF.
         (min_h, 0.0),
     )
+}
+
+/// The end of a goal with a heading, the robot at its point: a turn in place towards
+/// `theta_rad` (the heading controller's rate, `heading_gain` times the error, within
+/// `omega_max_radps`) through the filter, since a turn sweeps the footprint's offset centre
+/// round; within `goal_heading_tolerance_rad` of it, a stop at the goal.
+pub fn arrival_command(
+    state: &Pose2,
+    theta_rad: f64,
+    scene: &Scene<'_>,
+    s: &SafetySettings,
+    ws: &mut ClearanceWorkspace,
+) -> SafetyCommand {
+    let error_rad = wrap_angle(theta_rad - state.theta_rad);
+    if !(error_rad.abs() > s.goal_heading_tolerance_rad) {
+        let min_h = barrier_rows(state, scene, s, ws);
+        return SafetyCommand::stopped(StepStatus::AtGoal, 0.0, 0.0, min_h, 0.0);
+    }
+    let omega_radps = (s.heading_gain * error_rad).clamp(-s.omega_max_radps, s.omega_max_radps);
+    let nominal = Nominal {
+        v_mps: 0.0,
+        omega_radps,
+    };
+    filter_command(state, nominal, scene, s, ws)
 }
 
 #[cfg(test)]
@@ -237,5 +261,64 @@ mod tests {
         assert_eq!((u.v_mps, u.omega_radps), (0.0, 0.0));
         let u = filtered(&Pose2::new(0.0, 0.0, 0.0), (-1.0, 0.0), &[], true);
         assert!((u.v_mps + s.filter.max_reverse_mps).abs() < 1e-9, "{u:?}");
+    }
+
+    #[test]
+    fn arriving_turns_in_place_the_short_way_then_stops_at_the_goal() {
+        let s = SafetySettings::default();
+        let mut ws = ClearanceWorkspace::default();
+        let open = scene(&[], true);
+        // Facing +x, asked for -100 degrees: a turn clockwise, at no speed.
+        let mut state = Pose2::new(1.0, 2.0, 0.0);
+        let target = -100f64.to_radians();
+        let first = arrival_command(&state, target, &open, &s, &mut ws);
+        assert_eq!(first.status, StepStatus::Solved, "{first:?}");
+        assert_eq!(first.v_mps, 0.0);
+        assert!(first.omega_radps < -1.0, "{first:?}");
+        // Closed loop at 5 Hz: the heading comes within the tolerance and the robot stops.
+        let mut steps = 0;
+        loop {
+            let u = arrival_command(&state, target, &open, &s, &mut ws);
+            if u.status == StepStatus::AtGoal {
+                assert_eq!((u.v_mps, u.omega_radps), (0.0, 0.0));
+                break;
+            }
+            state.theta_rad = wrap_angle(state.theta_rad + u.omega_radps * 0.2);
+            steps += 1;
+            assert!(steps < 50, "still turning after {steps} steps: {state:?}");
+        }
+        assert!(wrap_angle(state.theta_rad - target).abs() <= s.goal_heading_tolerance_rad);
+    }
+
+    #[test]
+    fn a_goal_with_a_heading_is_driven_to_as_a_point_then_turned_to() {
+        use crate::safety::{plan_command, Reference, SafetyWorkspace};
+        let s = SafetySettings::default();
+        let open = scene(&[], true);
+        let mut ws = SafetyWorkspace::default();
+        let far = Pose2::new(0.0, 0.0, 0.0);
+        let pose = Reference::to_goal([1.0, 0.0], Some(1.5));
+        let point = Reference::to_goal([1.0, 0.0], None);
+        let driving = plan_command(&far, pose, &open, &s, &mut ws);
+        let mut ws2 = SafetyWorkspace::default();
+        assert_eq!(driving, plan_command(&far, point, &open, &s, &mut ws2));
+        assert!(driving.v_mps > 0.1, "{driving:?}");
+        // At the point, facing the wrong way: the point alone is reached, the pose is not.
+        let there = Pose2::new(0.98, 0.01, 0.0);
+        assert_eq!(
+            plan_command(&there, point, &open, &s, &mut ws2).status,
+            StepStatus::AtGoal
+        );
+        let turning = plan_command(&there, pose, &open, &s, &mut ws);
+        assert_eq!(turning.status, StepStatus::Solved);
+        assert!(
+            turning.omega_radps > 1.0 && turning.v_mps == 0.0,
+            "{turning:?}"
+        );
+        let turned = Pose2::new(0.98, 0.01, 1.45);
+        assert_eq!(
+            plan_command(&turned, pose, &open, &s, &mut ws).status,
+            StepStatus::AtGoal
+        );
     }
 }

@@ -28,7 +28,7 @@ pub mod timing;
 
 pub use barrier::{cbf_circle, cbf_ellipse, clf, Barrier, Lyapunov};
 pub use clearance::{clearance_command, ClearanceWorkspace, Neighbour, Scene};
-pub use filter::{filter_command, FilterSettings, Nominal};
+pub use filter::{arrival_command, filter_command, FilterSettings, Nominal};
 pub use guidance::GuidanceSettings;
 pub use paper::{barrier_for, paper_command};
 pub use progress::{Mode, ProgressSettings, ProgressWatch};
@@ -74,6 +74,9 @@ pub struct SafetySettings {
     pub min_speed_fraction: f64,
     /// Distance to the goal at which the robot stops, m. Default 0.05.
     pub goal_tolerance_m: f64,
+    /// For a goal with a heading: how far from it the robot may end, rad. Default 0.1
+    /// (about 6 degrees; RViz's goal arrow is set by hand to a few degrees).
+    pub goal_heading_tolerance_rad: f64,
     /// Tolerance when checking a solved command against the barrier rows. Default 1e-6.
     pub row_tolerance: f64,
     /// How the QP is solved. Default `exact`.
@@ -221,6 +224,7 @@ impl Default for SafetySettings {
             slow_radius_m: 0.3,
             min_speed_fraction: 0.25,
             goal_tolerance_m: 0.05,
+            goal_heading_tolerance_rad: 0.1,
             row_tolerance: 1e-6,
             qp_solver: QpSolver::Exact,
             controller: Controller::Clearance,
@@ -267,7 +271,7 @@ impl SafetySettings {
 
     pub fn validate(&self) -> Result<(), SafetyError> {
         let g = &self.guidance;
-        let positive: [(&'static str, f64); 19] = [
+        let positive: [(&'static str, f64); 20] = [
             ("cruise_speed_mps", self.cruise_speed_mps),
             ("omega_max_radps", self.omega_max_radps),
             ("robot_radius_m", self.robot_radius_m),
@@ -276,6 +280,10 @@ impl SafetySettings {
             ("c1", self.c1),
             ("c2", self.c2),
             ("heading_gain", self.heading_gain),
+            (
+                "goal_heading_tolerance_rad",
+                self.goal_heading_tolerance_rad,
+            ),
             ("footprint_radius_m", self.footprint_radius_m),
             ("clearance_gain", self.clearance_gain),
             ("v_weight", self.v_weight),
@@ -497,9 +505,28 @@ pub struct SafetyWorkspace {
 pub enum Reference {
     /// A goal, world frame, m: the selected controller finds the way.
     Goal([f64; 2]),
+    /// A goal with the heading to turn to on arrival (world frame, m and rad): the selected
+    /// controller finds the way to the point; within `goal_tolerance_m` of it, the robot
+    /// turns in place to the heading through the safety filter ([`arrival_command`]).
+    Pose { xy_m: [f64; 2], theta_rad: f64 },
     /// The robot's own nominal command: the safety filter keeps it as close as the barrier
     /// rows allow ([`filter`]).
     Nominal(Nominal),
+}
+
+impl Reference {
+    /// The reference for a goal at `xy_m`, with a heading or without one.
+    pub fn to_goal(xy_m: [f64; 2], theta_rad: Option<f64>) -> Self {
+        match theta_rad {
+            Some(theta_rad) => Reference::Pose { xy_m, theta_rad },
+            None => Reference::Goal(xy_m),
+        }
+    }
+
+    /// Whether the selected controller steers by it (a goal), rather than the filter.
+    pub fn is_goal(&self) -> bool {
+        !matches!(self, Reference::Nominal(_))
+    }
 }
 
 /// One step towards `reference`: to a goal the selected controller (the paper's sees only
@@ -514,6 +541,14 @@ pub fn plan_command(
     match (reference, settings.controller) {
         (Reference::Nominal(nominal), _) => {
             filter_command(state, nominal, scene, settings, &mut workspace.clearance)
+        }
+        (Reference::Pose { xy_m, theta_rad }, _)
+            if (xy_m[0] - state.x_m).hypot(xy_m[1] - state.y_m) <= settings.goal_tolerance_m =>
+        {
+            arrival_command(state, theta_rad, scene, settings, &mut workspace.clearance)
+        }
+        (Reference::Pose { xy_m, .. }, _) => {
+            plan_command(state, Reference::Goal(xy_m), scene, settings, workspace)
         }
         (Reference::Goal(goal), Controller::Paper) => {
             paper_command(state, goal, scene.models, settings, &mut workspace.paper)

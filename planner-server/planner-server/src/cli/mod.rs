@@ -53,7 +53,8 @@ pub enum Command {
     /// Serve a fleet: plan for every robot whose liveliness token is up, until Ctrl-C or
     /// SIGTERM.
     Serve(serve::ServeArgs),
-    /// Send robot ROBOT to X,Y (world frame, m) through a running planner.
+    /// Send robot ROBOT to X,Y (world frame, m), with --theta a heading, through a running
+    /// planner, or --cancel its goal; --wait until it is there.
     Goal(goal::GoalArgs),
     /// Print the per-robot figures of every running planner.
     Status(status::StatusArgs),

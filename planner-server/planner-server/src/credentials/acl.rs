@@ -63,7 +63,7 @@ pub fn access_control(keys: &Keys, robots: &[RobotId], tls: bool) -> Value {
             "planner-puts".into(),
             "ingress",
             &["put"],
-            vec![all("cmd"), all("telemetry")],
+            vec![all("cmd"), all("telemetry"), all("goal_event")],
         ),
         grant(
             &mut rules,
@@ -141,7 +141,8 @@ pub fn access_control(keys: &Keys, robots: &[RobotId], tls: bool) -> Value {
             "operator-telemetry".into(),
             "egress",
             &["put"],
-            vec![all("telemetry")],
+            // And what became of the goals it sent (`goal --wait`).
+            vec![all("telemetry"), all("goal_event")],
         ),
         grant(
             &mut rules,

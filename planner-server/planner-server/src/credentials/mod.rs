@@ -9,9 +9,9 @@
 //!
 //! | role | may put | may receive |
 //! |---|---|---|
-//! | robot X | `P/X/{scan,odom,goal}`, token `P/X/alive` | `P/X/{cmd,goal}`, planner tokens |
-//! | planner | `P/*/{cmd,telemetry}`, status replies and queries, token `P/planner/*/alive` | every robot's scan, odom, goal, token; the other planners' tokens; status queries and replies |
-//! | operator | `P/*/goal`, status queries | `P/*/telemetry`, status replies |
+//! | robot X | `P/X/{scan,odom,goal}`, token `P/X/alive` | `P/X/{cmd,goal,nominal}`, planner tokens |
+//! | planner | `P/*/{cmd,telemetry,goal_event}`, status replies and queries, token `P/planner/*/alive` | every robot's scan, odom, goal, token; the other planners' tokens; status queries and replies |
+//! | operator | `P/*/{goal,nominal}`, status queries | `P/*/{telemetry,goal_event}`, status replies |
 //!
 //! Declarations (subscribers, queryables, liveliness subscribers and queries) pass for every
 //! known user under `P/**`: they carry key names, never data, and routing needs them in both

@@ -240,19 +240,25 @@ pub(super) fn admit_goal(
     }
     let now_ns = operator_goal::seq_at(SystemTime::now());
     let mut goals = lock_unpoisoned(&state.goals);
-    let held = goals
-        .get(&g.robot)
-        .map(|&(seq, xy_m)| operator_goal::HeldGoal { seq, xy_m });
-    match operator_goal::admit(held.as_ref(), &g, now_ns, state.settings.max_goal_range_m) {
+    match operator_goal::admit(
+        goals.get(&g.robot),
+        &g,
+        now_ns,
+        state.settings.max_goal_range_m,
+    ) {
         GoalAdmission::Refused(why) => {
-            tracing::info!(robot = %g.robot, x_m = g.x_m, y_m = g.y_m, seq = g.seq, why, "goal refused");
+            tracing::info!(robot = %g.robot, target = ?g.target, seq = g.seq, why, "goal refused");
             return Err(why);
         }
         // The goal held, announced again by its agent: nothing changes.
         GoalAdmission::Older | GoalAdmission::Again(_) => {}
         GoalAdmission::New(kept) => {
-            tracing::info!(robot = %g.robot, x_m = g.x_m, y_m = g.y_m, seq = g.seq, "goal set");
-            goals.insert(g.robot.clone(), (kept.seq, kept.xy_m));
+            match g.target {
+                Some(t) => tracing::info!(robot = %g.robot, x_m = t.x_m, y_m = t.y_m,
+                    theta_rad = ?t.theta_rad, seq = g.seq, "goal set"),
+                None => tracing::info!(robot = %g.robot, seq = g.seq, "goal cancelled"),
+            }
+            goals.insert(g.robot.clone(), kept);
             drop(goals);
             if let Some(slot) = state.slot(&g.robot) {
                 lock_unpoisoned(&slot.state).at_goal = false;

@@ -7,7 +7,7 @@ use crate::operator_goal::{self, GoalAdmission};
 use fleet_glue::flags::{declare_error, TransportError};
 use fleet_glue::lock_unpoisoned;
 use fleet_glue::status::query_status;
-use proto::msg::Goal;
+use proto::msg::{Goal, GoalTarget};
 use proto::RobotId;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime};
@@ -80,27 +80,28 @@ pub(super) async fn take_goals_from_other_planners(state: Arc<PlannerState>) {
     let now_ns = operator_goal::seq_at(SystemTime::now());
     let mut goals = lock_unpoisoned(&state.goals);
     for r in statuses.iter().flat_map(|st| &st.robots) {
-        let Some([x_m, y_m]) = r.goal else {
+        // No goal and no seq: the robot never had one. No goal with a seq: a cancel.
+        if r.goal.is_none() && r.goal_seq == 0 {
             continue;
-        };
+        }
         // Checked as a goal from the wire: a status is a frame like any other.
         let goal = Goal {
             robot: r.robot.clone(),
             seq: r.goal_seq,
-            x_m,
-            y_m,
+            target: r.goal.map(|[x_m, y_m]| GoalTarget {
+                x_m,
+                y_m,
+                theta_rad: r.goal_theta_rad,
+            }),
         };
-        let held = goals
-            .get(&r.robot)
-            .map(|&(seq, xy_m)| operator_goal::HeldGoal { seq, xy_m });
         match operator_goal::admit(
-            held.as_ref(),
+            goals.get(&r.robot),
             &goal,
             now_ns,
             state.settings.max_goal_range_m,
         ) {
             GoalAdmission::New(kept) => {
-                goals.insert(r.robot.clone(), (kept.seq, kept.xy_m));
+                goals.insert(r.robot.clone(), kept);
             }
             GoalAdmission::Refused(why) => {
                 tracing::info!(robot = %r.robot, why, "a goal in another planner's status refused");

@@ -28,7 +28,10 @@ mod tests;
 pub use fleet_glue::status::query_status;
 pub use planning::{PlanInputs, PlanObserver};
 pub use settings::{ServerError, ServerSettings, MAX_SOLVE_WINDOW};
-pub use status::{query_status_until_answered, send_goal};
+pub use status::{
+    holds, judge_event, judge_status, query_status_until_answered, send_goal, GoalOutcome,
+    GoalWatch,
+};
 
 use admission::{admit_goal, admit_odom, admit_scan, subscribe_fleet};
 use planning::PlanningThreads;

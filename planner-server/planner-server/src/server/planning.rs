@@ -10,7 +10,9 @@ use fleet_glue::lock_unpoisoned;
 use planner_core::planner::{wire_status, PlanStep, RobotPlanner};
 use planner_core::safety::{Neighbour, Odometry, Reference, StepStatus};
 use proto::clock::MonotonicClock;
-use proto::msg::{self, Command, FilterReport, Message, Nominal, Odom, Scan, Telemetry};
+use proto::msg::{
+    self, Command, FilterReport, GoalEvent, GoalEventKind, Message, Nominal, Odom, Scan, Telemetry,
+};
 use proto::RobotId;
 use std::collections::VecDeque;
 use std::sync::atomic::Ordering;
@@ -22,7 +24,7 @@ use zenoh::pubsub::Publisher;
 #[derive(Clone, Copy, Debug)]
 pub struct PlanInputs<'a> {
     pub odometry: &'a Odometry,
-    /// The robot's goal, if it has one (in filter mode it may not).
+    /// The robot's goal, if it has one (in filter mode it may not; after a cancel it has none).
     pub goal: Option<[f64; 2]>,
     /// The robot's nominal command, in filter mode: what was planned towards instead.
     pub nominal: Option<Nominal>,
@@ -128,6 +130,8 @@ pub(super) struct RobotWork {
     cmd_out: Publisher<'static>,
     /// Declared at the first telemetry the robot's plans send.
     telemetry_out: Option<Publisher<'static>>,
+    /// Declared at the robot's first goal event.
+    goal_event_out: Option<Publisher<'static>>,
 }
 
 /// A robot's planner, handover state and publishers (on declared keys). Commands go at the
@@ -150,6 +154,7 @@ fn robot_work(state: &PlannerState, robot: &RobotId) -> Result<RobotWork, String
         handover: Handover::default(),
         cmd_out,
         telemetry_out: None,
+        goal_event_out: None,
     })
 }
 
@@ -266,17 +271,27 @@ fn plan_scan(
     let Some(odom) = odom else {
         return Planned::Done;
     };
+    let mut cancelled = false;
     let reference = match (scan.nominal, goal) {
         (Some(n), _) => Reference::Nominal(planner_core::safety::Nominal {
             v_mps: n.v_mps,
             omega_radps: n.omega_radps,
         }),
-        (None, Some((goal_seq, goal))) => {
-            if goal_seq != work.goal_seq {
-                work.goal_seq = goal_seq;
+        (None, Some(held)) => {
+            if held.seq != work.goal_seq {
+                work.goal_seq = held.seq;
                 work.planner.new_goal();
+                cancelled = held.target.is_none();
             }
-            Reference::Goal(goal)
+            match held.target {
+                Some(t) => Reference::to_goal(t.xy(), t.theta_rad),
+                // Cancelled: the robot is held still by the filter on a stop, which moves it
+                // only if something closes in on it.
+                None => Reference::Nominal(planner_core::safety::Nominal {
+                    v_mps: 0.0,
+                    omega_radps: 0.0,
+                }),
+            }
         }
         (None, None) => return Planned::Done,
     };
@@ -312,7 +327,7 @@ fn plan_scan(
     if let Some(observer) = &state.observer {
         let inputs = PlanInputs {
             odometry: &odometry,
-            goal: goal.map(|g| g.1),
+            goal: goal.and_then(|g| g.target).map(|t| t.xy()),
             nominal: scan.nominal,
             neighbours: &neighbours,
             sent: waited_ns <= deadline_ns,
@@ -382,8 +397,17 @@ fn plan_scan(
         st.counters.sensor_faults += 1;
         st.last_sensor_fault = Some(reason.clone());
     }
-    st.at_goal = step.command.status == StepStatus::AtGoal;
-    st.stuck = step.command.status == StepStatus::Stuck;
+    let at_goal = step.command.status == StepStatus::AtGoal;
+    let stuck = step.command.status == StepStatus::Stuck;
+    // What became of the goal, once, in goal mode.
+    let event = match goal.filter(|_| scan.nominal.is_none()) {
+        Some(_) if cancelled => Some(GoalEventKind::Cancelled),
+        Some(g) if g.target.is_some() && at_goal && !st.at_goal => Some(GoalEventKind::Reached),
+        Some(g) if g.target.is_some() && stuck && !st.stuck => Some(GoalEventKind::Stuck),
+        _ => None,
+    };
+    st.at_goal = at_goal;
+    st.stuck = stuck;
     st.recoveries = work.planner.recoveries();
     if let Some(f) = filter {
         st.filtered += 1;
@@ -391,7 +415,37 @@ fn plan_scan(
         st.last_filter = Some(f);
     }
     st.solve_ns.push(step.plan_ns);
+    drop(st);
+    if let (Some(kind), Some(held)) = (event, goal) {
+        let event = GoalEvent {
+            robot: slot.id.clone(),
+            planner: state.planner_id.clone(),
+            seq: held.seq,
+            target: held.target,
+            kind,
+            pose: odom.pose,
+        };
+        tracing::info!(robot = %slot.id, event = kind.name(), target = ?held.target, "goal event");
+        publish_goal_event(state, work, &event);
+    }
     Planned::Done
+}
+
+/// Puts `event` on its robot's `goal_event` key. A lost event is not retried: status carries
+/// the same (`at_goal`, `stuck`, the goal held) for whoever missed it.
+fn publish_goal_event(state: &PlannerState, work: &mut RobotWork, event: &GoalEvent) {
+    if work.goal_event_out.is_none() {
+        match declare_publisher(state, state.keys.goal_event(&event.robot), false) {
+            Ok(p) => work.goal_event_out = Some(p),
+            Err(e) => tracing::warn!(robot = %event.robot, error = %e, "no goal event publisher"),
+        }
+    }
+    let bytes = msg::encode(&Message::GoalEvent(event.clone()));
+    if let (Some(out), Ok(bytes)) = (&work.goal_event_out, bytes) {
+        if let Err(e) = zenoh::Wait::wait(out.put(bytes)) {
+            tracing::warn!(robot = %event.robot, error = %e, "goal event put failed");
+        }
+    }
 }
 
 /// The odometry of a scan taken at `stamp_ns`: the newest at or before it (the pose the

@@ -5,6 +5,7 @@
 use super::planning::{PlanObserver, RobotWork};
 use super::settings::{ServerError, ServerSettings};
 use crate::neighbours::FleetPoses;
+use crate::operator_goal::HeldGoal;
 use crate::ready::ReadyQueue;
 use crate::transit::ArrivalDelay;
 use fleet_glue::lock_unpoisoned;
@@ -38,8 +39,8 @@ pub(super) struct PlannerState {
     /// A smoothed wall time of planning one scan (plan step, publishing), ns: with the
     /// queue's length, what a new scan would wait.
     pub(super) work_ns: AtomicU64,
-    /// Operator goals by robot, kept across the robot's comings and goings: `(seq, xy)`.
-    pub(super) goals: Mutex<HashMap<RobotId, (u64, [f64; 2])>>,
+    /// Operator goals by robot (cancels too), kept across the robot's comings and goings.
+    pub(super) goals: Mutex<HashMap<RobotId, HeldGoal>>,
     /// Frames refused that could not be counted against a live robot.
     pub(super) rejected_unattributed: AtomicU64,
     /// The robots' newest poses, for each one's neighbours ([`PlannerState::neighbours`]).

@@ -1,13 +1,14 @@
 //! The planner's status: what it answers on its own status key (every robot's counters,
 //! goal and pose), and the asking side that operators and tests use: a query asked until a
-//! planner answers, and a goal put until a planner's status shows it.
+//! planner answers, a goal put until a planner's status shows it, and the wait for what
+//! becomes of it (the robot's goal events, and its planner's status for whoever missed them).
 
 use super::state::{PlannerState, RobotSlot};
 use fleet_glue::flags::{declare_error, TransportError};
 use fleet_glue::lock_unpoisoned;
 use fleet_glue::status::query_status;
 use proto::keys::Keys;
-use proto::msg::{self, Message, RobotStatus, Status};
+use proto::msg::{self, GoalEvent, GoalEventKind, Message, RobotStatus, Status};
 use proto::stats::quantile_sorted;
 use std::collections::BTreeMap;
 use std::sync::atomic::Ordering;
@@ -76,8 +77,12 @@ impl PlannerState {
                     qp_infeasible: st.counters.qp_infeasible,
                     sensor_faults: st.counters.sensor_faults,
                     last_sensor_fault: st.last_sensor_fault.clone(),
-                    goal: goals.get(&slot.id).map(|g| g.1),
-                    goal_seq: goals.get(&slot.id).map_or(0, |g| g.0),
+                    goal: goals.get(&slot.id).and_then(|g| g.target).map(|t| t.xy()),
+                    goal_theta_rad: goals
+                        .get(&slot.id)
+                        .and_then(|g| g.target)
+                        .and_then(|t| t.theta_rad),
+                    goal_seq: goals.get(&slot.id).map_or(0, |g| g.seq),
                     at_goal: st.at_goal,
                     stuck: st.stuck,
                     recoveries: st.recoveries,
@@ -123,7 +128,7 @@ pub async fn send_goal(
         let seen = statuses
             .iter()
             .flat_map(|s| &s.robots)
-            .any(|r| r.robot == goal.robot && r.goal == Some([goal.x_m, goal.y_m]));
+            .any(|r| r.robot == goal.robot && holds(r, goal));
         if seen {
             return Ok(true);
         }
@@ -131,6 +136,14 @@ pub async fn send_goal(
             return Ok(false);
         }
         tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+}
+
+/// Whether `status` shows `goal` held: its target (a cancel: none, with a seq).
+pub fn holds(status: &RobotStatus, goal: &proto::msg::Goal) -> bool {
+    match goal.target {
+        Some(t) => status.goal == Some(t.xy()) && status.goal_theta_rad == t.theta_rad,
+        None => status.goal.is_none() && status.goal_seq > 0,
     }
 }
 
@@ -157,5 +170,133 @@ pub async fn query_status_until_answered(
         }
         // A query that found no queryable returns at once: do not spin.
         tokio::time::sleep(Duration::from_millis(50).min(left)).await;
+    }
+}
+
+/// What became of a goal an operator waited for.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GoalOutcome {
+    /// At the goal (and its heading), the robot's pose then, when an event said so.
+    Reached(Option<proto::Pose2>),
+    /// The robot gave up on it.
+    Stuck,
+    /// A cancel took it.
+    Cancelled,
+    /// Another goal took its place.
+    Superseded,
+    /// Nothing came of it within the wait.
+    TimedOut,
+}
+
+impl GoalOutcome {
+    /// The exit status of `planner-server goal --wait`: 0 reached, 3 stuck, 4 cancelled or
+    /// superseded, 5 timed out (1 is left to errors).
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            GoalOutcome::Reached(_) => 0,
+            GoalOutcome::Stuck => 3,
+            GoalOutcome::Cancelled | GoalOutcome::Superseded => 4,
+            GoalOutcome::TimedOut => 5,
+        }
+    }
+}
+
+/// What `event` says of `goal`, if it is about it: events of other goals say nothing, but a
+/// cancel of a later seq ends it.
+pub fn judge_event(event: &GoalEvent, goal: &proto::msg::Goal) -> Option<GoalOutcome> {
+    if event.robot != goal.robot {
+        return None;
+    }
+    match event.kind {
+        GoalEventKind::Cancelled => Some(GoalOutcome::Cancelled),
+        _ if event.target != goal.target => None,
+        GoalEventKind::Reached => Some(GoalOutcome::Reached(Some(event.pose))),
+        GoalEventKind::Stuck => Some(GoalOutcome::Stuck),
+    }
+}
+
+/// What the status of the planner that plans the robot says of `goal`, once a planner has
+/// confirmed it: `None` while it is still under way (or no planner plans the robot).
+pub fn judge_status(statuses: &[Status], goal: &proto::msg::Goal) -> Option<GoalOutcome> {
+    let r = statuses
+        .iter()
+        .flat_map(|s| &s.robots)
+        .find(|r| r.robot == goal.robot && r.planning)?;
+    if !holds(r, goal) {
+        return Some(match r.goal {
+            None => GoalOutcome::Cancelled,
+            Some(_) => GoalOutcome::Superseded,
+        });
+    }
+    if r.at_goal {
+        Some(GoalOutcome::Reached(r.pose))
+    } else if r.stuck {
+        Some(GoalOutcome::Stuck)
+    } else {
+        None
+    }
+}
+
+/// The robot's goal events, subscribed before its goal is sent so that none is missed.
+#[derive(Debug)]
+pub struct GoalWatch {
+    events: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+}
+
+impl GoalWatch {
+    pub async fn declare(
+        session: &zenoh::Session,
+        keys: &Keys,
+        robot: &proto::RobotId,
+    ) -> Result<Self, TransportError> {
+        let key = keys.goal_event(robot);
+        let events = session
+            .declare_subscriber(key.clone())
+            .await
+            .map_err(declare_error("subscriber", &key))?;
+        Ok(Self { events })
+    }
+
+    /// Waits until `goal`, which a planner has confirmed, is reached, given up, cancelled or
+    /// superseded, or `timeout` (if any) passes. Events end the wait at once; the planners'
+    /// status, asked every half second, ends it for an event that was lost.
+    pub async fn wait(
+        &self,
+        session: &zenoh::Session,
+        keys: &Keys,
+        goal: &proto::msg::Goal,
+        timeout: Option<Duration>,
+    ) -> Result<GoalOutcome, TransportError> {
+        const STATUS_EVERY: Duration = Duration::from_millis(500);
+        let start = Instant::now();
+        let mut next_status = Instant::now() + STATUS_EVERY;
+        loop {
+            let left = timeout.map(|t| t.saturating_sub(start.elapsed()));
+            if left == Some(Duration::ZERO) {
+                return Ok(GoalOutcome::TimedOut);
+            }
+            let until_status = next_status.saturating_duration_since(Instant::now());
+            let nap = left.map_or(until_status, |l| l.min(until_status));
+            match tokio::time::timeout(nap, self.events.recv_async()).await {
+                Ok(Ok(sample)) => match msg::decode(&sample.payload().to_bytes()) {
+                    Ok(Message::GoalEvent(e)) => {
+                        if let Some(outcome) = judge_event(&e, goal) {
+                            return Ok(outcome);
+                        }
+                    }
+                    _ => tracing::debug!(key = %sample.key_expr(), "not a goal event"),
+                },
+                // The session is closing: nothing more will come.
+                Ok(Err(_)) => return Ok(GoalOutcome::TimedOut),
+                Err(_) => {}
+            }
+            if Instant::now() >= next_status {
+                let statuses = query_status(session, keys, STATUS_EVERY).await?;
+                if let Some(outcome) = judge_status(&statuses, goal) {
+                    return Ok(outcome);
+                }
+                next_status = Instant::now() + STATUS_EVERY;
+            }
+        }
     }
 }

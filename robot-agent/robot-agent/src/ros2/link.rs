@@ -56,6 +56,50 @@ impl std::fmt::Display for Transport {
     }
 }
 
+/// Which frame the fleet sees the robot in (`[ros2] frame`, `--ros-frame`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RosFrame {
+    /// The map's once `tf_topic` carries `map_frame` -> `odom_frame` (AMCL, slam_toolbox);
+    /// odometry placed by `[base] initial_pose` until then.
+    Auto,
+    /// The map's only: scans are held back (and the robot stays still) until the first
+    /// `map_frame` -> `odom_frame` transform.
+    Map,
+    /// Odometry placed by `[base] initial_pose`, whatever `tf_topic` carries.
+    Odom,
+}
+
+/// The names settings files and `--ros-frame` use; the default first.
+impl Choice for RosFrame {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
+        (
+            RosFrame::Auto,
+            "auto",
+            "The map's once /tf carries map->odom, odometry placed by the initial pose until then",
+        ),
+        (
+            RosFrame::Map,
+            "map",
+            "The map's only: the robot waits for map->odom on /tf",
+        ),
+        (
+            RosFrame::Odom,
+            "odom",
+            "Odometry placed by the initial pose, whatever /tf carries",
+        ),
+    ];
+}
+
+impl std::str::FromStr for RosFrame {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        RosFrame::from_choice_name(s)
+            .ok_or_else(|| format!("`{s}` is not a frame: try `auto`, `map` or `odom`"))
+    }
+}
+
 /// Where a robot's ROS 2 topics are: the `[ros2]` table of `agent.toml`, shared by the `ros2`
 /// driver and `tb3-sim`. Every field has a default.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -101,6 +145,29 @@ pub struct GraphSettings {
     /// coordinates, and `[base] initial_pose` places the robot only until the first message.
     /// Default none (as is `""`): odometry placed by `initial_pose`.
     pub localisation_topic: Option<String>,
+    /// Goals from the robot's graph: `geometry_msgs/msg/PoseStamped` as RViz's "2D Goal Pose"
+    /// publishes it, in `map_frame` or `odom_frame`, relative to the namespace; the pose's
+    /// yaw is the heading to turn to on arrival. Default `goal_pose`; `""` for none.
+    pub goal_topic: String,
+    /// Cancels of the robot's goal from its graph: `std_msgs/msg/Empty`. Default
+    /// `goal_cancel`; `""` for none.
+    pub goal_cancel_topic: String,
+    /// The fleet's frame for this robot: `auto` (default), `map` or `odom` ([`RosFrame`]).
+    pub frame: RosFrame,
+    /// `tf2_msgs/msg/TFMessage` topics: `map_frame` -> `odom_frame` from `tf_topic`, the
+    /// LiDAR's mount (`base_frame` to the scan's frame) from `tf_static_topic`. Defaults
+    /// `/tf` and `/tf_static` (absolute, as tf2 uses them; `tf` for a namespaced tree).
+    pub tf_topic: String,
+    pub tf_static_topic: String,
+    /// Frame names, as the robot's tf tree has them. Defaults `map`, `odom` and
+    /// `base_footprint` (turtlebot3_node's odometry child frame).
+    pub map_frame: String,
+    pub odom_frame: String,
+    pub base_frame: String,
+    /// `diagnostic_msgs/msg/DiagnosticArray` once a second: the agent's gate, the planner it
+    /// follows, command age and latency, LiDAR and odometry. Default `/diagnostics`; `""` for
+    /// none.
+    pub diagnostics_topic: String,
 }
 
 impl Default for GraphSettings {
@@ -119,6 +186,15 @@ impl Default for GraphSettings {
             stamped_cmd_in: None,
             lidar_model: None,
             localisation_topic: None,
+            goal_topic: "goal_pose".into(),
+            goal_cancel_topic: "goal_cancel".into(),
+            frame: RosFrame::Auto,
+            tf_topic: "/tf".into(),
+            tf_static_topic: "/tf_static".into(),
+            map_frame: "map".into(),
+            odom_frame: "odom".into(),
+            base_frame: "base_footprint".into(),
+            diagnostics_topic: "/diagnostics".into(),
         }
     }
 }
@@ -165,6 +241,21 @@ impl GraphSettings {
         if let Some(topic) = self.localisation_topic() {
             let type_name = super::msgs::PoseWithCovarianceStamped::TYPE_NAME;
             self.key(topic, type_name, Direction::Publish)?;
+        }
+        let optional = [
+            (&self.goal_topic, super::viz::PoseStamped::TYPE_NAME),
+            (&self.goal_cancel_topic, super::msgs::Empty::TYPE_NAME),
+            (&self.tf_topic, super::viz::TfMessage::TYPE_NAME),
+            (&self.tf_static_topic, super::viz::TfMessage::TYPE_NAME),
+            (
+                &self.diagnostics_topic,
+                super::diagnostics::DiagnosticArray::TYPE_NAME,
+            ),
+        ];
+        for (topic, type_name) in optional {
+            if !topic.is_empty() {
+                self.key(topic, type_name, Direction::Publish)?;
+            }
         }
         Ok(())
     }

@@ -8,6 +8,7 @@ pub mod link;
 pub mod liveliness;
 pub mod localisation;
 pub mod tb3_sim;
+pub mod tf;
 
 // The codec and the messages live in `ros-msgs`, which the planner's recordings share.
-pub use ros_msgs::{cdr, msgs};
+pub use ros_msgs::{cdr, diagnostics, msgs, viz};

@@ -162,13 +162,24 @@ pub fn planar_pose(p: &msgs::Pose) -> Result<Pose2, PoseRefusal> {
             return Err(PoseRefusal::NotFinite(name));
         }
     }
+    check_rotation(q)?;
+    Ok(Pose2::new(p.position.x, p.position.y, yaw_rad(q)))
+}
+
+/// Refuses a quaternion far from unit length (its components finite): a bug upstream, not a
+/// rotation to normalise away.
+pub fn check_rotation(q: &msgs::Quaternion) -> Result<(), PoseRefusal> {
     let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
-    // A quaternion far from unit length is a bug upstream, not a rotation to normalise away.
-    if !(0.5..=1.5).contains(&norm) {
-        return Err(PoseRefusal::NotARotation(norm));
+    if (0.5..=1.5).contains(&norm) {
+        Ok(())
+    } else {
+        Err(PoseRefusal::NotARotation(norm))
     }
-    let yaw_rad = (2.0 * (q.w * q.z + q.x * q.y)).atan2(1.0 - 2.0 * (q.y * q.y + q.z * q.z));
-    Ok(Pose2::new(p.position.x, p.position.y, yaw_rad))
+}
+
+/// The yaw of a rotation, rad: about z, after which pitch and roll come.
+pub fn yaw_rad(q: &msgs::Quaternion) -> f64 {
+    (2.0 * (q.w * q.z + q.x * q.y)).atan2(1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 }
 
 /// The robot's odometry in the fleet's world frame: `world_from_odom` is where the robot's
