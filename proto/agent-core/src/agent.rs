@@ -83,6 +83,9 @@ pub trait Driver: Send {
     fn nominal(&self) -> Option<DriverNominal> {
         None
     }
+    /// Once a second, how the agent is doing, for a driver that reports the robot's health
+    /// where its users look (the ROS 2 driver's `/diagnostics`). Most drivers report nothing.
+    fn health(&mut self, _health: &AgentHealth, _now_ns: u64) {}
     /// The newest goal the driver's own side was given (the ROS 2 driver's `goal_pose`,
     /// already in the fleet's frame), or a cancel; `None` when it has had none. Asked at
     /// every loop turn: a new `count` is a new goal, which outranks every goal before it.
@@ -90,6 +93,28 @@ pub trait Driver: Send {
         None
     }
 }
+
+/// How the agent is doing ([`Driver::health`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct AgentHealth {
+    pub robot: RobotId,
+    pub mode: AgentMode,
+    /// A fresh command is in force: the robot moves on the planner's word. False: the robot
+    /// is held still (no command yet, or none fresh within the hold).
+    pub commanded: bool,
+    pub following: Option<proto::PlannerId>,
+    /// Since the last command applied, robot clock; `None` before the first.
+    pub command_age_ns: Option<u64>,
+    /// Scan to command over the last applied commands (up to [`HEALTH_LATENCIES`]), median.
+    pub latency_p50_ns: Option<u64>,
+    pub gate: GateStats,
+    pub scans_published: u64,
+    pub velocity: (f64, f64),
+    pub goal: Option<[f64; 2]>,
+}
+
+/// How many of the latest latencies [`AgentHealth::latency_p50_ns`] is over.
+pub const HEALTH_LATENCIES: usize = 50;
 
 /// A goal from the driver's own side ([`Driver::goal`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -335,6 +360,8 @@ pub struct AgentStats {
     pub last_stop_ns: Option<u64>,
     /// The velocity being driven.
     pub velocity: (f64, f64),
+    /// Robot clock of the last command applied.
+    pub last_applied_ns: Option<u64>,
     /// The planner whose commands the gate takes.
     pub following: Option<proto::PlannerId>,
     /// Scan published to its command received, robot clock, ns, for applied commands (the
@@ -371,7 +398,42 @@ pub struct AgentSummary {
     pub nominal_latency_p99_ms: f64,
 }
 
+/// How often the driver hears how the agent is doing, ns.
+const HEALTH_PERIOD_NS: u64 = 1_000_000_000;
+
 impl AgentStats {
+    /// How robot `robot` is doing at `now_ns` (robot clock), in `mode`, with a hold of
+    /// `hold_ns`.
+    pub fn health(
+        &self,
+        robot: &RobotId,
+        mode: AgentMode,
+        now_ns: u64,
+        hold_ns: u64,
+    ) -> AgentHealth {
+        let command_age_ns = self.last_applied_ns.map(|t| now_ns.saturating_sub(t));
+        let mut recent: Vec<u64> = self
+            .latencies_ns
+            .iter()
+            .rev()
+            .take(HEALTH_LATENCIES)
+            .copied()
+            .collect();
+        recent.sort_unstable();
+        AgentHealth {
+            robot: robot.clone(),
+            mode,
+            commanded: command_age_ns.is_some_and(|a| a <= hold_ns),
+            following: self.following.clone(),
+            command_age_ns,
+            latency_p50_ns: recent.get(recent.len() / 2).copied(),
+            gate: self.gate,
+            scans_published: self.scans_published,
+            velocity: self.velocity,
+            goal: self.goal,
+        }
+    }
+
     /// The exit summary of robot `robot`.
     pub fn summary(&self, robot: &RobotId) -> AgentSummary {
         let (p50, p99, max) = self.latency_p50_p99_max_ns();
@@ -673,7 +735,7 @@ pub async fn run_agent_observed(
     let (mut scan_seq, mut odom_seq) = (0u64, 0u64);
     let odom_period_ns = (1e9 / settings.odom_rate_hz) as u64;
     let goal_period_ns = (settings.goal_announce_s * 1e9) as u64;
-    let (mut next_odom_ns, mut next_goal_ns) = (0u64, 0u64);
+    let (mut next_odom_ns, mut next_goal_ns, mut next_health_ns) = (0u64, 0u64, 0u64);
     let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / settings.control_rate_hz));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     tokio::pin!(shutdown);
@@ -746,6 +808,9 @@ pub async fn run_agent_observed(
                 st.gate = gate.stats();
                 st.velocity = (v, omega);
                 st.following = gate.following().cloned();
+                if verdict == Some(Verdict::Applied) {
+                    st.last_applied_ns = Some(now_ns);
+                }
                 if let (Some(Verdict::Applied), Some(l)) = (verdict, latency_ns) {
                     keep_latest(&mut st.latencies_ns, l);
                     if let Some(l) = command.as_ref().and_then(|c| nominals.applied(c.scan_seq, now_ns)) {
@@ -902,6 +967,12 @@ pub async fn run_agent_observed(
             st.velocity = (v, omega);
             st.goal = held_goal.and_then(|g| g.target).map(|t| t.xy());
             st.nominal = nominals.stats();
+            if now_ns >= next_health_ns {
+                next_health_ns = now_ns + HEALTH_PERIOD_NS;
+                let health = st.health(&robot, settings.mode, now_ns, settings.hold_ns());
+                drop(st);
+                driver.health(&health, now_ns);
+            }
         }
     }
     let now_ns = clock.now_ns();

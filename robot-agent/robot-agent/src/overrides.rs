@@ -7,7 +7,7 @@
 use crate::agent::AgentMode;
 use crate::base::RobotModel;
 use crate::ros2::graph::Distro;
-use crate::ros2::link::{GraphSettings, Transport};
+use crate::ros2::link::{GraphSettings, RosFrame, Transport};
 use crate::settings::AgentFile;
 use anyhow::Result;
 use fleet_glue::env::{self, EnvError};
@@ -79,6 +79,7 @@ pub struct GraphOverrides {
     pub stamped_cmd_in: Option<bool>,
     /// `localisation_topic` (an empty string turns it off).
     pub localisation_topic: Option<String>,
+    pub frame: Option<RosFrame>,
 }
 
 impl GraphOverrides {
@@ -109,6 +110,9 @@ impl GraphOverrides {
         }
         if let Some(topic) = &self.localisation_topic {
             graph.localisation_topic = Some(topic.clone());
+        }
+        if let Some(frame) = self.frame {
+            graph.frame = frame;
         }
         graph
     }

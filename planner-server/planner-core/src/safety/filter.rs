@@ -118,7 +118,7 @@ pub fn arrival_command(
     ws: &mut ClearanceWorkspace,
 ) -> SafetyCommand {
     let error_rad = wrap_angle(theta_rad - state.theta_rad);
-    if !(error_rad.abs() > s.goal_heading_tolerance_rad) {
+    if error_rad.abs() <= s.goal_heading_tolerance_rad {
         let min_h = barrier_rows(state, scene, s, ws);
         return SafetyCommand::stopped(StepStatus::AtGoal, 0.0, 0.0, min_h, 0.0);
     }

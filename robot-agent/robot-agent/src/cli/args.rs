@@ -10,7 +10,7 @@ use proto::Pose2;
 use robot_agent::base::RobotModel;
 use robot_agent::overrides::{AgentOverrides, GraphOverrides};
 use robot_agent::ros2::graph::Distro;
-use robot_agent::ros2::link::Transport;
+use robot_agent::ros2::link::{RosFrame, Transport};
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 
@@ -136,6 +136,16 @@ pub struct RosArgs {
     /// [default: none; "" turns the file's off].
     #[arg(long, value_name = "TOPIC")]
     ros_localisation_topic: Option<String>,
+    /// The frame the fleet sees the robot in: `auto` (the map's once /tf carries map->odom,
+    /// odometry placed by the initial pose until then), `map` (the robot waits for map->odom)
+    /// or `odom` (odometry placed by the initial pose) [default: auto].
+    #[arg(
+        long,
+        value_name = "FRAME",
+        value_parser = choice::<RosFrame>(),
+        hide_possible_values = true
+    )]
+    ros_frame: Option<RosFrame>,
 }
 
 impl RosArgs {
@@ -156,6 +166,7 @@ impl RosArgs {
                 .as_deref()
                 .map(|t| t == "twist-stamped"),
             localisation_topic: self.ros_localisation_topic.clone(),
+            frame: self.ros_frame,
         }
     }
 }

@@ -480,6 +480,57 @@ impl RosNode {
     }
 }
 
+impl RosNode {
+    /// [`Self::subscribe`] for a topic whose publishers keep their past samples
+    /// (TRANSIENT_LOCAL, as `/tf_static`'s send theirs once): the live samples, and those
+    /// the publishers already running keep, fetched once from their caches. rmw_zenoh (from
+    /// 0.2.4) and zenoh-bridge-ros2dds (from 1.5.1) keep them in zenoh's advanced publisher
+    /// cache, which answers queries on `<key>/@adv/**` with samples on `<key>` itself (hence
+    /// `_anyke`), one per publisher (hence no consolidation). The fetch runs in the
+    /// background for at most `fetch_timeout`.
+    pub async fn subscribe_latched<M, F>(
+        &mut self,
+        topic: &str,
+        qos: Qos,
+        fetch_timeout: std::time::Duration,
+        on_sample: F,
+    ) -> Result<zenoh::pubsub::Subscriber<()>, Ros2Error>
+    where
+        M: CdrMessage + 'static,
+        F: Fn(Result<M, SampleError>) + Send + Sync + 'static,
+    {
+        let on_sample = std::sync::Arc::new(on_sample);
+        let live = on_sample.clone();
+        let subscriber = self.subscribe::<M, _>(topic, qos, move |m| live(m)).await?;
+        let key = self
+            .settings
+            .key(topic, M::TYPE_NAME, Direction::Subscribe)?;
+        let needs_attachment = self.settings.transport == Transport::RmwZenoh;
+        let selector = format!("{key}/@adv/**?_anyke");
+        let replies = self
+            .session
+            .get(selector.as_str())
+            .consolidation(zenoh::query::ConsolidationMode::None)
+            .timeout(fetch_timeout)
+            .await
+            .map_err(|e| Ros2Error::Zenoh {
+                what: "query",
+                key: selector.clone(),
+                reason: e.to_string(),
+            })?;
+        tokio::spawn(async move {
+            while let Ok(reply) = replies.recv_async().await {
+                if let Ok(sample) = reply.result() {
+                    let decoded = check_attachment(needs_attachment, sample)
+                        .and_then(|()| M::decode(&sample.payload().to_bytes()).map_err(Into::into));
+                    on_sample(decoded);
+                }
+            }
+        });
+        Ok(subscriber)
+    }
+}
+
 fn check_attachment(required: bool, sample: &zenoh::sample::Sample) -> Result<(), SampleError> {
     if !required {
         return Ok(());

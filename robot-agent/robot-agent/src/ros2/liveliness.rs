@@ -359,6 +359,18 @@ impl Qos {
         liveliness_lease_duration: RmwDuration::UNSPECIFIED,
     };
 
+    /// tf2's static broadcaster and listener (`StaticBroadcasterQoS`): reliable, transient
+    /// local, keep-last 1. robot_state_publisher sends `/tf_static` with it, once.
+    pub const STATIC_TF: Qos = Qos {
+        reliability: Reliability::Reliable,
+        durability: Durability::TransientLocal,
+        history: History::KeepLast(1),
+        deadline: RmwDuration::UNSPECIFIED,
+        lifespan: RmwDuration::UNSPECIFIED,
+        liveliness: Liveliness::Automatic,
+        liveliness_lease_duration: RmwDuration::UNSPECIFIED,
+    };
+
     /// rmw_zenoh's own default (`QoS::QoS`, qos.cpp), the baseline `qos_to_keyexpr` compares
     /// against: every field of it is written as an empty string.
     pub const RMW_ZENOH_DEFAULT: Qos = Qos {

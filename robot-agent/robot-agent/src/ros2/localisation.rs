@@ -50,6 +50,27 @@ pub enum LocalisationRefusal {
     FarFromOdometry { stamp_s: f64, gap_s: f64 },
 }
 
+/// The frame a goal is given in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GoalFrame {
+    Map,
+    Odom,
+}
+
+/// Why a goal from the robot's graph is not passed on.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GoalRefusal {
+    #[error("goal {0}")]
+    Pose(#[from] PoseRefusal),
+    #[error(
+        "goal in the map frame, but the robot is not localised in a map (no map->odom on /tf \
+         nor a localisation yet, or `frame = odom`): send it in the odometry frame"
+    )]
+    NotLocalised,
+    #[error("goal in frame `{0}`: only the map and odometry frames ([ros2] map_frame, odom_frame) are known")]
+    UnknownFrame(String),
+}
+
 /// What a localisation message did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Correction {
@@ -142,6 +163,34 @@ impl Localiser {
             map_from_odom,
             first,
         })
+    }
+
+    /// Applies a `map_frame` -> `odom_frame` transform read off `/tf` (AMCL and slam_toolbox
+    /// publish where the odometry frame sits in the map, rather than the robot's pose).
+    pub fn set_map_from_odom(&mut self, map_from_odom: Pose2) -> Correction {
+        let map_from_odom = Pose2::new(
+            map_from_odom.x_m,
+            map_from_odom.y_m,
+            wrap_angle(map_from_odom.theta_rad),
+        );
+        let first = self.map_from_odom.replace(map_from_odom).is_none();
+        Correction {
+            map_from_odom,
+            first,
+        }
+    }
+
+    /// A goal's pose given in the map or the odometry frame, in the fleet's frame: as it is
+    /// from the map once localised (the map is then the fleet's frame), and through where
+    /// the odometry frame sits from the odometry frame. A map goal before any localisation
+    /// is refused: where the map is, is not known.
+    pub fn goal_in_world(&self, frame: GoalFrame, pose: Pose2) -> Result<Pose2, GoalRefusal> {
+        let p = match frame {
+            GoalFrame::Map if self.is_localised() => pose,
+            GoalFrame::Map => return Err(GoalRefusal::NotLocalised),
+            GoalFrame::Odom => self.world_from_odom().compose(&pose),
+        };
+        Ok(Pose2::new(p.x_m, p.y_m, wrap_angle(p.theta_rad)))
     }
 
     /// The odometry at `stamp_ns`: interpolated between the frames around it, or the nearest
@@ -381,6 +430,43 @@ mod tests {
         assert!(
             (wrap_angle(c.map_from_odom.theta_rad + std::f64::consts::PI)).abs() < 1e-9,
             "{c:?}"
+        );
+    }
+
+    #[test]
+    fn goals_from_either_frame_land_in_the_fleets_frame() {
+        // Placed by the initial pose: an odometry goal goes through it, a map goal is refused.
+        let mut l = Localiser::new(Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2));
+        close(
+            &l.goal_in_world(GoalFrame::Odom, Pose2::new(0.5, 0.0, 0.0))
+                .expect("odom"),
+            &Pose2::new(1.0, 2.5, std::f64::consts::FRAC_PI_2),
+            "odometry goal by the initial pose",
+        );
+        assert_eq!(
+            l.goal_in_world(GoalFrame::Map, Pose2::new(3.0, 3.0, 0.0)),
+            Err(GoalRefusal::NotLocalised)
+        );
+        // Localised by /tf: the map is the frame; odometry goals go through map->odom.
+        let c = l.set_map_from_odom(Pose2::new(-1.0, 0.0, std::f64::consts::PI));
+        assert!(c.first && l.is_localised());
+        close(
+            &l.goal_in_world(GoalFrame::Map, Pose2::new(3.0, 3.0, 0.5))
+                .expect("map"),
+            &Pose2::new(3.0, 3.0, 0.5),
+            "map goal as it is",
+        );
+        close(
+            &l.goal_in_world(GoalFrame::Odom, Pose2::new(1.0, 0.0, 0.0))
+                .expect("odom"),
+            &Pose2::new(-2.0, 0.0, std::f64::consts::PI),
+            "odometry goal through map->odom",
+        );
+        // And odometry after it is placed by it.
+        close(
+            &l.odometry(S, Pose2::new(1.0, 0.0, 0.0)),
+            &Pose2::new(-2.0, 0.0, std::f64::consts::PI),
+            "odometry through map->odom",
         );
     }
 }

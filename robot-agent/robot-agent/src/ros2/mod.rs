@@ -4,6 +4,7 @@
 pub mod convert;
 pub mod driver;
 pub mod graph;
+pub mod health;
 pub mod link;
 pub mod liveliness;
 pub mod localisation;

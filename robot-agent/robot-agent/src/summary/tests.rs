@@ -42,6 +42,15 @@ fn ros2() -> Ros2Stats {
         cmd_vel_failed: 19,
         cmd_in_received: 20,
         cmd_in_undecodable: 21,
+        goals_received: 22,
+        goals_refused: 23,
+        cancels_received: 24,
+        tf_map_applied: 25,
+        tf_refused: 26,
+        tf_static_taken: 27,
+        mount_from_tf: None,
+        scans_without_map: 28,
+        diagnostics_published: 29,
         last_problem: None,
     }
 }
