@@ -72,19 +72,34 @@ fn planner_and_agent_binaries_drive_a_robot_to_its_goal_through_a_router() {
     agent_args.extend(zenoh_flags(&endpoint));
     let mut agent = spawn(&agent_bin(), &agent_args, &logs.join("agent.log"));
 
-    // An operator's goal, confirmed by the planner.
-    let mut goal_args: Vec<String> = ["goal", "tb3_0", "-1.2", "1.2", "--prefix", prefix]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+    // An operator's goal with a heading, confirmed by the planner and waited for: `goal
+    // --wait` returns 0 once the robot is there and turned.
+    let mut goal_args: Vec<String> = [
+        "goal",
+        "tb3_0",
+        "-1.2",
+        "1.2",
+        "--theta",
+        "1.0",
+        "--wait",
+        "--timeout",
+        "90",
+        "--prefix",
+        prefix,
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
     goal_args.extend(zenoh_flags(&endpoint));
     let goal = run(&planner_bin(), &goal_args);
+    let said = String::from_utf8_lossy(&goal.stdout);
     assert!(
         goal.status.success(),
-        "goal: {}",
+        "goal: {said} {}",
         String::from_utf8_lossy(&goal.stderr)
     );
-    assert!(String::from_utf8_lossy(&goal.stdout).contains("goal (-1.2, 1.2) set"));
+    assert!(said.contains("goal (-1.2, 1.2, 1.000 rad) set"), "{said}");
+    assert!(said.contains("tb3_0: reached, at ("), "{said}");
 
     let start = Instant::now();
     let reached = loop {
@@ -111,6 +126,11 @@ fn planner_and_agent_binaries_drive_a_robot_to_its_goal_through_a_router() {
     let pose = &reached["pose"];
     let d = (pose["x_m"].as_f64().expect("x") + 1.2).hypot(pose["y_m"].as_f64().expect("y") - 1.2);
     assert!(d < 0.1, "pose {pose} is {d} m from the goal");
+    let theta = pose["theta_rad"].as_f64().expect("theta");
+    assert!(
+        proto::wrap_angle(theta - 1.0).abs() < 0.15,
+        "pose {pose}: not turned to 1.0 rad"
+    );
 
     // The planner dies without a word; the agent stops the robot and keeps running.
     planner.0.kill().expect("SIGKILL");

@@ -4,7 +4,8 @@
 A planner (`planner-server serve`) and a simulated robot (`robot-agent run --driver sim
 --world paper`) run as zenoh clients of this script's peer session; it records every frame
 on the fleet's keys for a while (scans, odometry, commands, goals, telemetry), sets a goal as
-an operator would, queries the planner's status, and keeps a few of each kind.
+an operator would (with a heading, then a cancel, which the planner answers with a goal
+event), queries the planner's status, and keeps a few of each kind.
 
 Run it after a wire version bump (the fuzz test then says "a seed refused"):
 
@@ -26,7 +27,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 # The wire version the frames are written in (proto::msg::PROTOCOL_VERSION), for the nominal
 # commands this script sends itself.
-PROTOCOL_VERSION = 10
+PROTOCOL_VERSION = 11
 
 
 def varint(n):
@@ -78,7 +79,7 @@ def main():
     statuses = []
     try:
         start = time.time()
-        goal_set = False
+        goal_set = cancelled = False
         seq = 0
         while time.time() - start < args.seconds:
             # A teleop's nominal for the filter-mode robot, ten times a second for 2 s.
@@ -87,8 +88,11 @@ def main():
                 session.put("capture/tb3_1/nominal", nominal_frame("tb3_1", seq, 0.12, 0.3 * ((seq // 20) % 3 - 1)))
                 time.sleep(0.1)
             if not goal_set and time.time() - start > args.seconds / 3:
-                subprocess.run([os.path.join(args.bin, "planner-server"), "goal", "tb3_0", "0.5", "1.0", *flags], check=True, stdout=subprocess.DEVNULL)
+                subprocess.run([os.path.join(args.bin, "planner-server"), "goal", "tb3_0", "0.5", "1.0", "--theta", "1.2", *flags], check=True, stdout=subprocess.DEVNULL)
                 goal_set = True
+            if not cancelled and time.time() - start > 2 * args.seconds / 3:
+                subprocess.run([os.path.join(args.bin, "planner-server"), "goal", "tb3_0", "--cancel", *flags], check=True, stdout=subprocess.DEVNULL)
+                cancelled = True
             for reply in session.get("capture/planner/*/status", timeout=2.0):
                 if reply.ok is not None:
                     statuses.append(bytes(reply.ok.payload.to_bytes()))
@@ -114,7 +118,7 @@ def main():
             with open(os.path.join(args.out, f"{kind}-{j}.bin"), "wb") as f:
                 f.write(items[k])
         print(f"{kind}: {n} captured, {len(picks)} kept", file=sys.stderr)
-    missing = {"scan", "odom", "cmd", "goal", "telemetry", "status", "filter-scan", "filter-cmd", "filter-nominal"} - {k for k, v in frames.items() if v}
+    missing = {"scan", "odom", "cmd", "goal", "goal_event", "telemetry", "status", "filter-scan", "filter-cmd", "filter-nominal"} - {k for k, v in frames.items() if v}
     if missing:
         sys.exit(f"no {', '.join(sorted(missing))} frames captured: did the planner drive the robot?")
 

@@ -10,8 +10,9 @@
 use super::mutate::Grammar;
 use super::{Target, Verdict};
 use ros_msgs::cdr::CdrMessage;
-use ros_msgs::msgs::{LaserScan, Odometry, PoseWithCovarianceStamped, Twist, TwistStamped};
-use ros_msgs::viz::{MarkerArray, Path as PathMsg, TfMessage};
+use ros_msgs::diagnostics::DiagnosticArray;
+use ros_msgs::msgs::{Empty, LaserScan, Odometry, PoseWithCovarianceStamped, Twist, TwistStamped};
+use ros_msgs::viz::{MarkerArray, Path as PathMsg, PoseStamped, TfMessage};
 use std::path::Path;
 use tb3_hw::lidar::{LidarModel, SerialLidar};
 
@@ -107,7 +108,32 @@ pub fn all() -> Vec<Target> {
             cdr::<MarkerArray>,
         ),
         Target::binary("cdr Path", recorded("tb3_0_plan"), cdr::<PathMsg>),
-        Target::binary("cdr TFMessage", recorded("tf-"), cdr::<TfMessage>),
+        Target::binary(
+            "cdr TFMessage",
+            with(
+                vec![golden("tf_map_odom"), golden("tf_static_tb3")],
+                recorded("tf-"),
+            ),
+            cdr::<TfMessage>,
+        ),
+        // What the agent reads off a ROS user's graph: RViz's goals and cancels.
+        Target::binary(
+            "cdr PoseStamped",
+            vec![
+                golden("pose_stamped_rviz_goal"),
+                golden("pose_stamped_odom_namespaced"),
+            ],
+            cdr::<PoseStamped>,
+        ),
+        Target::binary("cdr Empty", vec![golden("empty")], cdr::<Empty>),
+        Target::binary(
+            "cdr DiagnosticArray",
+            vec![
+                golden("diagnostic_array_agent"),
+                golden("diagnostic_array_empty"),
+            ],
+            cdr::<DiagnosticArray>,
+        ),
         Target::binary("rmw_zenoh attachment", attachments(), attachment),
         Target::binary("DYNAMIXEL status stream", dxl_streams(), dxl_stream),
         Target::binary("LDS-01 stream", lidar_streams(LidarModel::Lds01), |b| {

@@ -300,3 +300,116 @@ impl GoalWatch {
         }
     }
 }
+
+#[cfg(test)]
+mod goal_wait_tests {
+    use super::*;
+    use proto::msg::{Goal, GoalTarget};
+    use proto::{PlannerId, Pose2, RobotId};
+
+    fn robot() -> RobotId {
+        RobotId::new("tb3_0").expect("id")
+    }
+
+    fn goal(target: Option<GoalTarget>) -> Goal {
+        Goal {
+            robot: robot(),
+            seq: 5,
+            target,
+        }
+    }
+
+    fn status(goal: Option<[f64; 2]>, theta: Option<f64>, at_goal: bool, stuck: bool) -> Status {
+        Status {
+            planner: PlannerId::new("p1").expect("id"),
+            robots: vec![RobotStatus {
+                robot: robot(),
+                scan_age_ns: 0,
+                solve_median_ns: 0,
+                solve_p99_ns: 0,
+                deadline_misses: 0,
+                fallbacks: 0,
+                rejected: 0,
+                scans_received: 0,
+                commands_sent: 0,
+                scans_skipped: 0,
+                scans_shed: 0,
+                qp_infeasible: 0,
+                sensor_faults: 0,
+                last_sensor_fault: None,
+                goal,
+                goal_theta_rad: theta,
+                goal_seq: 5,
+                at_goal,
+                stuck,
+                recoveries: 0,
+                pose: Some(Pose2::new(1.0, 2.0, 0.5)),
+                base: None,
+                planning: true,
+                filtered: 0,
+                filter_changed: 0,
+                last_filter: None,
+            }],
+            rejected_unattributed: 0,
+        }
+    }
+
+    #[test]
+    fn the_planners_status_ends_a_wait_by_what_it_holds() {
+        let t = GoalTarget {
+            theta_rad: Some(0.5),
+            ..GoalTarget::at(1.0, 2.0)
+        };
+        let g = goal(Some(t));
+        let under_way = [status(Some([1.0, 2.0]), Some(0.5), false, false)];
+        assert_eq!(judge_status(&under_way, &g), None);
+        let there = [status(Some([1.0, 2.0]), Some(0.5), true, false)];
+        assert_eq!(
+            judge_status(&there, &g),
+            Some(GoalOutcome::Reached(Some(Pose2::new(1.0, 2.0, 0.5))))
+        );
+        let stuck = [status(Some([1.0, 2.0]), Some(0.5), false, true)];
+        assert_eq!(judge_status(&stuck, &g), Some(GoalOutcome::Stuck));
+        // The point without the heading is another goal.
+        let other = [status(Some([1.0, 2.0]), None, true, false)];
+        assert_eq!(judge_status(&other, &g), Some(GoalOutcome::Superseded));
+        let cancelled = [status(None, None, false, false)];
+        assert_eq!(judge_status(&cancelled, &g), Some(GoalOutcome::Cancelled));
+        // Only the planner that plans the robot counts.
+        let mut elsewhere = there.clone();
+        elsewhere[0].robots[0].planning = false;
+        assert_eq!(judge_status(&elsewhere, &g), None);
+    }
+
+    #[test]
+    fn events_end_a_wait_only_for_their_goal_but_any_cancel_does() {
+        let t = GoalTarget::at(1.0, 2.0);
+        let g = goal(Some(t));
+        let event = |target, kind| GoalEvent {
+            robot: robot(),
+            planner: PlannerId::new("p1").expect("id"),
+            seq: 5,
+            target,
+            kind,
+            pose: Pose2::new(1.0, 2.0, 0.0),
+        };
+        assert!(matches!(
+            judge_event(&event(Some(t), GoalEventKind::Reached), &g),
+            Some(GoalOutcome::Reached(Some(_)))
+        ));
+        let earlier = Some(GoalTarget::at(0.0, 0.0));
+        assert_eq!(
+            judge_event(&event(earlier, GoalEventKind::Reached), &g),
+            None
+        );
+        assert_eq!(
+            judge_event(&event(Some(t), GoalEventKind::Stuck), &g),
+            Some(GoalOutcome::Stuck)
+        );
+        assert_eq!(
+            judge_event(&event(None, GoalEventKind::Cancelled), &g),
+            Some(GoalOutcome::Cancelled)
+        );
+        assert_eq!(GoalOutcome::TimedOut.exit_code(), 5);
+    }
+}
