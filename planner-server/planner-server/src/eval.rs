@@ -5,13 +5,16 @@ use crate::figures::RobotPath;
 use crate::record::PlanRecorder;
 use crate::report::median_p99_us;
 use crate::sim::RecordedRunError;
-use crate::sim::{self, RobotRun, SimConfig};
+use crate::sim::{self, NominalSource, RobotRun, SimConfig};
 use fleet_record::RecordOptions;
 use fleet_sim::geometry::Footprint;
 use fleet_sim::world::{LidarSettings, ObstacleSpec, RobotSpec, World, WorldError, WorldParts};
 use planner_core::perception::{ModelKind, PerceptionSettings};
 use planner_core::safety::{Controller, SafetySettings};
+use proto::choice::Choice;
 use proto::clock::Clock;
+use proto::msg::FilterReport;
+use proto::stats::quantile_sorted;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -206,6 +209,93 @@ pub struct ModelEval {
     /// runs.
     pub stuck: usize,
     pub recoveries: usize,
+    /// What the safety filter did to the nominals, in filter mode (`--nominal`); absent in
+    /// goal mode.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub filter: Option<FilterEval>,
+}
+
+/// What the safety filter did to the nominal commands of some runs (filter mode).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FilterEval {
+    pub runs: usize,
+    /// Runs that reached their goal, contact or not.
+    pub reached: usize,
+    /// Runs that touched an obstacle or another robot (the simulator's exact geometry).
+    pub contacts: usize,
+    /// Plan steps that filtered a nominal.
+    pub steps: usize,
+    /// Steps whose command is not the nominal: by more than 1e-6 m/s in `v` or 1e-6 rad/s in
+    /// `omega` ([`FilterReport::changed`], what the live server counts as `filter_changed`).
+    pub changed: usize,
+    /// `changed` over `steps` (0 without steps).
+    pub changed_share: f64,
+    /// `|v - v_nominal|` over the changed steps, m/s.
+    pub dv_mps: Spread,
+    /// `|omega - omega_nominal|` over the changed steps, rad/s.
+    pub domega_radps: Spread,
+}
+
+/// Median, 95th percentile (nearest rank, [`quantile_sorted`]) and largest of some values;
+/// zeros when there are none.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Spread {
+    pub median: f64,
+    pub p95: f64,
+    pub max: f64,
+}
+
+impl Spread {
+    fn of(mut values: Vec<f64>) -> Self {
+        values.sort_by(f64::total_cmp);
+        Self {
+            median: quantile_sorted(&values, 0.5),
+            p95: quantile_sorted(&values, 0.95),
+            max: values.last().copied().unwrap_or(0.0),
+        }
+    }
+}
+
+/// The filter's figures over `runs`: every step of their traces that filtered a nominal
+/// (filter mode's; goal mode's steps have none and count for nothing).
+pub fn filter_eval<'a>(runs: impl IntoIterator<Item = &'a RobotRun>) -> FilterEval {
+    let (mut count, mut reached, mut contacts, mut steps) = (0, 0, 0, 0);
+    let (mut dv, mut domega) = (Vec::new(), Vec::new());
+    for run in runs {
+        count += 1;
+        reached += usize::from(run.summary.reached);
+        contacts += usize::from(run.summary.collided);
+        for row in &run.trace {
+            // A step planned on a nominal: the row's velocity is the command it answered.
+            if row.nominal_v.is_nan() || row.status == "no-command" {
+                continue;
+            }
+            steps += 1;
+            let report = FilterReport {
+                nominal: [row.nominal_v, row.nominal_omega],
+                command: [row.v, row.omega],
+            };
+            if report.changed() {
+                dv.push((row.v - row.nominal_v).abs());
+                domega.push((row.omega - row.nominal_omega).abs());
+            }
+        }
+    }
+    let changed = dv.len();
+    FilterEval {
+        runs: count,
+        reached,
+        contacts,
+        steps,
+        changed,
+        changed_share: if steps == 0 {
+            0.0
+        } else {
+            changed as f64 / steps as f64
+        },
+        dv_mps: Spread::of(dv),
+        domega_radps: Spread::of(domega),
+    }
 }
 
 /// One world's outcome under each configuration.
@@ -225,12 +315,17 @@ pub struct EvalReport {
     pub suite: String,
     /// The real effects every run had (`ideal`, `lds01`, ...).
     pub profile: String,
+    /// What the planners were handed: `none` (goal mode) or `teleop` (filter mode).
+    pub nominal: String,
     pub scenes: usize,
     pub seed: u64,
     /// Runs every configuration succeeded in.
     pub common_successes: usize,
     pub models: Vec<ModelEval>,
     pub per_world: Vec<WorldOutcome>,
+    /// In filter mode, the filter's figures over every configuration's runs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub filter: Option<FilterEval>,
     /// Every run that did not reach its goal without contact, for the thumbnails `eval`
     /// draws ([`crate::figures::failure_svg`]); not in eval.json.
     #[serde(skip)]
@@ -318,6 +413,7 @@ pub fn evaluate(
         progress(w + 1, &outcome);
         per_world.push(outcome);
     }
+    let filtering = base.nominal != NominalSource::None;
     let total = runs.first().map_or(0, Vec::len);
     let common: Vec<usize> = (0..total)
         .filter(|&k| runs.iter().all(|rs| ok(&rs[k])))
@@ -371,27 +467,34 @@ pub fn evaluate(
                 plan_median_us: median_p99_us(&plan_ns).0,
                 stuck: rs.iter().filter(|r| r.summary.stuck).count(),
                 recoveries: rs.iter().map(|r| r.summary.recoveries).sum(),
+                filter: filtering.then(|| filter_eval(rs)),
             }
         })
         .collect();
     Ok(EvalReport {
         suite: suite.to_string(),
         profile: base.profile.name.to_string(),
+        nominal: base.nominal.choice_name().to_string(),
         scenes: worlds.len(),
         seed: base.seed,
         common_successes: common.len(),
         models,
         per_world,
+        filter: filtering.then(|| filter_eval(runs.iter().flatten())),
         failures,
     })
 }
 
-/// The report as Markdown: the per-configuration table, then (for a suite of named worlds)
-/// each world's successes per configuration.
+/// The report as Markdown: the per-configuration table, in filter mode the filter's table,
+/// then (for a suite of named worlds) each world's successes per configuration.
 pub fn eval_table(r: &EvalReport) -> String {
     let runs = r.models.first().map_or(0, |m| m.worlds);
+    let mode = match r.filter {
+        Some(_) => format!(", nominal `{}` (filter mode)", r.nominal),
+        None => String::new(),
+    };
     let mut out = format!(
-        "Suite `{}`, profile `{}`: {} worlds, {} robot runs, seed {}; {} runs solved by every configuration; mean path and time over each configuration's own successes.\n\n\
+        "Suite `{}`, profile `{}`{mode}: {} worlds, {} robot runs, seed {}; {} runs solved by every configuration; mean path and time over each configuration's own successes.\n\n\
          | model / controller | success | contacts | mean path (m) | mean time (s) | min clearance (m) | QP infeasible (% of steps) | fallbacks (% of steps) | sensor faults (% of steps) | plan median (us) | stuck | recoveries |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|\n",
         r.suite, r.profile, r.scenes, runs, r.seed, r.common_successes
@@ -416,6 +519,9 @@ pub fn eval_table(r: &EvalReport) -> String {
             m.recoveries
         );
     }
+    if let Some(all) = &r.filter {
+        out.push_str(&filter_table(r, all));
+    }
     if r.suite != "random" {
         let _ = write!(
             out,
@@ -436,6 +542,40 @@ pub fn eval_table(r: &EvalReport) -> String {
             }
             out.push('\n');
         }
+    }
+    out
+}
+
+/// Filter mode's table: per configuration and over all of them, the runs, how many reached
+/// their goal and touched something, and what the filter did to the nominals.
+fn filter_table(r: &EvalReport, all: &FilterEval) -> String {
+    let mut out = String::from(
+        "\nWhat the safety filter did to the nominal of each plan step: changed when the command differs by more than 1e-6 m/s or 1e-6 rad/s; |dv| and |domega| over the changed steps.\n\n\
+         | model / controller | runs | reached | contacts | plan steps | changed (% of steps) | abs dv median / p95 / max (m/s) | abs domega median / p95 / max (rad/s) |\n\
+         |---|---|---|---|---|---|---|---|\n",
+    );
+    let rows = r
+        .models
+        .iter()
+        .filter_map(|m| Some((m.model.as_str(), m.filter.as_ref()?)))
+        .chain([("all", all)]);
+    for (name, f) in rows {
+        let _ = writeln!(
+            out,
+            "| {name} | {} | {} | {} | {} | {} ({:.1}%) | {:.4} / {:.4} / {:.4} | {:.3} / {:.3} / {:.3} |",
+            f.runs,
+            f.reached,
+            f.contacts,
+            f.steps,
+            f.changed,
+            100.0 * f.changed_share,
+            f.dv_mps.median,
+            f.dv_mps.p95,
+            f.dv_mps.max,
+            f.domega_radps.median,
+            f.domega_radps.p95,
+            f.domega_radps.max,
+        );
     }
     out
 }
@@ -530,6 +670,61 @@ mod tests {
             );
             assert!(configs.iter().any(|c| c.name == f.config));
         }
+    }
+
+    #[test]
+    fn filter_mode_reports_what_the_filter_did_per_configuration_and_over_all() {
+        let configs = [
+            EvalConfig::new(ModelKind::EllipseMvee, Controller::Clearance),
+            EvalConfig::new(ModelKind::CircleMin, Controller::Clearance),
+        ];
+        let worlds = random_suite(2, 3, &WorldParams::default());
+        let base = SimConfig {
+            max_time_s: 20.0,
+            nominal: NominalSource::Teleop,
+            ..SimConfig::default()
+        };
+        let r = evaluate(
+            "random",
+            &worlds,
+            &configs,
+            &base,
+            &NoClock,
+            None,
+            &mut |_, _| {},
+        )
+        .expect("valid settings");
+        assert_eq!(r.nominal, "teleop");
+        let all = r.filter.as_ref().expect("filter mode");
+        let mut steps = 0;
+        for m in &r.models {
+            let f = m.filter.as_ref().expect("filter mode");
+            assert_eq!((f.runs, f.contacts), (m.worlds, m.contacts));
+            assert!(f.reached >= m.successes && f.changed <= f.steps && f.steps > 0);
+            assert!(f.dv_mps.median <= f.dv_mps.p95 && f.dv_mps.p95 <= f.dv_mps.max);
+            steps += f.steps;
+        }
+        assert_eq!((all.runs, all.steps), (4, steps));
+        let table = eval_table(&r);
+        assert!(table.contains("nominal `teleop` (filter mode)"), "{table}");
+        assert!(table.contains("| all | 4 |"), "{table}");
+        // Goal mode says nothing of a filter, in the table or the JSON.
+        let goal = evaluate(
+            "random",
+            &worlds[..1],
+            &configs[..1],
+            &SimConfig {
+                nominal: NominalSource::None,
+                ..base
+            },
+            &NoClock,
+            None,
+            &mut |_, _| {},
+        )
+        .expect("valid settings");
+        assert!(goal.filter.is_none() && goal.models[0].filter.is_none());
+        let json = serde_json::to_string(&goal).expect("serialises");
+        assert!(!json.contains("\"filter\"") && !eval_table(&goal).contains("plan steps"));
     }
 
     #[test]

@@ -1325,6 +1325,8 @@ mod tests {
             odom_x: x,
             odom_y: 0.0,
             odom_theta: 0.0,
+            nominal_v: f64::NAN,
+            nominal_omega: f64::NAN,
         }
     }
 

@@ -18,7 +18,9 @@
 //!   shared simulated world; deadlines, holds and the watchdog are live.
 
 use crate::server::{query_status, serve, PlanInputs, PlanObserver, ServerError, ServerSettings};
-use crate::sim::{perception_for, safety_for, DueScan, Lockstep, RobotRun, SimConfig};
+use crate::sim::{
+    perception_for, safety_for, DueScan, Lockstep, NominalSource, RobotRun, SimConfig,
+};
 use agent_core::agent::{
     publish, run_agent, AgentError, AgentSettings, AgentStats, Driver, RobotLink, SimDriver,
 };
@@ -323,7 +325,12 @@ impl LockstepLink {
             stamp_ns: now_ns,
             scan: due.scan.clone(),
             lidar_fault: None,
-            nominal: None,
+            // In filter mode the scan carries the robot's nominal, as an agent's does.
+            nominal: due.nominal.map(|n| msg::Nominal {
+                v_mps: n.v_mps,
+                omega_radps: n.omega_radps,
+                age_ns: 0,
+            }),
         });
         publish(&self.link.scan, &scan).await;
     }
@@ -359,6 +366,11 @@ pub async fn run_over_zenoh(
     opts: &NetSimOptions,
 ) -> Result<Vec<RobotRun>, NetSimError> {
     // The world with the profile's LiDAR, for the planner and the simulator alike.
+    if opts.realtime && config.nominal != NominalSource::None {
+        return Err(NetSimError::Setup(
+            "filter mode (a teleop nominal) runs in lockstep only".into(),
+        ));
+    }
     let world = &config.profile.world(world.clone());
     let mut server = opts.server.clone();
     server.perception = perception_for(world, config);
@@ -784,6 +796,7 @@ async fn realtime(
                     &p.pose,
                     &p.pose,
                     Some(&p.step),
+                    None,
                     v,
                     p.clearance_m,
                 );

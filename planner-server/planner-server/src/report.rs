@@ -8,15 +8,16 @@ use serde::Serialize;
 use std::fmt::Write;
 
 /// `<robot>.csv`: the columns of DESIGN section 6 (`x, y, theta` the true pose), then the
-/// diagnostics, then the pose the robot believed (its odometry, which the planner was given).
+/// diagnostics, then the pose the robot believed (its odometry, which the planner was given),
+/// then the nominal command the step filtered (filter mode; NaN in goal mode).
 pub fn trace_csv(trace: &[TraceRow]) -> String {
     let mut out = String::from(
-        "t,x,y,theta,v,omega,omega_ref,min_h,clf_v,status,fallback,clusters,clearance_m,odom_x,odom_y,odom_theta\n",
+        "t,x,y,theta,v,omega,omega_ref,min_h,clf_v,status,fallback,clusters,clearance_m,odom_x,odom_y,odom_theta,nominal_v,nominal_omega\n",
     );
     for r in trace {
         let _ = writeln!(
             out,
-            "{:.3},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{:.6},{:.6},{:.6},{:.6}",
+            "{:.3},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
             r.t,
             r.x,
             r.y,
@@ -32,7 +33,9 @@ pub fn trace_csv(trace: &[TraceRow]) -> String {
             r.clearance_m,
             r.odom_x,
             r.odom_y,
-            r.odom_theta
+            r.odom_theta,
+            r.nominal_v,
+            r.nominal_omega
         );
     }
     out

@@ -5,6 +5,7 @@
 //! produces is a function of the world, the settings and the seed.
 
 use crate::record::{PlanRecorder, StepRecord};
+use crate::teleop;
 use fleet_sim::geometry::Footprint;
 use fleet_sim::profile::{Profile, ProfileName};
 use fleet_sim::sim::Simulator;
@@ -14,8 +15,9 @@ use planner_core::footprint::FootprintSpec;
 use planner_core::perception::{ObstacleModel, PerceptionSettings};
 use planner_core::planner::{status_name, PlanError, PlanStep, RobotPlanner};
 use planner_core::safety::{
-    Neighbour, Odometry, Reference, SafetySettings, StepStatus, TimingSettings,
+    Neighbour, Nominal, Odometry, Reference, SafetySettings, StepStatus, TimingSettings,
 };
+use proto::choice::Choice;
 use proto::{LaserScan, Pose2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -37,6 +39,38 @@ pub struct SimConfig {
     pub max_time_s: f64,
     /// The real robot's timing and sensors the run has ([`Profile`]). Default: ideal.
     pub profile: Profile,
+    /// What each robot's planner is handed: its goal, or a nominal command to filter.
+    /// Default: the goal ([`NominalSource::None`]).
+    pub nominal: NominalSource,
+}
+
+/// Where a simulated robot's reference comes from (`eval --nominal`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum NominalSource {
+    /// None: goal mode, the planner drives each robot to its goal and says when it is there.
+    #[default]
+    None,
+    /// Filter mode: each step's reference is [`teleop::teleop_nominal`], a joystick pointing
+    /// the robot at its goal blind to obstacles, from the robot's true pose (a person sees the
+    /// robot, not its odometry), and the planner filters it (`plan_toward` with
+    /// [`Reference::Nominal`], `[safety.filter]`), as the live server filters a robot's
+    /// nominal. The robot has reached its goal when the teleop lets go ([`teleop::arrived`]).
+    Teleop,
+}
+
+impl Choice for NominalSource {
+    const CHOICES: &'static [(Self, &'static str, &'static str)] = &[
+        (
+            Self::None,
+            "none",
+            "goal mode: the planner drives each robot to its goal",
+        ),
+        (
+            Self::Teleop,
+            "teleop",
+            "filter mode: a joystick-like nominal aimed at the goal, blind to obstacles, through the safety filter",
+        ),
+    ];
 }
 
 impl Default for SimConfig {
@@ -49,6 +83,7 @@ impl Default for SimConfig {
             physics_dt_s: 0.01,
             max_time_s: 60.0,
             profile: Profile::ideal(),
+            nominal: NominalSource::None,
         }
     }
 }
@@ -157,6 +192,9 @@ pub struct TraceRow {
     pub odom_x: f64,
     pub odom_y: f64,
     pub odom_theta: f64,
+    /// The nominal command the step filtered (filter mode); NaN in goal mode.
+    pub nominal_v: f64,
+    pub nominal_omega: f64,
 }
 
 /// One robot's line of `summary.json`.
@@ -237,14 +275,17 @@ impl RobotRun {
     }
 
     /// Records one planning instant: at time `t` (s) the robot was at `pose` and drove
-    /// `velocity` from then on; `step` is the plan behind it, `None` if none arrived.
-    /// `pose` is the true pose, `odom` the one the planner was given.
+    /// `velocity` from then on; `step` is the plan behind it, `None` if none arrived, and
+    /// `nominal` the command it filtered, in filter mode. `pose` is the true pose, `odom` the
+    /// one the planner was given.
+    #[allow(clippy::too_many_arguments)]
     pub fn push_step(
         &mut self,
         t: f64,
         pose: &Pose2,
         odom: &Pose2,
         step: Option<&PlanStep>,
+        nominal: Option<Nominal>,
         velocity: (f64, f64),
         clearance_m: f64,
     ) {
@@ -268,6 +309,8 @@ impl RobotRun {
             odom_x: odom.x_m,
             odom_y: odom.y_m,
             odom_theta: odom.theta_rad,
+            nominal_v: nominal.map_or(f64::NAN, |n| n.v_mps),
+            nominal_omega: nominal.map_or(f64::NAN, |n| n.omega_radps),
         };
         let Some(step) = step else {
             run.summary.deadline_misses += 1;
@@ -334,6 +377,8 @@ pub struct Lockstep {
     applied_at_s: Vec<f64>,
     /// Draws the answers' delays and losses (the profile's), apart from the LiDAR's noise.
     delay_rng: ChaCha8Rng,
+    /// In filter mode, the settings the teleop drives by ([`NominalSource::Teleop`]).
+    teleop: Option<SafetySettings>,
 }
 
 /// A scan due for planning: robot index, the pose and velocity the planner is given (the
@@ -346,6 +391,8 @@ pub struct DueScan {
     pub velocity: (f64, f64),
     pub true_pose: Pose2,
     pub scan: LaserScan,
+    /// The robot's nominal command, in filter mode ([`NominalSource::Teleop`]).
+    pub nominal: Option<Nominal>,
 }
 
 impl DueScan {
@@ -357,6 +404,12 @@ impl DueScan {
             omega_radps: self.velocity.1,
             stamp_ns,
         }
+    }
+
+    /// What the planner plans towards: the nominal in filter mode, else `goal`.
+    pub fn reference(&self, goal: [f64; 2]) -> Reference {
+        self.nominal
+            .map_or(Reference::Goal(goal), Reference::Nominal)
     }
 }
 
@@ -379,6 +432,7 @@ impl Lockstep {
             .max(1.0) as usize;
         let ticks_left = (config.max_time_s * world.lidar.rate_hz).ceil() as usize;
         let robots = runs.len();
+        let teleop = (config.nominal == NominalSource::Teleop).then(|| safety_for(world, config));
         Self {
             sim,
             runs,
@@ -387,11 +441,15 @@ impl Lockstep {
             pending: vec![None; robots],
             applied_at_s: vec![0.0; robots],
             delay_rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0xde1a_7ed0_c0de_0001),
+            teleop,
         }
     }
 
     /// The scans of this tick, one per robot still under way (robots that are done are
-    /// stopped). Empty when the run is over.
+    /// stopped), each with its nominal in filter mode. Empty when the run is over.
+    ///
+    /// In filter mode a robot the teleop has brought to its goal ([`teleop::arrived`], at its
+    /// true pose) has reached it now, and is stopped.
     pub fn due(&mut self) -> Vec<DueScan> {
         if self.ticks_left == 0 {
             return Vec::new();
@@ -406,6 +464,18 @@ impl Lockstep {
             }
             let r = &self.sim.robots[i];
             let (pose, true_pose) = (r.odom, r.pose);
+            let goal = self.sim.world.robots[i].goal;
+            let nominal = match &self.teleop {
+                Some(s) if teleop::arrived(&true_pose, goal, s) => {
+                    let t = self.sim.time_s;
+                    let done = &mut self.runs[i].summary;
+                    (done.reached, done.time_s) = (true, t);
+                    self.sim.set_command(i, 0.0, 0.0);
+                    continue;
+                }
+                Some(s) => Some(teleop::teleop_nominal(&true_pose, goal, s)),
+                None => None,
+            };
             let velocity = self.sim.odometry_velocity(i);
             let scan = self.sim.scan(i);
             due.push(DueScan {
@@ -414,6 +484,7 @@ impl Lockstep {
                 velocity,
                 true_pose,
                 scan,
+                nominal,
             });
         }
         due
@@ -443,6 +514,7 @@ impl Lockstep {
             &due.true_pose,
             &due.pose,
             step,
+            due.nominal,
             (v_mps, omega_radps),
             clearance_m,
         );
@@ -564,14 +636,17 @@ pub fn run_recorded(
             let goal = world.robots[d.robot].goal;
             let stamp_ns = (lockstep.sim.time_s * 1e9).round() as u64;
             let odom = d.odometry(stamp_ns);
-            let step = planners[d.robot].plan(&d.scan, &odom, goal, neighbours, stamp_ns, clock);
+            // The reference the live server would plan towards: the goal, or the nominal.
+            let reference = d.reference(goal);
+            let step = planners[d.robot]
+                .plan_toward(&d.scan, &odom, reference, neighbours, stamp_ns, clock);
             if let Some(recorder) = recorder.as_deref_mut() {
                 let record = StepRecord {
                     robot: world.robots[d.robot].id.as_str(),
                     stamp_ns,
                     scan: &d.scan,
                     odometry: &odom,
-                    reference: Reference::Goal(goal),
+                    reference,
                     neighbours,
                     step: &step,
                     sent: true,
@@ -770,5 +845,87 @@ goal = [2.0, 0.0]
         let runs = run(&world, &as_burger, &NoClock).expect("valid settings");
         let s = &runs[0].summary;
         assert!(s.collided, "{s:?}");
+    }
+
+    /// In filter mode, a robot from (0, 0) turned 0.3 rad away from its goal at (2.5, 0), in
+    /// a world of one wall (a rectangle of `size` at `center`).
+    fn teleop_run(center: [f64; 2], size: [f64; 2]) -> RobotRun {
+        let text = format!(
+            r#"
+name = "teleop"
+[[obstacles]]
+kind = "rect"
+center = {center:?}
+size = {size:?}
+[[robots]]
+id = "r"
+start = [0.0, 0.0, 0.3]
+goal = [2.5, 0.0]
+"#
+        );
+        let world = World::from_toml(Path::new("teleop.toml"), &text).expect("valid world");
+        let config = SimConfig {
+            nominal: NominalSource::Teleop,
+            max_time_s: 30.0,
+            ..SimConfig::default()
+        };
+        let mut runs = run(&world, &config, &NoClock).expect("valid settings");
+        runs.remove(0)
+    }
+
+    /// `(|dv|, |domega|)` of each step: the command against the nominal it filtered.
+    fn changes(run: &RobotRun) -> Vec<(f64, f64)> {
+        run.trace
+            .iter()
+            .map(|t| {
+                assert!(t.nominal_v.is_finite(), "a step without a nominal: {t:?}");
+                ((t.v - t.nominal_v).abs(), (t.omega - t.nominal_omega).abs())
+            })
+            .collect()
+    }
+
+    /// A wall 2 m long square across the way, its face 0.95 m ahead: the teleop drives
+    /// straight at it, and the filter stops the robot short of it (it never gets round: the
+    /// teleop keeps pointing it through the wall).
+    #[test]
+    fn a_teleop_nominal_at_a_wall_across_the_way_is_changed_and_never_touches_it() {
+        let run = teleop_run([1.0, 0.0], [0.1, 2.0]);
+        let s = &run.summary;
+        assert!(!s.collided && !s.reached, "{s:?}");
+        assert!(s.min_clearance_m > 0.01, "{s:?}");
+        let changes = changes(&run);
+        let changed = changes
+            .iter()
+            .filter(|(dv, dw)| *dv > 1e-6 || *dw > 1e-6)
+            .count();
+        // Full speed ahead, unchanged while the wall is far; held back once it is near.
+        assert!(changes[0] == (0.0, 0.0), "{:?}", run.trace[0]);
+        assert!(changed > 10, "{changed} of {} steps changed", changes.len());
+        assert!(
+            run.trace.iter().all(|t| t.x < 0.95),
+            "went through the wall"
+        );
+    }
+
+    /// Nothing in the way (a wall behind the start, so that the LiDAR has seen something): the
+    /// filter passes every nominal as it is, and the teleop brings the robot to its goal.
+    #[test]
+    fn in_open_space_a_teleop_nominal_passes_unchanged_to_the_goal() {
+        let run = teleop_run([-1.3, 0.0], [0.05, 1.5]);
+        let s = &run.summary;
+        assert!(s.reached && !s.collided, "{s:?}");
+        assert!(
+            s.goal_error_m <= SafetySettings::default().goal_tolerance_m + 0.01,
+            "{s:?}"
+        );
+        for (k, (dv, dw)) in changes(&run).into_iter().enumerate() {
+            assert!(dv <= 1e-6 && dw <= 1e-6, "step {k}: {:?}", run.trace[k]);
+        }
+        // It turned towards the goal (it started 0.3 rad off), and drove.
+        assert!(
+            run.trace.iter().any(|t| t.nominal_omega < -0.1),
+            "never turned"
+        );
+        assert!(s.steps > 50, "{s:?}");
     }
 }

@@ -12,7 +12,7 @@ use planner_core::safety::Controller;
 use planner_server::eval::{self, EvalConfig};
 use planner_server::figures;
 use planner_server::runs;
-use planner_server::sim::SimConfig;
+use planner_server::sim::{NominalSource, SimConfig};
 use proto::clock::MonotonicClock;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -57,14 +57,24 @@ pub struct EvalArgs {
         default_value = "ellipse-mvee,circle-centroid,circle-min,ellipse-paper,ellipse-cover"
     )]
     models: Vec<ModelKind>,
-    /// Controllers to compare, comma-separated: `clearance` (the default) and `paper`.
-    #[arg(
-        long,
-        value_parser = choice::<Controller>(),
-        value_delimiter = ',',
-        default_value = "clearance,paper"
-    )]
+    /// Controllers to compare, comma-separated: `clearance` (the default) and `paper`
+    /// [default: clearance,paper; with --nominal teleop, clearance: the filter keeps the
+    /// clearance controller's rows whatever the controller, and `paper` would only take the
+    /// pieces out of the perception].
+    #[arg(long, value_parser = choice::<Controller>(), value_delimiter = ',')]
     controllers: Vec<Controller>,
+    /// What each robot's planner is handed. `none`: its goal (goal mode, the planner finds the
+    /// way). `teleop`: filter mode, as `serve` runs for a robot whose agent sends nominal
+    /// commands: every plan step filters a teleop-like nominal, a joystick pointing the robot
+    /// at its goal and blind to obstacles (full cruise speed while the goal is within 20
+    /// degrees of the heading, less up to 90 degrees and none beyond, turning at twice the
+    /// heading error beyond a 0.05 rad deadband, at most 1.5 rad/s, slowing inside the
+    /// planner's slow radius, let go at its goal tolerance, which counts as reached), through
+    /// the safety filter with the settings' [safety.filter]. eval.md and eval.json then also
+    /// say per configuration how many plan steps the filter changed (by more than 1e-6 m/s or
+    /// rad/s) and by how much.
+    #[arg(long, value_parser = choice::<NominalSource>(), default_value = "none")]
+    nominal: NominalSource,
     /// Output directory (created if missing): eval.md, eval.json, the figure eval.svg (success
     /// rate and mean path length per model and controller) and failures/, a thumbnail per
     /// failed run (its world, its path, where it failed).
@@ -124,10 +134,15 @@ pub fn run(args: EvalArgs) -> Result<()> {
         max_time_s: max_time,
         seed: args.seed,
         profile: Profile::named(args.profile),
+        nominal: args.nominal,
         ..planner
     };
-    let configs: Vec<EvalConfig> = args
-        .controllers
+    let controllers = match (args.controllers.is_empty(), args.nominal) {
+        (false, _) => args.controllers.clone(),
+        (true, NominalSource::None) => vec![Controller::Clearance, Controller::Paper],
+        (true, NominalSource::Teleop) => vec![Controller::Clearance],
+    };
+    let configs: Vec<EvalConfig> = controllers
         .iter()
         .flat_map(|&c| {
             args.models
