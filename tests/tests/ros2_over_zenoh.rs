@@ -170,11 +170,25 @@ async fn each_transport_and_distro_drives_a_robot_to_its_goal() {
             .filter(|k| k.contains("/robot_agent"))
             .collect();
         let kinds = |kind: &str| agent.iter().filter(|k| k.contains(kind)).count();
+        // Publishers cmd_vel and /diagnostics; subscriptions scan, odom, goal_pose,
+        // goal_cancel, /tf and /tf_static.
         assert_eq!(
             (kinds("/NN/"), kinds("/MP/"), kinds("/MS/")),
-            (1, 1, 2),
+            (1, 2, 6),
             "{transport}/{distro}/{robot}: {agent:#?}"
         );
+        for topic in [
+            "%diagnostics/",
+            "%goal_pose/",
+            "%goal_cancel/",
+            "%tf/",
+            "%tf_static/",
+        ] {
+            assert!(
+                agent.iter().any(|k| k.contains(topic)),
+                "{transport}/{distro}/{robot}: no {topic}: {agent:#?}"
+            );
+        }
         let cmd_type = match distro {
             Distro::Jazzy => "geometry_msgs::msg::dds_::TwistStamped_",
             Distro::Humble => "geometry_msgs::msg::dds_::Twist_",

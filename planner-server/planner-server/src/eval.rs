@@ -606,6 +606,17 @@ pub fn suite_worlds(dir: Option<&Path>) -> Result<Vec<World>, WorldError> {
 mod tests {
     use super::*;
 
+    /// [`evaluate`] without a stopwatch or progress.
+    fn quiet(
+        suite: &str,
+        worlds: &[World],
+        configs: &[EvalConfig],
+        base: &SimConfig,
+    ) -> EvalReport {
+        evaluate(suite, worlds, configs, base, &NoClock, None, &mut |_, _| {})
+            .expect("valid settings")
+    }
+
     use proto::clock::NoClock;
 
     #[test]
@@ -684,16 +695,7 @@ mod tests {
             nominal: NominalSource::Teleop,
             ..SimConfig::default()
         };
-        let r = evaluate(
-            "random",
-            &worlds,
-            &configs,
-            &base,
-            &NoClock,
-            None,
-            &mut |_, _| {},
-        )
-        .expect("valid settings");
+        let r = quiet("random", &worlds, &configs, &base);
         assert_eq!(r.nominal, "teleop");
         let all = r.filter.as_ref().expect("filter mode");
         let mut steps = 0;
@@ -725,6 +727,36 @@ mod tests {
         assert!(goal.filter.is_none() && goal.models[0].filter.is_none());
         let json = serde_json::to_string(&goal).expect("serialises");
         assert!(!json.contains("\"filter\"") && !eval_table(&goal).contains("plan steps"));
+    }
+
+    /// Issue 30: under the LDS-01's timing (scan skew, delay, hold) a teleop held at an
+    /// obstacle had a forward-only filter inside the margin, an infeasible QP and a fallback
+    /// turning at full rate one way and the other; skewed scans of that turning then lost the
+    /// obstacle for a step, the full nominal went through, and these four worlds had a
+    /// contact each. The filter now backs off out of the margin.
+    #[test]
+    fn a_teleop_held_at_an_obstacle_on_the_lds01s_clock_never_touches_it() {
+        let worlds: Vec<World> = suite_worlds(None)
+            .expect("built-in suite")
+            .into_iter()
+            .filter(|w| ["chair", "clutter_room", "pole", "pole_lds02"].contains(&w.name.as_str()))
+            .collect();
+        assert_eq!(worlds.len(), 4);
+        let base = SimConfig {
+            max_time_s: 40.0,
+            nominal: NominalSource::Teleop,
+            profile: fleet_sim::profile::Profile::named(fleet_sim::profile::ProfileName::Lds01),
+            ..SimConfig::default()
+        };
+        let configs = [EvalConfig::new(
+            ModelKind::EllipseMvee,
+            Controller::Clearance,
+        )];
+        let r = quiet("structured", &worlds, &configs, &base);
+        let m = &r.models[0];
+        assert_eq!(m.contacts, 0, "{}", eval_table(&r));
+        let f = m.filter.as_ref().expect("filter mode");
+        assert!(f.changed > 0 && f.steps > 100, "{f:?}");
     }
 
     #[test]

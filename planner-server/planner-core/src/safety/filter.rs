@@ -85,10 +85,14 @@ pub fn filter_command(
     } else {
         (0.0, 0.0)
     };
-    let v_min = if v_nominal < 0.0 && scene.sees_all_round {
-        v_nominal.max(-reverse_mps)
-    } else {
-        0.0
+    // Backing up, when the scan sees behind: as far as a reverse nominal asks, and, inside
+    // some row's margin (noise, the offset footprint turning), as far as the rows need to get
+    // out, whatever the nominal: a forward-only filter there has no command that keeps every
+    // row, and its fallback turns in place.
+    let v_min = match (scene.sees_all_round, v_nominal < 0.0, min_h < 0.0) {
+        (true, _, true) => -reverse_mps,
+        (true, true, false) => v_nominal.max(-reverse_mps),
+        _ => 0.0,
     };
     solve_rows(
         state,
@@ -261,6 +265,26 @@ mod tests {
         assert_eq!((u.v_mps, u.omega_radps), (0.0, 0.0));
         let u = filtered(&Pose2::new(0.0, 0.0, 0.0), (-1.0, 0.0), &[], true);
         assert!((u.v_mps + s.filter.max_reverse_mps).abs() < 1e-9, "{u:?}");
+    }
+
+    /// Issue 30: just inside a row's margin (noise, the offset footprint turning) with a
+    /// forward nominal, the filter backs off out of it when the scan sees behind, rather than
+    /// finding no command and turning in place at full rate.
+    #[test]
+    fn inside_the_margin_a_forward_nominal_backs_off_when_the_scan_sees_behind() {
+        let s = SafetySettings::default();
+        // A pole whose row is just broken: h < 0 at the start.
+        let models = [pole(0.13, 0.0, 0.02)];
+        let start = Pose2::new(0.0, 0.0, 0.0);
+        let h = clearance_h(&models[0], &start, &s);
+        assert!(h < 0.0 && h > -0.01, "h = {h}");
+        let u = filtered(&start, (0.2, 0.0), &models, true);
+        assert_eq!(u.status, StepStatus::Solved, "{u:?}");
+        assert!(!u.fallback && u.v_mps < 0.0, "{u:?}");
+        assert!(u.omega_radps.abs() < 0.5, "{u:?}");
+        // Without sight behind, no speed below 0: a stop.
+        let blind = filtered(&start, (0.2, 0.0), &models, false);
+        assert!(blind.v_mps == 0.0, "{blind:?}");
     }
 
     #[test]
