@@ -286,7 +286,7 @@ fn plan_scan(
             match held.target {
                 Some(t) => Reference::to_goal(t.xy(), t.theta_rad),
                 // Cancelled: the robot is held still by the filter on a stop, which moves it
-                // only if something closes in on it.
+                // only to keep its rows (something closing in, or the robot inside a margin).
                 None => Reference::Nominal(planner_core::safety::Nominal {
                     v_mps: 0.0,
                     omega_radps: 0.0,
