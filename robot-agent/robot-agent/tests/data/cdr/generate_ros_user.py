@@ -6,8 +6,7 @@ generate.py's are.
 `geometry_msgs/msg/PoseStamped` (RViz's "2D Goal Pose"), `diagnostic_msgs/msg/DiagnosticArray`
 (/diagnostics) and `std_msgs/msg/Empty`. The cases, the file layout (`<case>.hex`,
 `<case>.json`) and the float text are generate.py's, whose helpers this script imports. The
-Rust tests that read them are in the ros-msgs crate (`proto/ros-msgs/tests/
-cdr_golden_ros_user.rs`), which holds these codecs.
+Rust tests that read them are `tests/cdr_golden.rs`'s, beside the other vectors' tests.
 
 It also writes `type_hashes_ros_user.json`: the RIHS01 hash rosbags computes for each of the
 four types on Jazzy (checked by `jazzy_table_matches_rosbags` in src/ros2/graph.rs).
